@@ -1,0 +1,88 @@
+"""A 2-D laser scan, laid out like ROS ``sensor_msgs/LaserScan``.
+
+Conventions (REP 103 / REP 117): angles in radians, counter-clockwise, 0 along the sensor's x axis;
+``ranges`` in metres; ``+inf`` means "no return" (nothing detected within ``range_max``, Section 5 of
+the paper: surfaces out of range or seen at grazing incidence give no reading). NaN is never stored:
+drivers turn invalid readings into ``inf`` or refuse the input with an error naming the source.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+class ScanError(ValueError):
+    """A scan that cannot be used (empty, NaN ranges, inconsistent sizes)."""
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One sweep of a polar range sensor, in the sensor frame.
+
+    Attributes:
+        ranges: (n,) metres; ``inf`` for no return.
+        angle_min: angle of ``ranges[0]`` (rad).
+        angle_increment: angle between successive beams (rad, > 0: counter-clockwise order).
+        range_max: the sensor's maximum range ``r_max`` (m).
+        timestamp: seconds (simulation time or the log's timestamp).
+        source: where the scan came from, for error messages (file:line, "simulator", ...).
+    """
+
+    ranges: np.ndarray
+    angle_min: float
+    angle_increment: float
+    range_max: float
+    timestamp: float = 0.0
+    source: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        r = np.asarray(self.ranges, dtype=float)
+        where = f" ({self.source})" if self.source else ""
+        if r.ndim != 1 or r.size == 0:
+            raise ScanError(f"empty scan{where}: a scan needs at least one beam")
+        if np.isnan(r).any():
+            bad = int(np.flatnonzero(np.isnan(r))[0])
+            raise ScanError(f"NaN range at beam {bad}{where}: use inf for 'no return'")
+        if not (np.isfinite(self.angle_increment) and self.angle_increment > 0):
+            raise ScanError(f"angle_increment must be > 0{where}, got {self.angle_increment}")
+        if not (np.isfinite(self.range_max) and self.range_max > 0):
+            raise ScanError(f"range_max must be > 0{where}, got {self.range_max}")
+        if (r[np.isfinite(r)] <= 0).any():
+            raise ScanError(f"non-positive range{where}")
+        r = r.copy()
+        r[r > self.range_max] = np.inf
+        r.setflags(write=False)
+        object.__setattr__(self, "ranges", r)
+
+    @property
+    def n(self) -> int:
+        return int(self.ranges.size)
+
+    @property
+    def angles(self) -> np.ndarray:
+        """Beam angles (rad), ``angle_min + i * angle_increment``."""
+        return self.angle_min + self.angle_increment * np.arange(self.n)
+
+    @property
+    def fov(self) -> float:
+        """Angular span covered by the beams (rad): ``n * angle_increment``."""
+        return self.n * self.angle_increment
+
+    @property
+    def is_full_circle(self) -> bool:
+        """True when the beams cover 360 degrees (the last beam is one increment before the first)."""
+        return bool(self.fov >= 2 * np.pi - 1e-9)
+
+    @property
+    def valid(self) -> np.ndarray:
+        """Boolean mask of beams with a return."""
+        return np.isfinite(self.ranges)
+
+    def points(self) -> np.ndarray:
+        """(k, 2) Cartesian points of the beams with a return, sensor frame."""
+        v = self.valid
+        a = self.angles[v]
+        r = self.ranges[v]
+        return np.column_stack((r * np.cos(a), r * np.sin(a)))
