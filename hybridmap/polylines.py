@@ -1,0 +1,324 @@
+"""Polyline generation from one scan (Section 5.1).
+
+Two steps, as in the paper: (1) cluster the scan's points at range discontinuities, (2) fit each cluster
+with a polyline so that every point lies within ``eps`` of it, with few vertices.
+
+(1) Two successive returns belong to the same surface when their range difference is no larger than what a
+surface seen at the incidence limit ``tau`` can produce over one beam spacing (Definition 2.1: a visible
+surface satisfies ``|d ln r / d theta| <= tan(tau)``), plus the noise bound. A cluster therefore never
+splits a surface the sensor could see; a jump it cannot explain is a discontinuity (occlusion, or a
+surface turning away).
+
+(2) Split-and-merge (iterative end-point fit), which guarantees ``eps`` for every point, then a refit of
+every piece by total least squares with its vertex moved to the intersection of neighbouring lines when
+that intersection falls inside the beam gap between the two pieces (this recovers a corner that lies
+between two beams instead of cutting it with a chord). Where no such intersection exists, the two pieces
+are joined by a *gap chord* across one beam gap; it is marked ``supported = False`` because no data lie on
+it (the local safe region treats it conservatively). The final polyline is checked against ``eps``;
+should the refit violate it, the plain split-and-merge polyline is returned instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drivers.scan import Scan
+
+__all__ = ["Polyline", "cluster_beams", "extract_polylines", "fit_polyline", "point_polyline_distance"]
+
+
+@dataclass(frozen=True)
+class Polyline:
+    """A polyline fitted to one cluster of scan points (sensor frame).
+
+    Attributes:
+        vertices: (k, 2), ordered counter-clockwise as seen from the sensor (increasing beam angle).
+            k == 1 for an isolated point.
+        supported: (k-1,) bool; False for a gap chord that spans one beam gap between two fitted pieces.
+        beams: (n,) beam indices of the cluster's points (consecutive).
+        points: (n, 2) the cluster's points.
+    """
+
+    vertices: np.ndarray
+    supported: np.ndarray
+    beams: np.ndarray
+    points: np.ndarray
+
+    @property
+    def first_beam(self) -> int:
+        return int(self.beams[0])
+
+    @property
+    def last_beam(self) -> int:
+        return int(self.beams[-1])
+
+    @property
+    def segments(self) -> np.ndarray:
+        """(k-1, 2, 2) segments ``vertices[i] -> vertices[i+1]``."""
+        return np.stack((self.vertices[:-1], self.vertices[1:]), axis=1)
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(np.diff(self.vertices, axis=0), axis=1).sum())
+
+
+def cluster_beams(scan: Scan, noise_bound: float, tau: float) -> list[np.ndarray]:
+    """Split the scan's returns into clusters of consecutive beams (Section 5.1, step 1).
+
+    Args:
+        scan: the scan.
+        noise_bound: bound on the range noise (m).
+        tau: incidence limit (rad) of Definition 2.1.
+
+    Returns:
+        List of arrays of beam indices, in counter-clockwise order. For a full-circle scan, a cluster
+        crossing the seam between the last and first beam is joined (its indices then wrap).
+    """
+    r = scan.ranges
+    n = r.size
+    valid = np.isfinite(r)
+    d = scan.angle_increment
+    phi = min(tau, np.pi / 2 - 2 * d)
+    growth = np.cos(phi) / np.cos(phi + d) - 1.0
+    r_next = np.roll(r, -1)
+    both = valid & np.roll(valid, -1)
+    with np.errstate(invalid="ignore"):
+        limit = np.fmax(r, r_next) * growth + 2.0 * noise_bound
+        joined = both & (np.abs(r_next - r) <= limit)
+    if not scan.is_full_circle:
+        joined[-1] = False
+    idx = np.flatnonzero(valid)
+    if idx.size == 0:
+        return []
+    # A new cluster starts at a valid beam whose predecessor is not joined to it.
+    starts = valid & ~np.roll(joined, 1)
+    if not scan.is_full_circle:
+        starts[0] = valid[0]
+    start_idx = np.flatnonzero(starts)
+    if start_idx.size == 0:  # full circle, every beam joined: one closed cluster; cut it at the largest jump
+        cut = int(np.argmax(np.abs(r_next - r))) + 1
+        return [np.arange(cut, cut + n) % n]
+    clusters = []
+    for k, s in enumerate(start_idx):
+        e = start_idx[k + 1] if k + 1 < start_idx.size else start_idx[0] + n
+        seg = np.arange(s, e) % n
+        seg = seg[valid[seg]]
+        # keep only the leading run of joined beams
+        run = np.concatenate(([True], joined[seg[:-1]]))
+        stop = np.argmin(run) if not run.all() else run.size
+        clusters.append(seg[:stop])
+    return clusters
+
+
+def _split(points: np.ndarray, eps: float) -> list[int]:
+    """Iterative end-point fit: indices of the vertices (data points) of a polyline within ``eps``."""
+    n = len(points)
+    if n <= 2:
+        return list(range(n))
+    keep = [0, n - 1]
+    stack = [(0, n - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        a, b = points[i], points[j]
+        ab = b - a
+        L = np.hypot(*ab)
+        seg = points[i + 1 : j]
+        if L < 1e-12:
+            dist = np.hypot(*(seg - a).T)
+        else:
+            dist = np.abs(ab[0] * (seg[:, 1] - a[1]) - ab[1] * (seg[:, 0] - a[0])) / L
+        k = int(np.argmax(dist))
+        if dist[k] > eps:
+            m = i + 1 + k
+            keep.append(m)
+            stack.append((i, m))
+            stack.append((m, j))
+    return sorted(keep)
+
+
+def _merge(points: np.ndarray, verts: list[int], eps: float) -> list[int]:
+    """Drop a vertex wherever the chord joining its neighbours still holds every point within ``eps``."""
+    changed = True
+    verts = list(verts)
+    while changed and len(verts) > 2:
+        changed = False
+        k = 1
+        while k < len(verts) - 1:
+            i, j = verts[k - 1], verts[k + 1]
+            a, b = points[i], points[j]
+            ab = b - a
+            L = np.hypot(*ab)
+            seg = points[i + 1 : j]
+            dist = np.abs(ab[0] * (seg[:, 1] - a[1]) - ab[1] * (seg[:, 0] - a[0])) / max(L, 1e-12)
+            if dist.max(initial=0.0) <= eps:
+                del verts[k]
+                changed = True
+            else:
+                k += 1
+    return verts
+
+
+def _tls_line(pts: np.ndarray) -> tuple[np.ndarray, float]:
+    """Total-least-squares line ``n . x = c`` with unit normal n, oriented so that c >= 0."""
+    mu = pts.mean(axis=0)
+    q = pts - mu
+    cov = q.T @ q
+    _, v = np.linalg.eigh(cov)
+    nrm = v[:, 0]
+    c = float(nrm @ mu)
+    if c < 0:
+        nrm, c = -nrm, -c
+    return nrm, c
+
+
+def _ray_line(theta: float, nrm: np.ndarray, c: float) -> np.ndarray | None:
+    """Point where the ray at angle theta from the origin meets the line n.x = c (None if it does not)."""
+    den = nrm[0] * np.cos(theta) + nrm[1] * np.sin(theta)
+    if den <= 1e-9:
+        return None
+    r = c / den
+    return np.array([r * np.cos(theta), r * np.sin(theta)])
+
+
+def point_polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Distance from each point to the nearest segment of a polyline (vectorised)."""
+    points = np.asarray(points, dtype=float)
+    if len(vertices) == 1:
+        return np.hypot(*(points - vertices[0]).T)
+    a = vertices[:-1][None, :, :]
+    b = vertices[1:][None, :, :]
+    p = points[:, None, :]
+    ab = b - a
+    denom = np.maximum((ab * ab).sum(-1), 1e-24)
+    t = np.clip(((p - a) * ab).sum(-1) / denom, 0.0, 1.0)
+    proj = a + t[..., None] * ab
+    return np.sqrt(((p - proj) ** 2).sum(-1)).min(axis=1)
+
+
+def fit_polyline(points: np.ndarray, angles: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Fit one cluster (Section 5.1, step 2).
+
+    Args:
+        points: (n, 2) points ordered by beam angle.
+        angles: (n,) their beam angles (rad), increasing.
+        eps: the fitting tolerance (m).
+
+    Returns:
+        (vertices (k, 2), supported (k-1,) bool). Every point lies within ``eps`` of the polyline.
+    """
+    n = len(points)
+    if n == 1:
+        return points.copy(), np.zeros(0, dtype=bool)
+    verts = _merge(points, _split(points, eps), eps)
+    plain = points[verts], np.ones(len(verts) - 1, dtype=bool)
+    refined = _refine(points, angles, verts, eps)
+    if refined is None:
+        return plain
+    return refined
+
+
+def _refine(points: np.ndarray, angles: np.ndarray, verts: list[int], eps: float):
+    """TLS refit of each piece and corner recovery; None when the result would break ``eps``."""
+    pieces = [(verts[k], verts[k + 1]) for k in range(len(verts) - 1)]
+    if len(pieces) == 1:
+        own = [pieces[0]]
+    else:
+        # Each piece owns a disjoint run of points; two-point pieces own none (they become gap chords).
+        own = []
+        for i, j in pieces:
+            own.append([i, j] if j - i >= 2 else None)
+        for k in range(len(pieces) - 1):
+            left, right = own[k], own[k + 1]
+            if left is None or right is None:
+                continue
+            s = pieces[k][1]  # shared vertex
+            # give the shared point to the piece whose chord it continues best
+            nl, cl = _tls_line(points[left[0] : s])
+            nr, cr = _tls_line(points[s + 1 : right[1] + 1])
+            if abs(nl @ points[s] - cl) <= abs(nr @ points[s] - cr):
+                right[0] = s + 1
+            else:
+                left[1] = s - 1
+        own = [tuple(o) if o is not None and o[1] - o[0] >= 1 else None for o in own]
+    fitted = [(o, *_tls_line(points[o[0] : o[1] + 1])) for o in own if o is not None]
+    if not fitted:
+        return None
+    out_v: list[np.ndarray] = []
+    out_s: list[bool] = []
+    for k, ((i0, i1), nrm, c) in enumerate(fitted):
+        pts = points[i0 : i1 + 1]
+        if np.abs(pts @ nrm - c).max() > eps:
+            return None
+        start = _ray_line(angles[i0], nrm, c)
+        end = _ray_line(angles[i1], nrm, c)
+        if start is None or end is None:
+            return None
+        if k == 0:
+            out_v.append(start)
+        else:
+            # join with the previous piece: at the corner if the two lines meet inside the beam gap,
+            # otherwise by a gap chord (no data on it)
+            (_, p1), pn, pc = fitted[k - 1]
+            corner = _line_intersection(pn, pc, nrm, c)
+            if corner is not None and _in_gap(corner, angles[p1], angles[i0]):
+                out_v[-1] = corner
+            else:
+                out_v.append(start)
+                out_s.append(False)
+        out_v.append(end)
+        out_s.append(True)
+    vertices = np.array(out_v)
+    supported = np.array(out_s, dtype=bool)
+    if len(vertices) != len(supported) + 1:
+        return None
+    if point_polyline_distance(points, vertices).max() > eps * (1 + 1e-9):
+        return None
+    if np.any(np.hypot(*np.diff(vertices, axis=0).T) < 1e-12):
+        keep = np.concatenate(([True], np.hypot(*np.diff(vertices, axis=0).T) >= 1e-12))
+        sup = supported[keep[1:]]
+        vertices = vertices[keep]
+        supported = sup
+    return vertices, supported
+
+
+def _in_gap(p: np.ndarray, lo: float, hi: float) -> bool:
+    """True when point p lies strictly between the beam angles lo < hi (as seen from the sensor)."""
+    ang = lo + (np.arctan2(p[1], p[0]) - lo) % (2 * np.pi)
+    return bool(lo < ang < hi and np.hypot(*p) > 0)
+
+
+def _line_intersection(n1, c1, n2, c2) -> np.ndarray | None:
+    det = n1[0] * n2[1] - n1[1] * n2[0]
+    if abs(det) < np.sin(np.deg2rad(2.0)):
+        return None
+    x = (c1 * n2[1] - c2 * n1[1]) / det
+    y = (n1[0] * c2 - n2[0] * c1) / det
+    return np.array([x, y])
+
+
+def extract_polylines(scan: Scan, eps: float, noise_bound: float, tau: float) -> list[Polyline]:
+    """Section 5.1: the polyline set ``Pi_l`` of one scan, counter-clockwise.
+
+    Args:
+        scan: the scan (sensor frame).
+        eps: maximum distance from every point to its polyline (m).
+        noise_bound: bound on range noise (m), used by the clustering threshold.
+        tau: incidence limit (rad).
+    """
+    if eps <= 0:
+        raise ValueError(f"eps must be > 0, got {eps}")
+    clusters = cluster_beams(scan, noise_bound, tau)
+    angles_all = scan.angles
+    out = []
+    for beams in clusters:
+        # unwrap angles of a cluster that crosses the seam of a full-circle scan
+        ang = angles_all[beams] + 2 * np.pi * (beams < beams[0])
+        r = scan.ranges[beams]
+        pts = np.column_stack((r * np.cos(ang), r * np.sin(ang)))
+        verts, sup = fit_polyline(pts, ang, eps)
+        out.append(Polyline(vertices=verts, supported=sup, beams=beams, points=pts))
+    return out

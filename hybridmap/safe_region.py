@@ -1,0 +1,408 @@
+"""The local safe region of one scan (Section 3, Theorem 3.1 and its proof in the appendix; Section 5.2).
+
+The region is star-shaped around the sensor, so its boundary is a polar function ``r(theta)`` with radial
+jumps. It is bounded by solid edges (the polylines of Section 5.1) and, between two successive polylines
+``r1`` (ending at ``p1 = (rho1, b1)``) and ``r2`` (starting at ``p2 = (rho2, a2)``), by the free curve of
+Theorem 3.1. Every endpoint case of the appendix ({v,v}, {v,o}, {v,e}, {e,e}; {o,o} and {e,o} cannot occur)
+is the lower envelope, over ``b1 < theta < a2``, of
+
+    s1+(theta) = rho1 * exp(+lambda * (theta - b1))    spiral growing counter-clockwise from p1
+    s2-(theta) = rho2 * exp(+lambda * (a2 - theta))    spiral growing clockwise from p2
+    r_max                                              the range circle
+
+with ``lambda = tan(tau)``: the case analysis of the appendix (situations (a), (b), (c) and the
+occlusion/range cases) picks exactly this envelope, and reading an ambiguous endpoint as {v} never gives a
+larger region, which is how the ambiguity of discrete, noisy data is resolved (the smaller reading wins).
+
+Discrete beams add one more unknown: a surface seen up to the last beam of a polyline may continue into
+the beam gap before it turns away or is occluded. The free curve therefore first follows the extension of
+the polyline's end segment across that gap (as far as its incidence stays within ``tau``) and only then
+grows its spiral, from the extension's end. Inside a polyline, a *gap chord* (a chord across one beam gap
+without data, see ``polylines``) is capped by the extensions of its two neighbouring segments, which keeps
+an occluding edge hidden between two beams out of the region.
+
+Noise: spiral bases and line extensions are pulled towards the sensor by ``eps + noise_bound`` and the
+range circle by ``noise_bound``, so measurement error cannot push a free curve into an obstacle; solid
+edges stay where they were measured (within ``eps`` + noise of the true wall).
+
+All pieces are polygonised from the inside: spirals and arcs curve towards the sensor, so their chords lie
+inside them, and the crossings of pieces are inserted exactly (bisection), so the polygon never exceeds
+the true lower envelope.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from drivers.scan import Scan
+from drivers.se2 import transform_points
+from nbv.sensor import SensorModel
+
+from .polylines import Polyline
+
+__all__ = ["LocalSafeRegion", "local_safe_region"]
+
+_FREE, _SOLID = False, True
+
+
+@dataclass(frozen=True)
+class LocalSafeRegion:
+    """A local safe region ``s_l(q)`` with its boundary labels.
+
+    Attributes:
+        ring: (k, 2) boundary vertices, counter-clockwise, not closed (``ring[0]`` is not repeated).
+        solid: (k,) bool; edge ``i`` joins ``ring[i]`` to ``ring[(i+1) % k]`` and is solid (a polyline
+            edge: a wall seen by the sensor) or free (a free curve: the frontier to unexplored space).
+        polylines: the polylines it was built from.
+    """
+
+    ring: np.ndarray
+    solid: np.ndarray
+    polylines: tuple[Polyline, ...] = ()
+
+    @property
+    def polygon(self) -> shapely.Polygon:
+        if len(self.ring) < 3:
+            return shapely.Polygon()
+        return shapely.Polygon(self.ring)
+
+    @property
+    def is_empty(self) -> bool:
+        return len(self.ring) < 3
+
+    @property
+    def edges(self) -> np.ndarray:
+        """(k, 2, 2) all boundary edges in ring order."""
+        return np.stack((self.ring, np.roll(self.ring, -1, axis=0)), axis=1)
+
+    def solid_edges(self) -> np.ndarray:
+        return self.edges[self.solid]
+
+    def free_edges(self) -> np.ndarray:
+        return self.edges[~self.solid]
+
+    def transformed(self, pose) -> LocalSafeRegion:
+        """The same region expressed in the parent frame of ``pose`` (x, y, theta)."""
+        return LocalSafeRegion(transform_points(pose, self.ring), self.solid.copy(), self.polylines)
+
+
+# --------------------------------------------------------------------------------------------------------
+# Polar primitives. Every piece of a free curve is  ln r(theta) = A + k*theta - L*ln cos(theta - tn)
+# on a closed angular domain [lo, hi]: a line (L=1, k=0, A=ln c, tn = direction of its foot point), a log
+# spiral (L=0, k=+-lambda) or a circle (L=0, k=0).
+# --------------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Prims:
+    A: list
+    k: list
+    L: list
+    tn: list
+    lo: list
+    hi: list
+    sector: list
+    solid: list
+
+    @classmethod
+    def empty(cls) -> _Prims:
+        return cls([], [], [], [], [], [], [], [])
+
+    def add(self, A, k, L, tn, lo, hi, sector, solid=_FREE) -> None:
+        if hi < lo:
+            return
+        for name, v in zip(
+            ("A", "k", "L", "tn", "lo", "hi", "sector", "solid"),
+            (A, k, L, tn, lo, hi, sector, solid),
+            strict=True,
+        ):
+            getattr(self, name).append(v)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {
+            name: np.asarray(getattr(self, name), dtype=float) for name in ("A", "k", "L", "tn", "lo", "hi")
+        }
+        out["sector"] = np.asarray(self.sector, dtype=int)
+        out["solid"] = np.asarray(self.solid, dtype=bool)
+        return out
+
+
+def _line_polar(p: np.ndarray, q: np.ndarray) -> tuple[float, float] | None:
+    """(c, tn) of the line through p and q: r(theta) = c / cos(theta - tn). None if it passes the origin."""
+    d = q - p
+    nrm = np.array([d[1], -d[0]])
+    L = np.hypot(*nrm)
+    if L < 1e-12:
+        return None
+    nrm /= L
+    c = float(nrm @ p)
+    if c < 0:
+        nrm, c = -nrm, -c
+    if c < 1e-9:
+        return None
+    return c, float(np.arctan2(nrm[1], nrm[0]))
+
+
+def _near(tn: float, theta: float) -> float:
+    """``tn`` shifted by a multiple of 2 pi to lie within pi of ``theta``."""
+    return theta + (tn - theta + np.pi) % (2 * np.pi) - np.pi
+
+
+def _log_eval(P: dict[str, np.ndarray], idx: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """ln r of primitives ``idx`` at angles ``theta`` (broadcast), +inf outside their domains."""
+    A, k, L, tn, lo, hi = (P[n][idx] for n in ("A", "k", "L", "tn", "lo", "hi"))
+    tol = 1e-12
+    inside = (theta >= lo - tol) & (theta <= hi + tol)
+    cosv = np.cos(theta - tn)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        val = A + k * theta - L * np.log(np.where(L > 0, cosv, 1.0))
+    bad = (L > 0) & (cosv <= 1e-12)
+    return np.where(inside & ~bad & (idx >= 0), val, np.inf)
+
+
+def _envelope(P: dict[str, np.ndarray], sec_lo: np.ndarray, sec_hi: np.ndarray, step: float):
+    """Lower envelope of the primitives of every sector, polygonised from the inside.
+
+    Returns (theta, ln_r, sector, solid_of_following_edge) as flat arrays ordered by sector then angle.
+    """
+    n_sec = len(sec_lo)
+    sec_of = P["sector"]
+    order = np.argsort(sec_of, kind="stable")
+    counts = np.bincount(sec_of, minlength=n_sec)
+    width = int(counts.max(initial=1))
+    table = -np.ones((n_sec, width), dtype=int)
+    start = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    pos = np.arange(len(order)) - np.repeat(start, counts)
+    table[sec_of[order], pos] = order
+
+    # samples: a uniform grid per sector plus every domain end (kinks) inside the sector
+    nseg = np.maximum(1, np.ceil((sec_hi - sec_lo) / step).astype(int))
+    sid = np.repeat(np.arange(n_sec), nseg + 1)
+    frac = np.concatenate([np.linspace(0.0, 1.0, m + 1) for m in nseg]) if n_sec else np.zeros(0)
+    th = sec_lo[sid] + frac * (sec_hi - sec_lo)[sid]
+    kinks = np.concatenate((P["lo"], P["hi"]))
+    ksec = np.concatenate((sec_of, sec_of))
+    keep = (kinks > sec_lo[ksec]) & (kinks < sec_hi[ksec])
+    th = np.concatenate((th, kinks[keep]))
+    sid = np.concatenate((sid, ksec[keep]))
+
+    for _ in range(3):
+        o = np.lexsort((th, sid))
+        th, sid = th[o], sid[o]
+        idx = table[sid]  # (n, width)
+        vals = _log_eval(P, idx, th[:, None])
+        arg = np.argmin(vals, axis=1)
+        act = idx[np.arange(len(th)), arg]
+        same_sec = sid[:-1] == sid[1:]
+        change = np.flatnonzero(same_sec & (act[:-1] != act[1:]) & (th[1:] - th[:-1] > 1e-12))
+        if change.size == 0:
+            break
+        # bisection on ln r_i - ln r_j between the two samples (the left piece is lower on the left)
+        i_p, j_p = act[change], act[change + 1]
+        a, b = th[change].copy(), th[change + 1].copy()
+        for _ in range(45):
+            m = 0.5 * (a + b)
+            fi = _log_eval(P, i_p, m)
+            fj = _log_eval(P, j_p, m)
+            left = fi <= fj
+            a = np.where(left, m, a)
+            b = np.where(left, b, m)
+        new = np.concatenate((a, b))
+        newsid = np.concatenate((sid[change], sid[change]))
+        th = np.concatenate((th, new))
+        sid = np.concatenate((sid, newsid))
+
+    o = np.lexsort((th, sid))
+    th, sid = th[o], sid[o]
+    idx = table[sid]
+    lnr = _log_eval(P, idx, th[:, None]).min(axis=1)
+    # the label of the edge from sample i to i+1: the primitive that is lowest at the midpoint
+    mid = 0.5 * (th[:-1] + th[1:])
+    vm = _log_eval(P, table[sid[:-1]], mid[:, None])
+    act_mid = table[sid[:-1]][np.arange(len(mid)), np.argmin(vm, axis=1)]
+    solid = np.concatenate((P["solid"][act_mid], [False])).astype(bool)
+    return th, lnr, sid, solid
+
+
+def local_safe_region(
+    scan: Scan,
+    polylines: list[Polyline],
+    sensor: SensorModel,
+    eps: float,
+    noise_bound: float = 0.0,
+    chord_tol: float = 0.005,
+) -> LocalSafeRegion:
+    """Compute ``s_l(q)`` in the sensor frame (Theorem 3.1, Section 5.2).
+
+    Args:
+        scan: the scan the polylines came from (gives beam spacing, field of view and r_max).
+        polylines: ``extract_polylines(scan, ...)``.
+        sensor: Definition 2.1's model (``tau``; ``r_max`` is taken as the smaller of the sensor's and the
+            scan's ``range_max``).
+        eps: the polyline tolerance (m).
+        noise_bound: bound on the range noise (m).
+        chord_tol: maximum sagitta of the chords approximating spirals and arcs (m).
+    """
+    lam = sensor.spiral_rate
+    r_max = min(sensor.r_max, scan.range_max)
+    r_cap = r_max - noise_bound
+    if r_cap <= 0:
+        raise ValueError(f"noise bound {noise_bound} leaves no range below r_max {r_max}")
+    margin = eps + noise_bound
+    d_beam = scan.angle_increment
+    full = scan.is_full_circle
+    step = min(np.sqrt(8 * chord_tol / r_max), np.deg2rad(2.0))
+    angles = scan.angles
+
+    polys = [p for p in polylines if len(p.beams)]
+    if not polys:
+        if not full:
+            return LocalSafeRegion(np.zeros((0, 2)), np.zeros(0, dtype=bool), ())
+        th = np.linspace(0, 2 * np.pi, int(np.ceil(2 * np.pi / step)), endpoint=False)
+        ring = np.column_stack((r_cap * np.cos(th), r_cap * np.sin(th)))
+        return LocalSafeRegion(ring, np.zeros(len(ring), dtype=bool), ())
+
+    # unwrapped angular span of each polyline
+    spans = []
+    for p in polys:
+        a0 = angles[p.first_beam]
+        a1 = a0 + d_beam * ((p.last_beam - p.first_beam) % scan.n)
+        spans.append((a0, a1))
+    order = np.argsort([s[0] for s in spans])
+    polys = [polys[i] for i in order]
+    spans = [spans[i] for i in order]
+
+    P = _Prims.empty()
+    sec_lo: list[float] = []
+    sec_hi: list[float] = []
+    # the ring is assembled as a list of items: ("poly", k) vertex runs and ("sec", s) envelope chains
+    layout: list[tuple[str, int, int, int]] = []
+
+    def vertex_angle(v: np.ndarray, ref: float) -> float:
+        return ref + (np.arctan2(v[1], v[0]) - ref + np.pi) % (2 * np.pi) - np.pi
+
+    def new_sector(lo: float, hi: float) -> int:
+        sec_lo.append(lo)
+        sec_hi.append(hi)
+        return len(sec_lo) - 1
+
+    for k, p in enumerate(polys):
+        verts = p.vertices
+        a0, _ = spans[k]
+        th_v = np.array([vertex_angle(v, a0) for v in verts])
+        if len(verts) > 1:
+            th_v = a0 + np.unwrap(th_v - a0)
+        # gap chords inside the polyline become small sectors
+        run_start = 0
+        for i, sup in enumerate(p.supported):
+            if sup:
+                continue
+            layout.append(("poly", k, run_start, i + 1))  # vertices run_start..i (inclusive)
+            u, w = verts[i], verts[i + 1]
+            lo, hi = th_v[i], th_v[i + 1]
+            s = new_sector(lo, hi)
+            chord = _line_polar(u, w)
+            if chord is not None:
+                c, tn = chord
+                P.add(np.log(c), 0.0, 1.0, _near(tn, lo), lo, hi, s, _SOLID)
+            if i >= 1:
+                ext = _line_polar(verts[i - 1], u)
+                if ext is not None:
+                    P.add(np.log(ext[0]), 0.0, 1.0, _near(ext[1], lo), lo, hi, s, _FREE)
+            if i + 2 < len(verts):
+                ext = _line_polar(w, verts[i + 2])
+                if ext is not None:
+                    P.add(np.log(ext[0]), 0.0, 1.0, _near(ext[1], lo), lo, hi, s, _FREE)
+            if chord is None and not (i >= 1 or i + 2 < len(verts)):
+                P.add(np.log(min(np.hypot(*u), np.hypot(*w))), 0.0, 0.0, 0.0, lo, hi, s, _FREE)
+            layout.append(("sec", s, 0, 0))
+            run_start = i + 1
+        layout.append(("poly", k, run_start, len(verts)))
+        p_angles = th_v
+
+        # the free curve to the next polyline
+        if k + 1 < len(polys):
+            nxt, nxt_a0 = polys[k + 1], spans[k + 1][0]
+        elif full:
+            nxt, nxt_a0 = polys[0], spans[0][0] + 2 * np.pi
+        else:
+            break
+        b1 = p_angles[-1]
+        nv = nxt.vertices
+        a2 = nxt_a0
+        s = new_sector(b1, a2)
+        _free_curve(P, s, b1, a2, verts, p_angles, nv, lam, sensor.tau, margin, d_beam, r_cap)
+        layout.append(("sec", s, 0, 0))
+
+    Pa = P.arrays()
+    th, lnr, sid, solid_sec = _envelope(Pa, np.asarray(sec_lo), np.asarray(sec_hi), step)
+    r = np.exp(lnr)
+    sec_pts = np.column_stack((r * np.cos(th), r * np.sin(th)))
+    bounds = np.searchsorted(sid, np.arange(len(sec_lo) + 1))
+
+    pts: list[np.ndarray] = []
+    lab: list[np.ndarray] = []
+    if not full:
+        pts.append(np.zeros((1, 2)))
+        lab.append(np.array([_FREE]))
+    for kind, a, i0, i1 in layout:
+        if kind == "poly":
+            v = polys[a].vertices[i0:i1]
+            sup = polys[a].supported[i0 : i1 - 1] if i1 - i0 > 1 else np.zeros(0, dtype=bool)
+            pts.append(v)
+            # the edge after the run's last vertex leads into a free curve or a gap sector: free
+            lab.append(np.concatenate((sup, [_FREE])))
+        else:
+            j0, j1 = bounds[a], bounds[a + 1]
+            pts.append(sec_pts[j0:j1])
+            ls = solid_sec[j0:j1].copy()
+            ls[-1] = _FREE  # radial jump from the chain's end to the next polyline vertex
+            lab.append(ls)
+    ring = np.concatenate(pts)
+    solid = np.concatenate(lab).astype(bool)
+    # drop repeated vertices (zero-length edges)
+    nxt_pt = np.roll(ring, -1, axis=0)
+    keep = np.hypot(*(nxt_pt - ring).T) > 1e-9
+    ring, solid = ring[keep], solid[keep]
+    return LocalSafeRegion(ring, solid, tuple(polys))
+
+
+def _free_curve(P, s, b1, a2, verts, p_angles, nv, lam, tau, margin, d_beam, r_cap) -> None:
+    """Add the primitives of the free curve between two successive polylines (appendix, all cases)."""
+    # --- side of r1 (the polyline ending at b1): extension of its end segment, then spiral s1+
+    rho1 = float(np.hypot(*verts[-1]))
+    t1 = b1
+    base1 = np.log(max(rho1 - margin, 1e-6))
+    if len(verts) >= 2:
+        ext = _line_polar(verts[-2], verts[-1])
+        if ext is not None and ext[0] - margin > 1e-6:
+            c, tn = ext[0] - margin, _near(ext[1], b1)
+            t1 = min(b1 + d_beam, tn + tau, a2)
+            if t1 > b1:
+                P.add(np.log(c), 0.0, 1.0, tn, b1, t1, s)
+                base1 = np.log(c) - np.log(np.cos(t1 - tn))
+            else:
+                t1 = b1
+                base1 = np.log(max(c / max(np.cos(b1 - tn), 1e-9), 1e-6))
+    P.add(base1 - lam * t1, lam, 0.0, 0.0, t1, a2, s)
+    # --- side of r2 (the polyline starting at a2): extension of its first segment, then spiral s2-
+    rho2 = float(np.hypot(*nv[0]))
+    t2 = a2
+    base2 = np.log(max(rho2 - margin, 1e-6))
+    if len(nv) >= 2:
+        ext = _line_polar(nv[0], nv[1])
+        if ext is not None and ext[0] - margin > 1e-6:
+            c, tn = ext[0] - margin, _near(ext[1], a2)
+            t2 = max(a2 - d_beam, tn - tau, b1)
+            if t2 < a2:
+                P.add(np.log(c), 0.0, 1.0, tn, t2, a2, s)
+                base2 = np.log(c) - np.log(np.cos(t2 - tn))
+            else:
+                t2 = a2
+                base2 = np.log(max(c / max(np.cos(a2 - tn), 1e-9), 1e-6))
+    P.add(base2 + lam * t2, -lam, 0.0, 0.0, b1, t2, s)
+    # --- the range circle
+    P.add(np.log(r_cap), 0.0, 0.0, 0.0, b1, a2, s)
