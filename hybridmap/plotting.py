@@ -8,15 +8,15 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.collections import LineCollection
 
-from drivers.scan import Scan  # noqa: E402
-from drivers.se2 import transform_points  # noqa: E402
+from drivers.scan import Scan
+from drivers.se2 import transform_points
 
-from .polylines import Polyline  # noqa: E402
-from .safe_region import LocalSafeRegion  # noqa: E402
+from .polylines import Polyline
+from .safe_region import LocalSafeRegion
 
 __all__ = ["plot_local_model", "save_local_model_png"]
 
@@ -44,7 +44,9 @@ def plot_local_model(
         ax.fill(ring[:, 0], ring[:, 1], color="#f6e27a", alpha=0.8, zorder=1, lw=0, label="safe region")
         edges = transform_points(pose, region.edges)
         ax.add_collection(
-            LineCollection(edges[~region.solid], colors="#2a9d8f", linewidths=1.0, zorder=2, label="free edges")
+            LineCollection(
+                edges[~region.solid], colors="#2a9d8f", linewidths=1.0, zorder=2, label="free edges"
+            )
         )
         ax.add_collection(
             LineCollection(edges[region.solid], colors="black", linewidths=2.0, zorder=3, label="solid edges")
@@ -59,7 +61,9 @@ def plot_local_model(
     ax.autoscale_view()
 
 
-def save_local_model_png(path: str | Path, scan: Scan, polylines, region, pose=(0.0, 0.0, 0.0), truth=None, title=""):
+def save_local_model_png(
+    path: str | Path, scan: Scan, polylines, region, pose=(0.0, 0.0, 0.0), truth=None, title=""
+):
     """Write a PNG of one local model (scan, polylines, safe region)."""
     fig, ax = plt.subplots(figsize=(7, 7), dpi=120)
     plot_local_model(ax, scan, polylines, region, pose, truth)

@@ -1,0 +1,21 @@
+# The two commands of the README. Both create the virtual environment and install the project first.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+$(STAMP): pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[test,bags]"
+	touch $(STAMP)
+
+.PHONY: run test bench
+run: $(STAMP)  ## explore the bundled default world and write the maps to out/default
+	$(VENV)/bin/hybridmap run configs/default.toml --out out/default
+
+test: $(STAMP)  ## lint and run the whole test suite
+	$(VENV)/bin/ruff check .
+	$(PY) -m pytest -n 2 -q
+
+bench: $(STAMP)  ## the benchmarks (some read ../shared/data when it exists)
+	$(PY) benchmarks/run_all.py

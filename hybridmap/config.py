@@ -1,0 +1,272 @@
+"""Typed run configuration, one small dataclass per subsystem, loaded from TOML with defaults.
+
+Errors name the file and the offending key (``config.toml: [sensor] tau_deg: expected a number, got
+'abc'``); unknown sections and keys are refused rather than silently ignored. ``--set section.key=value``
+overrides go through the same checks.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["Config", "ConfigError", "load_config", "parse_override"]
+
+
+class ConfigError(ValueError):
+    """A configuration problem, with the file and key it concerns."""
+
+
+@dataclass
+class RunConfig:
+    mode: str = "explore"  # "explore": a simulated world; "log": replay a recorded log; "tcp": a live link
+    seed: int = 1
+    max_views: int = 80  # limit on sensing operations
+    time_budget_s: float = 900.0
+    snapshots: bool = False  # snapshots/NNN.png after every sensing operation, and an animated GIF
+    progress: bool = True  # progress bar on a terminal
+
+
+@dataclass
+class WorldConfig:
+    path: str = "apartment"  # a bundled world's name or a file path (relative to the config file)
+    start: str | list[float] = "auto"  # "auto" or [x, y, heading_deg]
+
+
+@dataclass
+class SensorConfig:
+    r_max: float = 5.5  # m
+    tau_deg: float = 85.0  # incidence limit (Definition 2.1)
+    fov_deg: float = 360.0
+    n_beams: int = 360
+    range_sigma: float = 0.01  # m; the noise is truncated at 3 sigma
+    quarters: bool = False  # four 180-degree scans while turning (Figure 10) instead of one 360 scan
+
+
+@dataclass
+class RobotConfig:
+    radius: float = 0.2  # m, the disc robot of Section 6.2
+
+
+@dataclass
+class OdometryConfig:
+    alpha1: float = 0.02  # rot noise from rot (rad^2/rad^2)
+    alpha2: float = 0.005  # rot noise from trans (rad^2/m^2)
+    alpha3: float = 0.02  # trans noise from trans (m^2/m^2)
+    alpha4: float = 0.005  # trans noise from rot (m^2/rad^2)
+
+
+@dataclass
+class MappingConfig:
+    eps: float = 0.02  # polyline tolerance (Section 5.1), m
+    resolution: float = 0.01  # label / collinear-fusion tolerance (Section 5.4), m
+    small_obstacle_size: float = 0.3  # m: isolated polylines smaller than this are small obstacles (5.5)
+    small_obstacle_jump: float = 0.25  # m: range jump on both sides that isolates a small obstacle
+
+
+@dataclass
+class PlannerConfig:
+    strategy: str = "nbv"  # "nbv" | "nbv_no_overlap" | "nearest_frontier"
+    sigma: float = 2.0  # candidates per metre of free edge (6.1)
+    rho: float = 0.5  # candidates per square metre of visibility region (6.1)
+    lam: float = 0.2  # 1/m, the lambda of g(q) = A(q) exp(-lambda L(q))
+    min_overlap: float = 1.5  # m of visible solid edge required for alignment (4.2)
+    free_edge_threshold: float = 0.5  # m (4.4)
+    n_rays: int = 180
+    max_candidates: int = 300
+
+
+@dataclass
+class SlamConfig:
+    align: bool = True  # ALIGN (5.3) against the map; False: trust odometry
+    pose_graph: bool = True  # GTSAM pose graph; False: the paper's local alignment only
+    loop_closures: bool = True
+    loop_search_radius: float = 3.0  # m
+    loop_exclude_recent: int = 5
+
+
+@dataclass
+class OccupancyConfig:
+    resolution: float = 0.05  # m per cell
+
+
+@dataclass
+class OutputConfig:
+    datum: list[float] | None = None  # [latitude, longitude, heading_deg] for WGS84 GeoJSON
+
+
+@dataclass
+class LogConfig:
+    path: str = ""  # a CARMEN log or a ROS bag (mode = "log")
+    format: str = "auto"
+
+
+@dataclass
+class Config:
+    run: RunConfig = field(default_factory=RunConfig)
+    world: WorldConfig = field(default_factory=WorldConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    odometry: OdometryConfig = field(default_factory=OdometryConfig)
+    mapping: MappingConfig = field(default_factory=MappingConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    slam: SlamConfig = field(default_factory=SlamConfig)
+    occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    log: LogConfig = field(default_factory=LogConfig)
+    base_dir: Path = field(default_factory=Path.cwd)  # where relative paths are resolved
+    source: str = "<defaults>"
+
+    def resolve(self, p: str) -> Path:
+        """A path from the config, relative to the config file's folder."""
+        q = Path(p).expanduser()
+        return q if q.is_absolute() else self.base_dir / q
+
+    def as_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d.pop("base_dir")
+        d.pop("source")
+        return d
+
+
+_CHOICES = {
+    ("run", "mode"): ("explore", "log", "tcp"),
+    ("planner", "strategy"): ("nbv", "nbv_no_overlap", "nearest_frontier"),
+}
+_POSITIVE = {
+    ("sensor", "r_max"),
+    ("sensor", "n_beams"),
+    ("robot", "radius"),
+    ("mapping", "eps"),
+    ("mapping", "resolution"),
+    ("occupancy", "resolution"),
+    ("run", "max_views"),
+    ("run", "time_budget_s"),
+    ("planner", "n_rays"),
+    ("planner", "max_candidates"),
+    ("planner", "free_edge_threshold"),
+}
+
+
+def _type_name(t) -> str:
+    return getattr(t, "__name__", str(t))
+
+
+def _check_value(where: str, value, annotation):
+    """Return value converted to the annotated type, or raise ConfigError."""
+    origin = typing.get_origin(annotation)
+    if origin in (typing.Union, types.UnionType):
+        errors = []
+        for arm in typing.get_args(annotation):
+            if arm is type(None):
+                if value is None:
+                    return None
+                continue
+            try:
+                return _check_value(where, value, arm)
+            except ConfigError as e:
+                errors.append(str(e).split(": ", 1)[-1])
+        raise ConfigError(f"{where}: " + " or ".join(errors))
+    if origin is list:
+        (item,) = typing.get_args(annotation)
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        return [_check_value(f"{where}[{i}]", v, item) for i, v in enumerate(value)]
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {value!r}")
+        return value
+    raise ConfigError(f"{where}: unsupported type {_type_name(annotation)}")
+
+
+def _apply(cfg: Config, section: str, key: str, value, source: str) -> None:
+    sections = {f.name: f for f in dataclasses.fields(Config) if f.name not in ("base_dir", "source")}
+    if section not in sections:
+        raise ConfigError(f"{source}: unknown section [{section}] (known: {', '.join(sections)})")
+    obj = getattr(cfg, section)
+    hints = typing.get_type_hints(type(obj))
+    if key not in hints:
+        raise ConfigError(f"{source}: [{section}] unknown key '{key}' (known: {', '.join(hints)})")
+    where = f"{source}: [{section}] {key}"
+    v = _check_value(where, value, hints[key])
+    if (section, key) in _CHOICES and v not in _CHOICES[(section, key)]:
+        raise ConfigError(f"{where}: must be one of {', '.join(_CHOICES[(section, key)])}, got {v!r}")
+    if (section, key) in _POSITIVE and v <= 0:
+        raise ConfigError(f"{where}: must be > 0, got {v!r}")
+    setattr(obj, key, v)
+
+
+def _validate(cfg: Config) -> None:
+    src = cfg.source
+    if not 0 < cfg.sensor.tau_deg < 90:
+        raise ConfigError(f"{src}: [sensor] tau_deg: must be in (0, 90), got {cfg.sensor.tau_deg}")
+    if not 0 < cfg.sensor.fov_deg <= 360:
+        raise ConfigError(f"{src}: [sensor] fov_deg: must be in (0, 360], got {cfg.sensor.fov_deg}")
+    if cfg.sensor.range_sigma < 0:
+        raise ConfigError(f"{src}: [sensor] range_sigma: must be >= 0")
+    s = cfg.world.start
+    if isinstance(s, str) and s != "auto":
+        raise ConfigError(f"{src}: [world] start: 'auto' or [x, y, heading_deg], got {s!r}")
+    if isinstance(s, list) and len(s) != 3:
+        raise ConfigError(f"{src}: [world] start: expected [x, y, heading_deg], got {len(s)} numbers")
+    d = cfg.output.datum
+    if d is not None and (len(d) != 3 or not -90 <= d[0] <= 90 or not -180 <= d[1] <= 180):
+        raise ConfigError(f"{src}: [output] datum: expected [latitude, longitude, heading_deg], got {d}")
+    if cfg.run.mode == "log" and not cfg.log.path:
+        raise ConfigError(f"{src}: [log] path: required when [run] mode = 'log'")
+
+
+def parse_override(text: str) -> tuple[str, str, object]:
+    """``section.key=value`` (value in TOML syntax; a bare word is taken as a string)."""
+    if "=" not in text or "." not in text.split("=", 1)[0]:
+        raise ConfigError(f"--set {text!r}: expected section.key=value")
+    lhs, rhs = text.split("=", 1)
+    section, key = lhs.strip().split(".", 1)
+    try:
+        value = tomllib.loads(f"v = {rhs.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = rhs.strip()
+    return section, key, value
+
+
+def load_config(path: str | Path | None = None, overrides: typing.Sequence[str] = ()) -> Config:
+    """Load a TOML config (defaults for everything not given), then apply ``--set`` overrides."""
+    cfg = Config()
+    if path is not None:
+        p = Path(path)
+        cfg.source = str(p)
+        cfg.base_dir = p.resolve().parent
+        try:
+            data = tomllib.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(f"{p}: config file not found") from None
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"{p}: not valid TOML: {e}") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{p}: not a UTF-8 text file") from None
+        for section, table in data.items():
+            if not isinstance(table, dict):
+                raise ConfigError(f"{p}: '{section}' must be a [section] table")
+            for key, value in table.items():
+                _apply(cfg, section, key, value, str(p))
+    for text in overrides:
+        section, key, value = parse_override(text)
+        _apply(cfg, section, key, value, f"--set {text}")
+    _validate(cfg)
+    return cfg

@@ -1,0 +1,257 @@
+"""The global model: union of local safe regions with solid/free boundary labels (Sections 4.1 and 5.4).
+
+``S_g`` is the union of the local safe regions placed at their poses. A piece of its boundary is *solid*
+where it lies on a solid edge of some local model and *free* elsewhere; consecutive edges of the same label
+that are collinear within the sensor's resolution are fused. The model is rebuilt from a list of
+(pose, local model) at any time, which is how the map follows the pose graph when poses are revised.
+
+Free edges come from polygonised arcs and spirals, so the termination test of Section 4.4 ("no free edge
+longer than a threshold") is applied to *free curves*: maximal chains of consecutive free edges.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+
+from drivers.se2 import transform_points
+
+from .safe_region import LocalSafeRegion
+
+__all__ = ["GlobalMap", "free_chains", "label_boundary", "merge_local_models"]
+
+
+@dataclass(frozen=True)
+class GlobalMap:
+    """``M_g``: the global safe region and its labelled boundary, in the map frame.
+
+    Attributes:
+        region: the union of the local safe regions (Polygon or MultiPolygon).
+        rings: boundary rings (k, 2), not closed; exteriors counter-clockwise, holes clockwise.
+        solid: per ring, (k,) bool labels of the edges ``ring[i] -> ring[i+1]``.
+        small_obstacles: apex polylines of small obstacles (Section 5.5), map frame.
+    """
+
+    region: shapely.Polygon | shapely.MultiPolygon
+    rings: tuple[np.ndarray, ...]
+    solid: tuple[np.ndarray, ...]
+    small_obstacles: tuple[np.ndarray, ...] = field(default=())
+
+    @property
+    def edges(self) -> np.ndarray:
+        if not self.rings:
+            return np.zeros((0, 2, 2))
+        return np.concatenate([np.stack((r, np.roll(r, -1, axis=0)), axis=1) for r in self.rings])
+
+    @property
+    def labels(self) -> np.ndarray:
+        return np.concatenate(self.solid) if self.solid else np.zeros(0, dtype=bool)
+
+    def solid_edges(self) -> np.ndarray:
+        """``Pi_g``: the walls, (n, 2, 2)."""
+        return self.edges[self.labels]
+
+    def free_edges(self) -> np.ndarray:
+        """The free edges, (m, 2, 2)."""
+        return self.edges[~self.labels]
+
+    def free_curves(self) -> list[np.ndarray]:
+        """Maximal chains of consecutive free edges, each a (p, 2) polyline."""
+        out: list[np.ndarray] = []
+        for ring, lab in zip(self.rings, self.solid, strict=True):
+            out.extend(free_chains(ring, lab))
+        return out
+
+    def free_curve_lengths(self) -> np.ndarray:
+        return np.array([np.hypot(*np.diff(c, axis=0).T).sum() for c in self.free_curves()])
+
+    def longest_free_curve(self) -> float:
+        """Section 4.4: the layout is complete when this is below the threshold."""
+        lengths = self.free_curve_lengths()
+        return float(lengths.max(initial=0.0))
+
+    def free_curves_longer_than(self, threshold: float) -> list[np.ndarray]:
+        return [c for c in self.free_curves() if np.hypot(*np.diff(c, axis=0).T).sum() > threshold]
+
+    @property
+    def area(self) -> float:
+        return float(self.region.area)
+
+
+def free_chains(ring: np.ndarray, solid: np.ndarray) -> list[np.ndarray]:
+    """Split a closed ring into maximal runs of consecutive free edges (as open polylines)."""
+    n = len(ring)
+    if n == 0:
+        return []
+    free = ~np.asarray(solid, dtype=bool)
+    if free.all():
+        return [np.vstack((ring, ring[:1]))]
+    if not free.any():
+        return []
+    # rotate so that the ring starts right after a solid edge
+    first_solid = int(np.flatnonzero(~free)[0])
+    shift = first_solid + 1
+    r = np.roll(ring, -shift, axis=0)
+    f = np.roll(free, -shift)
+    out = []
+    i = 0
+    while i < n:
+        if not f[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and f[j]:
+            j += 1
+        idx = np.arange(i, j + 1) % n
+        out.append(r[idx])
+        i = j
+    return out
+
+
+def _rings_of(geom) -> list[np.ndarray]:
+    """Exterior (ccw) and hole (cw) rings of a polygonal geometry, not closed."""
+    geom = shapely.geometry.polygon.orient(geom, 1.0) if isinstance(geom, shapely.Polygon) else geom
+    polys = getattr(geom, "geoms", [geom])
+    out = []
+    for p in polys:
+        if p.is_empty:
+            continue
+        p = shapely.geometry.polygon.orient(p, 1.0)
+        out.append(np.asarray(p.exterior.coords)[:-1])
+        out.extend(np.asarray(h.coords)[:-1] for h in p.interiors)
+    return out
+
+
+def label_boundary(rings: Sequence[np.ndarray], solid_segments: np.ndarray, tol: float) -> list[np.ndarray]:
+    """Label every ring edge solid when it lies on one of ``solid_segments`` (within ``tol``), else free.
+
+    An edge lies on a solid segment when its midpoint and both endpoints are within ``tol`` of that
+    segment and it is parallel to it within ``tol`` over its length (vectorised with an STRtree).
+    """
+    labels = []
+    if len(solid_segments) == 0:
+        return [np.zeros(len(r), dtype=bool) for r in rings]
+    lines = shapely.linestrings(solid_segments)
+    tree = shapely.STRtree(lines)
+    for ring in rings:
+        a = ring
+        b = np.roll(ring, -1, axis=0)
+        mid = 0.5 * (a + b)
+        pts = shapely.points(mid)
+        lab = np.zeros(len(ring), dtype=bool)
+        q = tree.query(pts, predicate="dwithin", distance=tol)
+        if q.size:
+            e_idx, s_idx = q
+            seg = solid_segments[s_idx]
+            d_a = _point_segment_distance(a[e_idx], seg)
+            d_b = _point_segment_distance(b[e_idx], seg)
+            ok = (d_a <= tol) & (d_b <= tol)
+            lab[np.unique(e_idx[ok])] = True
+        labels.append(lab)
+    return labels
+
+
+def _point_segment_distance(p: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    a, b = seg[:, 0], seg[:, 1]
+    ab = b - a
+    t = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-24), 0.0, 1.0)
+    return np.hypot(*(p - (a + t[:, None] * ab)).T)
+
+
+def _fuse_collinear(ring: np.ndarray, solid: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """Fuse consecutive same-label edges that are collinear within ``tol`` (Section 5.4).
+
+    The ring is cut where the label changes; every run of same-label edges is simplified with
+    Douglas-Peucker (``shapely.simplify``, all runs at once), which keeps the run's end vertices, so labels
+    stay where they were and no vertex moves.
+    """
+    n = len(ring)
+    if n <= 3:
+        return ring, solid
+    change = np.flatnonzero(solid != np.roll(solid, 1))
+    if change.size == 0:  # one label all round: cut the ring in two runs
+        change = np.array([0, n // 2])
+    starts = change
+    ends = np.append(change[1:], change[0] + n)
+    runs = [ring[np.arange(s, e + 1) % n] for s, e in zip(starts, ends, strict=True)]
+    idx = np.concatenate([np.full(e - s + 1, k) for k, (s, e) in enumerate(zip(starts, ends, strict=True))])
+    simplified = shapely.simplify(shapely.linestrings(np.concatenate(runs), indices=idx), tol)
+    out_pts = []
+    out_lab = []
+    for s, line in zip(starts, simplified, strict=True):
+        c = shapely.get_coordinates(line)[:-1]
+        out_pts.append(c)
+        out_lab.append(np.full(len(c), bool(solid[s % n])))
+    new_ring = np.concatenate(out_pts)
+    new_lab = np.concatenate(out_lab)
+    if len(new_ring) < 3:
+        return ring, solid
+    return new_ring, new_lab
+
+
+def merge_local_models(
+    items: Sequence[tuple[np.ndarray, LocalSafeRegion]],
+    resolution: float = 0.01,
+    small_obstacles: Sequence[np.ndarray] = (),
+) -> GlobalMap:
+    """Rebuild ``M_g`` from local models at their poses (Section 5.4).
+
+    Args:
+        items: (pose, local model) pairs; pose = sensor pose (x, y, theta) in the map frame.
+        resolution: the sensor's resolution (m): label-matching tolerance and collinear-fusion tolerance.
+        small_obstacles: apex polylines of small obstacles, map frame (kept in their own layer).
+    """
+    polys = []
+    solid_segs = []
+    for pose, local in items:
+        if local.is_empty:
+            continue
+        ring = transform_points(pose, local.ring)
+        polys.append(shapely.Polygon(ring))
+        edges = np.stack((ring, np.roll(ring, -1, axis=0)), axis=1)
+        solid_segs.append(edges[local.solid])
+    if not polys:
+        return GlobalMap(shapely.Polygon(), (), (), tuple(small_obstacles))
+    polys = [p if p.is_valid else shapely.make_valid(p) for p in polys]
+    region = shapely.union_all(polys, grid_size=None)
+    region = _polygonal(region)
+    solid_all = np.concatenate(solid_segs) if solid_segs else np.zeros((0, 2, 2))
+    rings = _rings_of(region)
+    labels = label_boundary(rings, solid_all, tol=resolution)
+    fused = [_fuse_collinear(r, lab, resolution) for r, lab in zip(rings, labels, strict=True)]
+    rings_f = tuple(f[0] for f in fused)
+    labels_f = tuple(f[1] for f in fused)
+    region_f = _polygon_from_rings(rings_f)
+    return GlobalMap(region_f, rings_f, labels_f, tuple(small_obstacles))
+
+
+def _polygonal(geom):
+    """Keep only the polygonal part of a GEOS result."""
+    if isinstance(geom, shapely.Polygon | shapely.MultiPolygon):
+        return geom
+    parts = [g for g in getattr(geom, "geoms", []) if isinstance(g, shapely.Polygon | shapely.MultiPolygon)]
+    return shapely.union_all(parts) if parts else shapely.Polygon()
+
+
+def _polygon_from_rings(rings: Sequence[np.ndarray]):
+    """Rebuild a (Multi)Polygon from ccw exteriors and cw holes."""
+    ext = [r for r in rings if _signed_area(r) > 0]
+    holes = [r for r in rings if _signed_area(r) <= 0]
+    polys = []
+    for e in ext:
+        pe = shapely.Polygon(e)
+        mine = [
+            h for h in holes if pe.contains(shapely.Point(h[0])) or pe.covers(shapely.Polygon(h).centroid)
+        ]
+        polys.append(shapely.Polygon(e, mine))
+    if len(polys) == 1:
+        return polys[0]
+    return shapely.MultiPolygon(polys)
+
+
+def _signed_area(r: np.ndarray) -> float:
+    x, y = r[:, 0], r[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
