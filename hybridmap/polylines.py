@@ -26,7 +26,16 @@ import numpy as np
 
 from drivers.scan import Scan
 
-__all__ = ["Polyline", "cluster_beams", "extract_polylines", "fit_polyline", "point_polyline_distance"]
+MIN_SUPPORT = 4  # points a fitted piece needs to count as a seen wall (see fit_polyline)
+
+__all__ = [
+    "MIN_SUPPORT",
+    "Polyline",
+    "cluster_beams",
+    "extract_polylines",
+    "fit_polyline",
+    "point_polyline_distance",
+]
 
 
 @dataclass(frozen=True)
@@ -36,7 +45,8 @@ class Polyline:
     Attributes:
         vertices: (k, 2), ordered counter-clockwise as seen from the sensor (increasing beam angle).
             k == 1 for an isolated point.
-        supported: (k-1,) bool; False for a gap chord that spans one beam gap between two fitted pieces.
+        supported: (k-1,) bool; False for a gap chord across one beam gap between two fitted pieces, and
+            for a piece fitted to fewer than ``MIN_SUPPORT`` points.
         beams: (n,) beam indices of the cluster's points (consecutive).
         points: (n, 2) the cluster's points.
     """
@@ -199,13 +209,17 @@ def point_polyline_distance(points: np.ndarray, vertices: np.ndarray) -> np.ndar
     return np.sqrt(((p - proj) ** 2).sum(-1)).min(axis=1)
 
 
-def fit_polyline(points: np.ndarray, angles: np.ndarray, eps: float) -> tuple[np.ndarray, np.ndarray]:
+def fit_polyline(
+    points: np.ndarray, angles: np.ndarray, eps: float, min_support: int = MIN_SUPPORT
+) -> tuple[np.ndarray, np.ndarray]:
     """Fit one cluster (Section 5.1, step 2).
 
     Args:
         points: (n, 2) points ordered by beam angle.
         angles: (n,) their beam angles (rad), increasing.
         eps: the fitting tolerance (m).
+        min_support: a piece fitted to fewer points than this is marked unsupported (it may cut an unseen
+            corner between its few points).
 
     Returns:
         (vertices (k, 2), supported (k-1,) bool). Every point lies within ``eps`` of the polyline.
@@ -214,14 +228,14 @@ def fit_polyline(points: np.ndarray, angles: np.ndarray, eps: float) -> tuple[np
     if n == 1:
         return points.copy(), np.zeros(0, dtype=bool)
     verts = _merge(points, _split(points, eps), eps)
-    plain = points[verts], np.ones(len(verts) - 1, dtype=bool)
-    refined = _refine(points, angles, verts, eps)
+    plain = points[verts], np.diff(verts) + 1 >= min_support
+    refined = _refine(points, angles, verts, eps, min_support)
     if refined is None:
         return plain
     return refined
 
 
-def _refine(points: np.ndarray, angles: np.ndarray, verts: list[int], eps: float):
+def _refine(points: np.ndarray, angles: np.ndarray, verts: list[int], eps: float, min_support: int):
     """TLS refit of each piece and corner recovery; None when the result would break ``eps``."""
     pieces = [(verts[k], verts[k + 1]) for k in range(len(verts) - 1)]
     if len(pieces) == 1:
@@ -257,20 +271,25 @@ def _refine(points: np.ndarray, angles: np.ndarray, verts: list[int], eps: float
         end = _ray_line(angles[i1], nrm, c)
         if start is None or end is None:
             return None
+        # at grazing incidence the ray meets the line far from the point: keep the plain fit instead
+        if np.hypot(*(start - pts[0])) > eps or np.hypot(*(end - pts[-1])) > eps:
+            return None
         if k == 0:
             out_v.append(start)
         else:
             # join with the previous piece: at the corner if the two lines meet inside the beam gap,
             # otherwise by a gap chord (no data on it)
-            (_, p1), pn, pc = fitted[k - 1]
+            _, pn, pc = fitted[k - 1]
             corner = _line_intersection(pn, pc, nrm, c)
-            if corner is not None and _in_gap(corner, angles[p1], angles[i0]):
+            if corner is not None and _plausible_corner(
+                corner, points, fitted[k - 1][0], (i0, i1), angles, eps
+            ):
                 out_v[-1] = corner
             else:
                 out_v.append(start)
                 out_s.append(False)
         out_v.append(end)
-        out_s.append(True)
+        out_s.append(i1 - i0 + 1 >= min_support)
     vertices = np.array(out_v)
     supported = np.array(out_s, dtype=bool)
     if len(vertices) != len(supported) + 1:
@@ -283,6 +302,20 @@ def _refine(points: np.ndarray, angles: np.ndarray, verts: list[int], eps: float
         vertices = vertices[keep]
         supported = sup
     return vertices, supported
+
+
+def _plausible_corner(corner, points, left: tuple[int, int], right: tuple[int, int], angles, eps) -> bool:
+    """A corner between two fitted pieces is accepted when it lies inside the beam gap between them, both
+    pieces are long enough for their directions to be trusted, and it is near the two gap points (two
+    nearly parallel, noisy lines would otherwise meet far inside the wall)."""
+    (l0, l1), (r0, r1) = left, right
+    if not _in_gap(corner, angles[l1], angles[r0]):
+        return False
+    if min(np.hypot(*(points[l1] - points[l0])), np.hypot(*(points[r1] - points[r0]))) < 4 * eps:
+        return False
+    gap = np.hypot(*(points[r0] - points[l1]))
+    reach = 2 * gap + eps
+    return bool(np.hypot(*(corner - points[l1])) <= reach and np.hypot(*(corner - points[r0])) <= reach)
 
 
 def _in_gap(p: np.ndarray, lo: float, hi: float) -> bool:

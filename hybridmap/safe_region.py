@@ -169,6 +169,9 @@ def _envelope(P: dict[str, np.ndarray], sec_lo: np.ndarray, sec_hi: np.ndarray, 
     Returns (theta, ln_r, sector, solid_of_following_edge) as flat arrays ordered by sector then angle.
     """
     n_sec = len(sec_lo)
+    if n_sec == 0:
+        empty = np.zeros(0)
+        return empty, empty, np.zeros(0, dtype=int), np.zeros(0, dtype=bool)
     sec_of = P["sector"]
     order = np.argsort(sec_of, kind="stable")
     counts = np.bincount(sec_of, minlength=n_sec)
@@ -295,32 +298,55 @@ def local_safe_region(
         th_v = np.array([vertex_angle(v, a0) for v in verts])
         if len(verts) > 1:
             th_v = a0 + np.unwrap(th_v - a0)
-        # gap chords inside the polyline become small sectors
+        # runs of unsupported segments (gap chords, thinly supported pieces) become small sectors, capped
+        # by the extensions of the nearest supported segments on either side
+        sup = p.supported
+        nseg = len(sup)
         run_start = 0
-        for i, sup in enumerate(p.supported):
-            if sup:
+        i = 0
+        while i < nseg:
+            if sup[i]:
+                i += 1
                 continue
-            layout.append(("poly", k, run_start, i + 1))  # vertices run_start..i (inclusive)
-            u, w = verts[i], verts[i + 1]
-            lo, hi = th_v[i], th_v[i + 1]
+            j = i
+            while j < nseg and not sup[j]:
+                j += 1
+            # segments i..j-1 are unsupported: vertices i..j
+            layout.append(("poly", k, run_start, i + 1))
+            lo, hi = th_v[i], th_v[j]
             s = new_sector(lo, hi)
-            chord = _line_polar(u, w)
-            if chord is not None:
-                c, tn = chord
-                P.add(np.log(c), 0.0, 1.0, _near(tn, lo), lo, hi, s, _SOLID)
-            if i >= 1:
-                ext = _line_polar(verts[i - 1], u)
-                if ext is not None:
-                    P.add(np.log(ext[0]), 0.0, 1.0, _near(ext[1], lo), lo, hi, s, _FREE)
-            if i + 2 < len(verts):
-                ext = _line_polar(w, verts[i + 2])
-                if ext is not None:
-                    P.add(np.log(ext[0]), 0.0, 1.0, _near(ext[1], lo), lo, hi, s, _FREE)
-            if chord is None and not (i >= 1 or i + 2 < len(verts)):
-                P.add(np.log(min(np.hypot(*u), np.hypot(*w))), 0.0, 0.0, 0.0, lo, hi, s, _FREE)
+            for q in range(i, j):
+                chord = _line_polar(verts[q], verts[q + 1])
+                if chord is not None:
+                    P.add(
+                        np.log(chord[0]), 0.0, 1.0, _near(chord[1], th_v[q]), th_v[q], th_v[q + 1], s, _SOLID
+                    )
+                else:  # a chord along a ray: keep the nearer end
+                    r_near = min(np.hypot(*verts[q]), np.hypot(*verts[q + 1]))
+                    P.add(np.log(r_near), 0.0, 0.0, 0.0, th_v[q], th_v[q + 1], s, _SOLID)
+                # an unseen corner inside this gap lies on the extension of a neighbouring segment, and in
+                # the disc on the chord as diameter (Thales: a corner of inner angle >= 90 deg, Section 3.2's
+                # assumption), so the chord is also moved in by half its length
+                lo_q, hi_q = th_v[q], th_v[q + 1]
+                neighbours = [e0 for e0 in (q - 1, q + 1) if e0 >= 0 and e0 + 1 < len(verts)]
+                for e0 in neighbours:
+                    ext = _line_polar(verts[e0], verts[e0 + 1])
+                    if ext is not None:
+                        P.add(np.log(ext[0]), 0.0, 1.0, _near(ext[1], lo_q), lo_q, hi_q, s, _FREE)
+                if chord is not None:
+                    half = 0.5 * float(np.hypot(*(verts[q + 1] - verts[q])))
+                    c_in = max(chord[0] - half, 1e-6)
+                    P.add(np.log(c_in), 0.0, 1.0, _near(chord[1], lo_q), lo_q, hi_q, s, _FREE)
+            for e0, e1 in ((i - 1, i), (j, j + 1)):
+                if e0 >= 0 and e1 < len(verts):
+                    ext = _line_polar(verts[e0], verts[e1])
+                    if ext is not None:
+                        P.add(np.log(ext[0]), 0.0, 1.0, _near(ext[1], lo), lo, hi, s, _FREE)
             layout.append(("sec", s, 0, 0))
-            run_start = i + 1
-        layout.append(("poly", k, run_start, len(verts)))
+            run_start = j
+            i = j
+        if len(verts) > 1:  # an isolated point is not put on the ring (it would make a zero-width spike)
+            layout.append(("poly", k, run_start, len(verts)))
         p_angles = th_v
 
         # the free curve to the next polyline
@@ -363,46 +389,83 @@ def local_safe_region(
             lab.append(ls)
     ring = np.concatenate(pts)
     solid = np.concatenate(lab).astype(bool)
-    # drop repeated vertices (zero-length edges)
-    nxt_pt = np.roll(ring, -1, axis=0)
-    keep = np.hypot(*(nxt_pt - ring).T) > 1e-9
-    ring, solid = ring[keep], solid[keep]
+    ring, solid = _clean_ring(ring, solid)
     return LocalSafeRegion(ring, solid, tuple(polys))
 
 
+def _clean_ring(ring: np.ndarray, solid: np.ndarray, tol: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """Drop repeated vertices and zero-width spikes (a vertex where the boundary runs out along a ray and
+    straight back). Neither changes the enclosed area; both would make the polygon invalid."""
+    for _ in range(len(ring)):
+        nxt = np.roll(ring, -1, axis=0)
+        keep = np.hypot(*(nxt - ring).T) > tol
+        ring, solid = ring[keep], solid[keep]
+        if len(ring) < 3:
+            break
+        prv = np.roll(ring, 1, axis=0)
+        nxt = np.roll(ring, -1, axis=0)
+        d0 = ring - prv
+        d1 = nxt - ring
+        cross = d0[:, 0] * d1[:, 1] - d0[:, 1] * d1[:, 0]
+        dot = (d0 * d1).sum(axis=1)
+        n0 = np.hypot(*d0.T)
+        n1 = np.hypot(*d1.T)
+        spike = (np.abs(cross) <= 1e-9 * n0 * n1) & (dot < 0)
+        if not spike.any():
+            break
+        # remove one vertex of each run of spikes per pass; the joined edge is free
+        idx = np.flatnonzero(spike)
+        idx = idx[np.concatenate(([True], np.diff(idx) > 1))]
+        prev_idx = (idx - 1) % len(ring)
+        solid = solid.copy()
+        solid[prev_idx] = _FREE
+        keep = np.ones(len(ring), dtype=bool)
+        keep[idx] = False
+        ring, solid = ring[keep], solid[keep]
+    return ring, solid
+
+
 def _free_curve(P, s, b1, a2, verts, p_angles, nv, lam, tau, margin, d_beam, r_cap) -> None:
-    """Add the primitives of the free curve between two successive polylines (appendix, all cases)."""
-    # --- side of r1 (the polyline ending at b1): extension of its end segment, then spiral s1+
-    rho1 = float(np.hypot(*verts[-1]))
-    t1 = b1
-    base1 = np.log(max(rho1 - margin, 1e-6))
-    if len(verts) >= 2:
-        ext = _line_polar(verts[-2], verts[-1])
-        if ext is not None and ext[0] - margin > 1e-6:
-            c, tn = ext[0] - margin, _near(ext[1], b1)
-            t1 = min(b1 + d_beam, tn + tau, a2)
-            if t1 > b1:
-                P.add(np.log(c), 0.0, 1.0, tn, b1, t1, s)
-                base1 = np.log(c) - np.log(np.cos(t1 - tn))
-            else:
-                t1 = b1
-                base1 = np.log(max(c / max(np.cos(b1 - tn), 1e-9), 1e-6))
-    P.add(base1 - lam * t1, lam, 0.0, 0.0, t1, a2, s)
-    # --- side of r2 (the polyline starting at a2): extension of its first segment, then spiral s2-
-    rho2 = float(np.hypot(*nv[0]))
-    t2 = a2
-    base2 = np.log(max(rho2 - margin, 1e-6))
-    if len(nv) >= 2:
-        ext = _line_polar(nv[0], nv[1])
-        if ext is not None and ext[0] - margin > 1e-6:
-            c, tn = ext[0] - margin, _near(ext[1], a2)
-            t2 = max(a2 - d_beam, tn - tau, b1)
-            if t2 < a2:
-                P.add(np.log(c), 0.0, 1.0, tn, t2, a2, s)
-                base2 = np.log(c) - np.log(np.cos(t2 - tn))
-            else:
-                t2 = a2
-                base2 = np.log(max(c / max(np.cos(a2 - tn), 1e-9), 1e-6))
-    P.add(base2 + lam * t2, -lam, 0.0, 0.0, b1, t2, s)
-    # --- the range circle
+    """Add the primitives of the free curve between two successive polylines (appendix, all cases):
+    the continuation of ``r1`` counter-clockwise from ``b1``, that of ``r2`` clockwise from ``a2``, and the
+    range circle; their lower envelope is the free curve."""
+    q1 = verts[-2] if len(verts) >= 2 else None
+    q2 = nv[1] if len(nv) >= 2 else None
+    _end_continuation(P, s, verts[-1], q1, b1, +1, b1, a2, lam, tau, margin, d_beam)
+    _end_continuation(P, s, nv[0], q2, a2, -1, b1, a2, lam, tau, margin, d_beam)
     P.add(np.log(r_cap), 0.0, 0.0, 0.0, b1, a2, s)
+
+
+def _end_continuation(P, s, p, q, th_e, d, lo, hi, lam, tau, margin, d_beam) -> None:
+    """Worst-case continuation of a polyline past its end point ``p`` (at angle ``th_e``), going in
+    direction ``d`` (+1 counter-clockwise, -1 clockwise) over the sector [lo, hi].
+
+    Across the first beam gap the surface may still continue unseen: along the extension of the end
+    segment ``q -> p`` when that segment is long enough to trust its direction (and only while its
+    incidence stays within tau), otherwise along the spiral that shrinks at the steepest rate a visible
+    surface allows. From the end of that gap on, the boundary grows along the spiral ``r0 exp(lambda
+    |theta - theta0|)`` (the {v} case of the appendix). Bases are pulled in by ``margin`` (eps + noise).
+    """
+    width = hi - lo
+    gap = min(d_beam, width)
+    base = np.log(max(float(np.hypot(*p)) - margin, 1e-6))
+    t = th_e + d * gap
+    ext = None
+    if q is not None and np.hypot(*(p - q)) >= 4 * margin:
+        ext = _line_polar(q, p)
+        if ext is not None and ext[0] - margin <= 1e-6:
+            ext = None
+    if ext is not None:
+        c, tn = ext[0] - margin, _near(ext[1], th_e)
+        reach = min(gap, max(0.0, d * (tn + d * tau - th_e)))
+        t = th_e + d * reach
+        if reach > 0:
+            P.add(np.log(c), 0.0, 1.0, tn, min(th_e, t), max(th_e, t), s)
+        base_t = np.log(c) - np.log(max(np.cos(t - tn), 1e-9))
+    else:
+        P.add(base + lam * d * th_e, -lam * d, 0.0, 0.0, min(th_e, t), max(th_e, t), s)
+        base_t = base - lam * gap
+    if d > 0:
+        P.add(base_t - lam * t, lam, 0.0, 0.0, t, hi, s)
+    else:
+        P.add(base_t + lam * t, -lam, 0.0, 0.0, lo, t, s)

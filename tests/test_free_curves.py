@@ -29,6 +29,15 @@ def _region(scan: Scan, tau_deg: float, noise: float = 0.0):
     return local_safe_region(scan, pls, sensor, EPS, noise), sensor
 
 
+def _continuation(rho: float, dist: float, lam: float, margin: float = EPS, gap: float = INC) -> float:
+    """The worst-case continuation of an isolated end point (see ``_end_continuation``): within the first
+    beam gap the steepest visible approach (a shrinking spiral), then the {v} spiral growing from there."""
+    base = rho - margin
+    if dist <= gap:
+        return base * np.exp(-lam * dist)
+    return base * np.exp(lam * (dist - 2 * gap))
+
+
 def _radius_at(region, theta: float) -> float:
     """Largest distance from the sensor reached by the region along the ray at theta."""
     ray = shapely.LineString([(0, 0), (20 * np.cos(theta), 20 * np.sin(theta))])
@@ -53,11 +62,9 @@ def test_case_vv_c_two_spirals_meet_in_the_middle():
     i1, i2, rho = 0, 40, 1.0  # beta = 20 degrees
     region, _ = _region(_scan({i1: rho, i2: rho}, r_max=10.0), tau)
     beta = (i2 - i1) * INC
-    base = rho - EPS
-    expected = base * np.exp(lam * beta / 2)
-    assert _radius_at(region, beta / 2) == pytest.approx(expected, rel=1e-3)
+    assert _radius_at(region, beta / 2) == pytest.approx(_continuation(rho, beta / 2, lam), rel=1e-3)
     # a quarter of the way, the lower envelope is s1+
-    assert _radius_at(region, beta / 4) == pytest.approx(base * np.exp(lam * beta / 4), rel=1e-3)
+    assert _radius_at(region, beta / 4) == pytest.approx(_continuation(rho, beta / 4, lam), rel=1e-3)
 
 
 def test_case_vv_a_radial_segment_then_spiral():
@@ -69,10 +76,9 @@ def test_case_vv_a_radial_segment_then_spiral():
     rho1, rho2 = 3.0, 1.0
     assert rho2 * np.exp(lam * beta) < rho1
     region, _ = _region(_scan({0: rho1, i2: rho2}, r_max=10.0), tau)
-    base2 = rho2 - EPS
     for frac in (0.0 + 1e-6, 0.5, 0.9):
         th = frac * beta
-        assert _radius_at(region, th) == pytest.approx(base2 * np.exp(lam * (beta - th)), rel=1e-3)
+        assert _radius_at(region, th) == pytest.approx(_continuation(rho2, beta - th, lam), rel=1e-3)
 
 
 def test_case_ve_spiral_then_range_arc():
@@ -83,11 +89,11 @@ def test_case_ve_spiral_then_range_arc():
     region, _ = _region(_scan({0: 1.0, 1: 1.0, 2: 1.0, 300: 1.0, 301: 1.0}, r_max=r_max), tau)
     # far from both ends the region reaches r_max exactly
     assert _radius_at(region, np.deg2rad(75)) == pytest.approx(r_max, rel=1e-3)
-    # just after the first cluster (beyond the one-beam extension), the boundary is the spiral s1+
-    th = 2 * INC + INC + np.deg2rad(5)
+    # just after the first cluster (too short to extend), the boundary is the spiral s1+
+    th = 2 * INC + np.deg2rad(5)
     r = _radius_at(region, th)
     assert r < r_max
-    assert r == pytest.approx((1.0 - EPS) * np.exp(lam * (th - 3 * INC)), rel=0.02)
+    assert r == pytest.approx(_continuation(1.0, th - 2 * INC, lam), rel=0.01)
 
 
 def test_case_vo_spiral_then_segment_along_l2():
@@ -105,10 +111,10 @@ def test_case_vo_spiral_then_segment_along_l2():
     assert on_l2.sum() >= 2
     assert ring_r[on_l2].max() == pytest.approx(3.0, abs=EPS)
     assert ring_r[on_l2].min() < 2.0
-    # between the clusters (past the near cluster's one-beam extension) the boundary is s1+
+    # between the clusters the boundary is s1+ from the near end
     b1 = 4 * INC
     th = b1 + INC + 0.5 * (a2 - b1 - 2 * INC)
-    assert _radius_at(region, th) == pytest.approx((1.0 - EPS) * np.exp(lam * (th - b1 - INC)), rel=0.02)
+    assert _radius_at(region, th) == pytest.approx(_continuation(1.0, th - b1, lam), rel=0.01)
 
 
 def test_occlusion_gap_is_capped_by_the_occluder_extension():

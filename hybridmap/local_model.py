@@ -1,0 +1,67 @@
+"""The local model ``m_l(q) = <Pi_l(q), s_l(q)>`` of one sensing operation (Section 4.1).
+
+Steps executed at each sensing position (Section 5): polyline generation (5.1), safe region computation
+(5.2) and detection of small obstacles (5.5). Everything is in the sensor frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drivers.scan import Scan
+from nbv.sensor import SensorModel
+
+from .polylines import Polyline, extract_polylines
+from .safe_region import LocalSafeRegion, local_safe_region
+from .small_obstacles import detect_small_obstacles, without_small_obstacles
+
+__all__ = ["LocalModel", "LocalModelParams", "build_local_model"]
+
+
+@dataclass(frozen=True)
+class LocalModelParams:
+    eps: float = 0.02  # polyline tolerance (m)
+    noise_bound: float = 0.03  # bound on the range noise (m)
+    small_obstacle_size: float = 0.3  # m
+    small_obstacle_jump: float = 0.25  # m
+
+
+@dataclass(frozen=True)
+class LocalModel:
+    """Polylines, safe region and small-obstacle apexes of one scan (sensor frame)."""
+
+    scan: Scan
+    polylines: tuple[Polyline, ...]
+    region: LocalSafeRegion
+    small: tuple[Polyline, ...]
+
+    def wall_segments(self) -> np.ndarray:
+        """Supported polyline segments that are not small obstacles: what ALIGN matches (5.3)."""
+        small_ids = {id(p) for p in self.small}
+        segs = [
+            p.segments[p.supported] for p in self.polylines if id(p) not in small_ids and len(p.vertices) > 1
+        ]
+        return np.concatenate(segs) if segs else np.zeros((0, 2, 2))
+
+    def wall_points(self) -> np.ndarray:
+        """Scan points on walls (not on small obstacles), for ICP refinement."""
+        small_ids = {id(p) for p in self.small}
+        pts = [p.points for p in self.polylines if id(p) not in small_ids]
+        return np.concatenate(pts) if pts else np.zeros((0, 2))
+
+    def apexes(self) -> list[np.ndarray]:
+        return [p.vertices for p in self.small]
+
+
+def build_local_model(scan: Scan, sensor: SensorModel, params: LocalModelParams) -> LocalModel:
+    """Sections 5.1, 5.2 and 5.5 for one scan."""
+    polylines = extract_polylines(scan, params.eps, params.noise_bound, sensor.tau)
+    region = local_safe_region(scan, polylines, sensor, params.eps, params.noise_bound)
+    small_idx = detect_small_obstacles(
+        scan, polylines, params.small_obstacle_size, params.small_obstacle_jump
+    )
+    small = tuple(polylines[i] for i in small_idx)
+    region = without_small_obstacles(region, small)
+    return LocalModel(scan, tuple(polylines), region, small)
