@@ -122,6 +122,13 @@ def cluster_beams(scan: Scan, noise_bound: float, tau: float) -> list[np.ndarray
     return clusters
 
 
+def _segment_distance(pts: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance from points to the segment a-b (not the infinite line: the eps guarantee is for segments)."""
+    ab = b - a
+    t = np.clip(((pts - a) @ ab) / max(float(ab @ ab), 1e-24), 0.0, 1.0)
+    return np.hypot(*(pts - (a + t[:, None] * ab)).T)
+
+
 def _split(points: np.ndarray, eps: float) -> list[int]:
     """Iterative end-point fit: indices of the vertices (data points) of a polyline within ``eps``."""
     n = len(points)
@@ -133,14 +140,7 @@ def _split(points: np.ndarray, eps: float) -> list[int]:
         i, j = stack.pop()
         if j - i < 2:
             continue
-        a, b = points[i], points[j]
-        ab = b - a
-        L = np.hypot(*ab)
-        seg = points[i + 1 : j]
-        if L < 1e-12:
-            dist = np.hypot(*(seg - a).T)
-        else:
-            dist = np.abs(ab[0] * (seg[:, 1] - a[1]) - ab[1] * (seg[:, 0] - a[0])) / L
+        dist = _segment_distance(points[i + 1 : j], points[i], points[j])
         k = int(np.argmax(dist))
         if dist[k] > eps:
             m = i + 1 + k
@@ -159,11 +159,7 @@ def _merge(points: np.ndarray, verts: list[int], eps: float) -> list[int]:
         k = 1
         while k < len(verts) - 1:
             i, j = verts[k - 1], verts[k + 1]
-            a, b = points[i], points[j]
-            ab = b - a
-            L = np.hypot(*ab)
-            seg = points[i + 1 : j]
-            dist = np.abs(ab[0] * (seg[:, 1] - a[1]) - ab[1] * (seg[:, 0] - a[0])) / max(L, 1e-12)
+            dist = _segment_distance(points[i + 1 : j], points[i], points[j])
             if dist.max(initial=0.0) <= eps:
                 del verts[k]
                 changed = True

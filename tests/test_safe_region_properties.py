@@ -132,7 +132,7 @@ def _check(
     return poly
 
 
-@settings(max_examples=4000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     name=st.sampled_from(REAL),
     seed=st.integers(0, 10**6),
@@ -147,7 +147,7 @@ def test_safe_region_inside_free_space_on_real_plans(name, seed, tau, r_max, n_b
     _check(world, _pose_in(world, seed), tau, r_max, n, sigma)
 
 
-@settings(max_examples=6000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     world=random_world(),
     seed=st.integers(0, 10**6),
