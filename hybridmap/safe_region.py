@@ -163,6 +163,16 @@ def _log_eval(P: dict[str, np.ndarray], idx: np.ndarray, theta: np.ndarray) -> n
     return np.where(inside & ~bad & (idx >= 0), val, np.inf)
 
 
+def _eval_gathered(g: dict[str, np.ndarray], theta: np.ndarray) -> np.ndarray:
+    """``_log_eval`` for parameters already gathered per evaluation point."""
+    inside = (theta >= g["lo"] - 1e-12) & (theta <= g["hi"] + 1e-12) & g["ok"]
+    cosv = np.cos(theta - g["tn"])
+    line = g["L"] > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        val = g["A"] + g["k"] * theta - np.where(line, np.log(np.where(line, cosv, 1.0)), 0.0)
+    return np.where(inside & ~(line & (cosv <= 1e-12)), val, np.inf)
+
+
 def _envelope(P: dict[str, np.ndarray], sec_lo: np.ndarray, sec_hi: np.ndarray, step: float):
     """Lower envelope of the primitives of every sector, polygonised from the inside.
 
@@ -203,14 +213,18 @@ def _envelope(P: dict[str, np.ndarray], sec_lo: np.ndarray, sec_hi: np.ndarray, 
         change = np.flatnonzero(same_sec & (act[:-1] != act[1:]) & (th[1:] - th[:-1] > 1e-12))
         if change.size == 0:
             break
-        # bisection on ln r_i - ln r_j between the two samples (the left piece is lower on the left)
+        # bisection on ln r_i - ln r_j between the two samples (the left piece is lower on the left);
+        # 26 halvings of a gap of at most a few degrees locate the crossing to ~1e-9 rad
         i_p, j_p = act[change], act[change + 1]
         a, b = th[change].copy(), th[change + 1].copy()
-        for _ in range(45):
+        both = np.concatenate((i_p, j_p))
+        params = {n: P[n][both] for n in ("A", "k", "L", "tn", "lo", "hi")}
+        params["ok"] = both >= 0
+        m_cnt = len(change)
+        for _ in range(26):
             m = 0.5 * (a + b)
-            fi = _log_eval(P, i_p, m)
-            fj = _log_eval(P, j_p, m)
-            left = fi <= fj
+            f = _eval_gathered(params, np.concatenate((m, m)))
+            left = f[:m_cnt] <= f[m_cnt:]
             a = np.where(left, m, a)
             b = np.where(left, b, m)
         new = np.concatenate((a, b))
