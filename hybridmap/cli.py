@@ -1,0 +1,145 @@
+"""``hybridmap``: the command line.
+
+    hybridmap run CONFIG.toml [--out DIR] [--set section.key=value ...] [--quiet]
+
+Bad input (a malformed config, world or log) ends with a one-line error naming the file and the key or
+line, and a non-zero exit status; an output folder that was started gets a ``report.json`` saying the run
+failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import traceback
+from pathlib import Path
+
+__all__ = ["main"]
+
+log = logging.getLogger("hybridmap")
+
+EXIT_INPUT = 2  # bad config, world or log
+EXIT_FAILED = 1  # the run itself failed
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="hybridmap", description="Autonomous exploration and hybrid mapping.")
+    sub = ap.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="explore a simulated world (or replay a log) and write the maps")
+    run.add_argument("config", type=Path, help="a TOML configuration (see configs/)")
+    run.add_argument("--out", type=Path, default=None, help="output folder (default: out/<config name>)")
+    run.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a config value (TOML syntax for the value); repeatable",
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress bar and no log lines")
+    return ap
+
+
+def _input_errors() -> tuple[type[BaseException], ...]:
+    from drivers.scan import ScanError
+    from drivers.world import WorldError
+
+    from .config import ConfigError
+
+    return (ConfigError, WorldError, ScanError, FileNotFoundError)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .config import load_config
+
+    try:
+        cfg = load_config(args.config, args.overrides)
+    except _input_errors() as e:
+        print(f"hybridmap: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    out = args.out or Path("out") / args.config.stem
+    quiet = args.quiet or not cfg.run.progress
+    logging.basicConfig(level=logging.WARNING if quiet else logging.INFO, format="%(message)s")
+    from .run_outputs import write_failure
+
+    try:
+        result = _run(cfg, out, quiet)
+    except _input_errors() as e:
+        print(f"hybridmap: error: {e}", file=sys.stderr)
+        write_failure(out, str(e), cfg.as_dict())
+        return EXIT_INPUT
+    except Exception as e:  # the run itself broke: say so in the folder, keep the traceback for a bug report
+        write_failure(out, f"{type(e).__name__}: {e}", cfg.as_dict())
+        traceback.print_exc()
+        print(
+            f"hybridmap: run failed: {type(e).__name__}: {e} (report in {out / 'report.json'})",
+            file=sys.stderr,
+        )
+        return EXIT_FAILED
+    r = result.report
+    if not quiet:
+        print(
+            f"{r['termination']}; {r['sensing_operations']} sensing operations, "
+            f"path {r['path_length_m']:.1f} m, "
+            f"coverage {100 * r.get('coverage', 0):.1f} %; maps in {out}"
+        )
+    return 0
+
+
+def _run(cfg, out: Path, quiet: bool):
+    from .explore import explore
+    from .run_outputs import SnapshotWriter, write_run
+
+    if cfg.run.mode != "explore":
+        from .config import ConfigError
+
+        raise ConfigError(
+            f"{cfg.source}: [run] mode = '{cfg.run.mode}' is not available yet (only 'explore')"
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    snap = None
+    if cfg.run.snapshots:
+        from .explore import load_config_world
+
+        snap = SnapshotWriter(out, load_config_world(cfg))
+    bar = None
+    if not quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.run.max_views, unit="view", desc="exploring", file=sys.stderr)
+
+    def on_step(step, mapper):
+        if snap is not None:
+            snap(step, mapper)
+        if bar is not None:
+            bar.update(mapper.n - bar.n)
+            bar.set_postfix_str(f"free curve {mapper.global_map().longest_free_curve():.1f} m")
+        elif not quiet:
+            log.info(
+                "view %d: pose (%.2f, %.2f), safe area %.1f m2",
+                step.index,
+                *step.pose[:2],
+                mapper.global_map().area,
+            )
+
+    try:
+        result = explore(cfg, on_step)
+    finally:
+        if bar is not None:
+            bar.close()
+    write_run(result, out, cfg.output.datum, cfg.as_dict())
+    if snap is not None:
+        snap.write_gif(out / "run.gif")
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "run":
+        return cmd_run(args)
+    return EXIT_INPUT
+
+
+if __name__ == "__main__":
+    sys.exit(main())

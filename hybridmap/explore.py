@@ -1,0 +1,338 @@
+"""The NEXT-BEST-VIEW exploration loop of Section 4.5, on a simulated robot.
+
+    repeat:
+        sense at q_k, build the local model, ALIGN, pose graph, merge      (steps 1-2; ``Mapper.add``)
+        stop when no free curve is longer than the threshold               (Section 4.4)
+        generate candidates, check overlap and reachability, score g(q)    (steps 3-4; ``nbv``)
+        move along the collision-free path to q_{k+1}
+
+It also stops on the limit of sensing operations, on the time budget and when the planner has nothing
+left (no reachable candidate with enough overlap: e.g. a robot that starts in a closed room). Goals the
+robot fails to reach are blacklisted for the rest of the run.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+
+import nbv
+from drivers.laser import LaserModel
+from drivers.odometry import OdometryModel
+from drivers.robot import SimulatedRobot
+from drivers.se2 import compose, inverse, transform_points
+from drivers.world import World, bundled_world, bundled_world_names, load_world
+
+from .config import Config, ConfigError
+from .global_map import GlobalMap
+from .local_model import LocalModelParams
+from .map_layers import MapLayers
+from .mapper import Mapper, MapperSettings
+from .occupancy import OccupancyParams
+
+__all__ = ["ExplorationResult", "ExplorationStep", "explore", "load_config_world", "snapshot_of"]
+
+
+@dataclass
+class ExplorationStep:
+    """What happened at one sensing operation (for snapshots and the report)."""
+
+    index: int
+    pose: np.ndarray  # estimated sensor pose (map frame)
+    true_pose: np.ndarray
+    goal: np.ndarray | None = None
+    path: np.ndarray | None = None
+    stop_reason: str | None = None
+
+
+@dataclass
+class ExplorationResult:
+    """The outcome of a run: the model, the trajectory and the report."""
+
+    model: GlobalMap
+    layers: MapLayers
+    world: World
+    timestamps: np.ndarray  # (k,)
+    trajectory: np.ndarray  # (k, 3) estimated sensor poses at the sensing operations
+    ground_truth: np.ndarray  # (k, 3)
+    report: dict
+    steps: list[ExplorationStep] = field(default_factory=list)
+    mapper: Mapper | None = None
+
+
+def load_config_world(cfg: Config) -> World:
+    """The world named by ``[world] path``: a bundled world's name or a file (relative to the config)."""
+    name = cfg.world.path
+    if name in bundled_world_names():
+        return bundled_world(name)
+    p = cfg.resolve(name)
+    if not p.exists():
+        raise ConfigError(
+            f"{cfg.source}: [world] path: no such file '{p}' and no bundled world of that name "
+            f"(bundled: {', '.join(bundled_world_names())})"
+        )
+    return load_world(p)
+
+
+def _start_pose(cfg: Config, world: World) -> np.ndarray:
+    s = cfg.world.start
+    if s == "auto":
+        return world.auto_start_pose(cfg.run.seed, min_clearance=max(0.5, 2 * cfg.robot.radius))
+    pose = np.array([s[0], s[1], np.deg2rad(s[2])], dtype=float)
+    if not bool(world.contains(pose[:2])) or float(world.clearance(pose[:2])[0]) < cfg.robot.radius:
+        raise ConfigError(
+            f"{cfg.source}: [world] start: {s} is not a free pose for a robot of radius {cfg.robot.radius}"
+        )
+    return pose
+
+
+def snapshot_of(model: GlobalMap, small_clearance: float = 0.05) -> nbv.MapSnapshot:
+    """The planner's view of the map: the safe region, solid and free edges; small obstacles (5.5) are cut
+    out as holes with solid boundaries so that no path runs through a chair leg."""
+    region, solid, free = model.region, model.solid_edges(), model.free_edges()
+    if model.small_obstacles:
+        blobs = shapely.union_all(
+            [shapely.MultiPoint(a).buffer(small_clearance, 8) for a in model.small_obstacles]
+        )
+        cut = region.difference(blobs)
+        if not cut.is_empty and cut.is_valid:
+            region = cut
+            solid_extra = _ring_edges(cut, exclude=np.concatenate((solid, free)) if len(free) else solid)
+            solid = np.concatenate((solid, solid_extra)) if len(solid_extra) else solid
+    return nbv.MapSnapshot(region, solid, free, tol=2e-3)
+
+
+def _ring_edges(geom, exclude: np.ndarray, tol: float = 2e-3) -> np.ndarray:
+    """Edges of geom's boundary that lie on none of the ``exclude`` edges."""
+    parts = getattr(geom, "geoms", [geom])
+    edges = []
+    for p in parts:
+        for ring in [p.exterior, *p.interiors]:
+            c = np.asarray(ring.coords)
+            edges.append(np.stack((c[:-1], c[1:]), axis=1))
+    e = np.concatenate(edges)
+    if len(exclude) == 0:
+        return e
+    tree = shapely.STRtree(shapely.linestrings(exclude))
+    mids = shapely.points(0.5 * (e[:, 0] + e[:, 1]))
+    hit = tree.query(mids, predicate="dwithin", distance=tol)
+    on = np.zeros(len(e), dtype=bool)
+    on[hit[0]] = True
+    return e[~on]
+
+
+def _planner_config(cfg: Config) -> nbv.PlannerConfig:
+    p = cfg.planner
+    return nbv.PlannerConfig(
+        sigma=p.sigma,
+        rho=p.rho,
+        lam=p.lam,
+        min_overlap=p.min_overlap,
+        free_edge_threshold=p.free_edge_threshold,
+        n_rays=p.n_rays,
+        max_candidates=p.max_candidates,
+        seed=cfg.run.seed,
+    )
+
+
+def build_mapper(cfg: Config, laser: LaserModel) -> Mapper:
+    noise = laser.noise_bound()
+    local = LocalModelParams(
+        eps=max(cfg.mapping.eps, 2 * noise),
+        noise_bound=noise,
+        small_obstacle_size=cfg.mapping.small_obstacle_size,
+        small_obstacle_jump=cfg.mapping.small_obstacle_jump,
+    )
+    settings = MapperSettings(
+        align=cfg.slam.align,
+        pose_graph=cfg.slam.pose_graph,
+        loop_closures=cfg.slam.loop_closures and cfg.slam.pose_graph,
+        loop_search_radius=cfg.slam.loop_search_radius,
+        loop_exclude_recent=cfg.slam.loop_exclude_recent,
+        resolution=cfg.mapping.resolution,
+    )
+    odo = cfg.odometry
+    return Mapper(
+        laser.sensor_model(),
+        local,
+        settings,
+        OdometryModel(odo.alpha1, odo.alpha2, odo.alpha3, odo.alpha4),
+        OccupancyParams(resolution=cfg.occupancy.resolution, l_free=-0.7),
+    )
+
+
+def explore(
+    cfg: Config, on_step: Callable[[ExplorationStep, Mapper], None] | None = None
+) -> ExplorationResult:
+    """Run the exploration of Section 4.5 in the configured simulated world."""
+    t_start = time.perf_counter()
+    world = load_config_world(cfg)
+    start = _start_pose(cfg, world)
+    s = cfg.sensor
+    laser = LaserModel(
+        r_max=s.r_max,
+        tau=np.deg2rad(s.tau_deg),
+        fov=np.deg2rad(s.fov_deg),
+        n_beams=s.n_beams,
+        range_sigma=s.range_sigma,
+    )
+    odo = cfg.odometry
+    robot = SimulatedRobot(
+        world,
+        start,
+        radius=cfg.robot.radius,
+        odometry_model=OdometryModel(odo.alpha1, odo.alpha2, odo.alpha3, odo.alpha4),
+        laser=laser,
+        seed=cfg.run.seed,
+        sensing="quarters" if s.quarters else "full",
+    )
+    mapper = build_mapper(cfg, laser)
+    planner = nbv.make_planner(cfg.planner.strategy, _planner_config(cfg))
+    blacklist = nbv.Blacklist(radius=max(0.3, cfg.robot.radius))
+    sensor = laser.sensor_model()
+
+    steps: list[ExplorationStep] = []
+    stamps, est, truth = [], [], []
+    reason = "limit on sensing operations"
+    path_true = [robot.true_pose[:2].copy()]
+    travelled = 0.0
+    t_plan = 0.0
+    collisions = 0
+    while mapper.n < cfg.run.max_views:
+        for reading in robot.sense():
+            first = start if mapper.n == 0 else None
+            mapper.add(reading.scan, reading.odom_pose, reading.true_pose, first_pose=first)
+            stamps.append(reading.scan.timestamp)
+            est.append(mapper.poses[-1])
+            truth.append(reading.true_pose)
+        # earlier estimates may have moved (pose graph): keep the trajectory current
+        est = list(mapper.poses)
+        model = mapper.global_map()
+        pose_est = mapper.poses[-1]
+        step = ExplorationStep(mapper.n - 1, pose_est, truth[-1])
+        steps.append(step)
+        if model.region.is_empty:
+            reason = "empty safe region (nothing seen)"
+            step.stop_reason = reason
+            _notify(on_step, step, mapper)
+            break
+        if model.longest_free_curve() <= cfg.planner.free_edge_threshold:
+            reason = "complete: no free curve longer than the threshold"
+            step.stop_reason = reason
+            _notify(on_step, step, mapper)
+            break
+        if time.perf_counter() - t_start > cfg.run.time_budget_s:
+            reason = "time budget"
+            step.stop_reason = reason
+            _notify(on_step, step, mapper)
+            break
+        t0 = time.perf_counter()
+        try:
+            snap = snapshot_of(model)
+            result = planner.plan(snap, pose_est, sensor, cfg.robot.radius, blacklist=blacklist)
+        except ValueError as e:
+            reason = f"planner refused the map: {e}"
+            step.stop_reason = reason
+            _notify(on_step, step, mapper)
+            break
+        t_plan += time.perf_counter() - t0
+        if result.stopped:
+            reason = str(result.stop_reason)
+            step.stop_reason = reason
+            _notify(on_step, step, mapper)
+            break
+        step.goal, step.path = np.asarray(result.goal), np.asarray(result.path)
+        _notify(on_step, step, mapper)
+        # the path is in the map frame; the robot follows waypoints in its odometry frame
+        odom_from_map = compose(robot.odom_pose, inverse(robot_pose_in_map(mapper, robot)))
+        motion = robot.move_along(transform_points(odom_from_map, result.path[1:]))
+        travelled += motion.distance
+        path_true.append(robot.true_pose[:2].copy())
+        if motion.collided or motion.waypoints_reached < len(result.path) - 1:
+            collisions += int(motion.collided)
+            blacklist.add(result.goal)
+
+    est = mapper.poses
+    model = mapper.global_map()
+    mapper.timings.seconds["plan"] += t_plan
+    occ = mapper.occupancy()
+    layers = MapLayers(
+        safe_region=model.region,
+        walls=model.solid_edges(),
+        frontiers=model.free_edges(),
+        small_obstacles=list(model.small_obstacles),
+        path=est[:, :2],
+        views=est,
+        occupancy=occ,
+    )
+    truth_arr = np.asarray(truth)
+    report = _report(cfg, world, start, model, mapper, est, truth_arr, travelled, reason, collisions)
+    report["timings_s"]["total"] = time.perf_counter() - t_start
+    return ExplorationResult(model, layers, world, np.asarray(stamps), est, truth_arr, report, steps, mapper)
+
+
+def robot_pose_in_map(mapper: Mapper, robot: SimulatedRobot) -> np.ndarray:
+    """The robot's current odometry pose carried into the map frame through the last keyframe."""
+    kf = mapper.keyframes[-1]
+    return compose(mapper.poses[-1], compose(inverse(kf.odom_pose), robot.odom_pose))
+
+
+def _notify(cb, step, mapper) -> None:
+    if cb is not None:
+        cb(step, mapper)
+
+
+def reachable_free_space(world: World, start_xy) -> shapely.Polygon:
+    """The component of the true free space that contains the start."""
+    pt = shapely.Point(start_xy)
+    for comp in world.components:
+        if comp.covers(pt):
+            return comp
+    return world.free
+
+
+def trajectory_error(est: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+    """Absolute trajectory error (no re-alignment: the map frame is the world frame in simulation)."""
+    d = np.hypot(*(est[:, :2] - truth[:, :2]).T)
+    dth = np.abs((est[:, 2] - truth[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+    return {
+        "ate_rmse_m": float(np.sqrt(np.mean(d**2))) if len(d) else 0.0,
+        "ate_max_m": float(d.max(initial=0.0)),
+        "final_error_m": float(d[-1]) if len(d) else 0.0,
+        "rot_rmse_deg": float(np.degrees(np.sqrt(np.mean(dth**2)))) if len(d) else 0.0,
+    }
+
+
+def _report(cfg, world, start, model, mapper, est, truth, travelled, reason, collisions) -> dict:
+    reach = reachable_free_space(world, start[:2])
+    region = model.region
+    covered = region.intersection(reach).area if not region.is_empty else 0.0
+    outside = region.difference(world.free).area if not region.is_empty else 0.0
+    counts = mapper.graph.factor_counts() if mapper.graph is not None else {}
+    return {
+        "status": "ok",
+        "world": world.name,
+        "world_source": world.source,
+        "seed": cfg.run.seed,
+        "strategy": cfg.planner.strategy,
+        "pose_graph": cfg.slam.pose_graph,
+        "sensing_operations": mapper.n,
+        "path_length_m": float(travelled),
+        "termination": reason,
+        "loop_closures": len(mapper.loop_closures),
+        "factor_counts": counts,
+        "alignments_failed": int(sum(not k.align_ok for k in mapper.keyframes)),
+        "coverage": float(covered / reach.area) if reach.area > 0 else 0.0,
+        "safe_area_m2": float(region.area),
+        "reachable_free_area_m2": float(reach.area),
+        "outside_free_space_m2": float(outside),
+        "outside_free_space_fraction": float(outside / region.area) if region.area > 0 else 0.0,
+        "longest_free_curve_m": model.longest_free_curve(),
+        "small_obstacles": len(model.small_obstacles),
+        "trajectory_error": trajectory_error(est, truth),
+        "timings_s": dict(mapper.timings.seconds),
+    }

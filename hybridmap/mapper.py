@@ -1,0 +1,238 @@
+"""The mapping front end: sense, local model, ALIGN, pose graph, merge (Sections 4.1, 4.5 steps 1-2, 5).
+
+``Mapper.add`` takes one scan with the odometry pose of the sensor and
+
+1. builds the local model ``m_l(q_k)`` (polylines, safe region, small obstacles; Section 5.1-5.2, 5.5);
+2. predicts its pose from the previous estimate and the odometry increment (the paper's pre-alignment);
+3. aligns it against the solid edges of the global model near that prediction (ALIGN, Section 5.3);
+4. records the result: in the paper's scheme (``pose_graph = False``) the aligned pose is final and never
+   revised; with the pose graph every odometry increment and every alignment is a GTSAM factor, loop
+   closures are searched and verified, and all poses are re-estimated (``slam.pose_graph``);
+5. rebuilds the global model ``M_g`` from all local models at the current poses (Section 5.4), so the map
+   follows every revision of the poses.
+
+Poses are sensor poses in the map frame (the world frame in simulation, where the first pose is given).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+
+from drivers.odometry import OdometryModel
+from drivers.scan import Scan
+from drivers.se2 import between, compose, transform_points
+from nbv.sensor import SensorModel
+
+from .global_map import GlobalMap, merge_local_models
+from .local_model import LocalModel, LocalModelParams, build_local_model
+from .occupancy import OccupancyGrid, OccupancyParams, build_occupancy
+from .small_obstacles import fuse_small_obstacles
+
+__all__ = ["Keyframe", "Mapper", "MapperSettings"]
+
+
+@dataclass(frozen=True)
+class MapperSettings:
+    """What the mapper does besides building local models (see ``hybridmap.config.SlamConfig``)."""
+
+    align: bool = True
+    pose_graph: bool = True
+    loop_closures: bool = True
+    loop_search_radius: float = 3.0
+    loop_exclude_recent: int = 5
+    resolution: float = 0.01  # merge tolerance (Section 5.4)
+    min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
+
+
+@dataclass
+class Keyframe:
+    """One sensing operation: its scan, local model and poses."""
+
+    index: int
+    scan: Scan
+    local: LocalModel
+    odom_pose: np.ndarray
+    true_pose: np.ndarray | None = None
+    align_ok: bool = False
+    align_reason: str = ""
+
+
+@dataclass
+class _Timings:
+    seconds: dict[str, float] = field(default_factory=lambda: defaultdict(float))
+
+    @contextmanager
+    def stage(self, name: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.perf_counter() - t0
+
+
+class Mapper:
+    """Builds the hybrid map from a stream of (scan, odometry pose)."""
+
+    def __init__(
+        self,
+        sensor: SensorModel,
+        local_params: LocalModelParams,
+        settings: MapperSettings = MapperSettings(),
+        odometry: OdometryModel | None = None,
+        occupancy: OccupancyParams | None = None,
+    ) -> None:
+        self.sensor = sensor
+        self.local_params = local_params
+        self.settings = settings
+        self.odometry = odometry or OdometryModel()
+        self.occupancy_params = occupancy or OccupancyParams()
+        self.keyframes: list[Keyframe] = []
+        self._poses = np.zeros((0, 3))
+        self._map: GlobalMap | None = None
+        self._occ: OccupancyGrid | None = None
+        self.timings = _Timings()
+        self.loop_closures: list[tuple[int, int]] = []
+        self.graph = None
+        if settings.pose_graph:
+            from slam.pose_graph import PoseGraph  # the only place GTSAM enters hybridmap
+
+            self.graph = PoseGraph()
+
+    # ------------------------------------------------------------------ state
+    @property
+    def poses(self) -> np.ndarray:
+        """(n, 3) current estimates of the keyframes' sensor poses (map frame)."""
+        return self._poses.copy()
+
+    @property
+    def n(self) -> int:
+        return len(self.keyframes)
+
+    def global_map(self) -> GlobalMap:
+        if self._map is None:
+            with self.timings.stage("merge"):
+                self._map = self._merge()
+        return self._map
+
+    def occupancy(self) -> OccupancyGrid:
+        if self._occ is None:
+            with self.timings.stage("occupancy"):
+                self._occ = build_occupancy(
+                    [k.scan for k in self.keyframes], self._poses, self.occupancy_params
+                )
+        return self._occ
+
+    # ------------------------------------------------------------------ the step
+    def add(self, scan: Scan, odom_pose, true_pose=None, first_pose=None) -> Keyframe:
+        """Integrate one sensing operation (Section 4.5, steps 1-2)."""
+        odom_pose = np.asarray(odom_pose, dtype=float)
+        with self.timings.stage("local_model"):
+            local = build_local_model(scan, self.sensor, self.local_params)
+        kf = Keyframe(
+            len(self.keyframes), scan, local, odom_pose, None if true_pose is None else np.asarray(true_pose)
+        )
+        if not self.keyframes:
+            pose = odom_pose if first_pose is None else np.asarray(first_pose, dtype=float)
+            kf.align_ok = True
+            self.keyframes.append(kf)
+            self._poses = pose[None, :].copy()
+            if self.graph is not None:
+                self.graph.add_node(pose)
+                self.graph.update()
+            self._invalidate()
+            return kf
+
+        prev = self.keyframes[-1]
+        delta = between(prev.odom_pose, odom_pose)
+        delta_cov = self.odometry.covariance(delta)
+        prior = compose(self._poses[-1], delta)
+        pose, cov = prior, delta_cov
+        if self.settings.align:
+            with self.timings.stage("align"):
+                res = self._align(local, prior, delta_cov)
+            kf.align_ok, kf.align_reason = bool(res.ok), res.reason
+            if res.ok:
+                pose, cov = res.pose, res.covariance
+        self.keyframes.append(kf)
+        if self.graph is None:
+            self._poses = np.vstack((self._poses, pose))
+        else:
+            with self.timings.stage("graph"):
+                j = self.graph.add_node(pose)
+                self.graph.add_odometry(j - 1, j, delta, delta_cov)
+                if kf.align_ok:
+                    # ALIGN places node j against the map, which the previous node anchors
+                    self.graph.add_alignment(j - 1, j, between(self._poses[-1], pose), cov)
+                self._poses = np.vstack((self._poses, pose))
+                self._poses = self.graph.update()
+            if self.settings.loop_closures:
+                with self.timings.stage("loop_closure"):
+                    self._close_loops(j)
+        self._invalidate()
+        return kf
+
+    # ------------------------------------------------------------------ helpers
+    def _invalidate(self) -> None:
+        self._map = None
+        self._occ = None
+
+    def _merge(self) -> GlobalMap:
+        items = [(p, k.local.region) for p, k in zip(self._poses, self.keyframes, strict=True)]
+        apexes = [
+            transform_points(p, a)
+            for p, k in zip(self._poses, self.keyframes, strict=True)
+            for a in k.local.apexes()
+        ]
+        return merge_local_models(items, self.settings.resolution, fuse_small_obstacles(apexes))
+
+    def _map_segments_near(self, xy, radius: float, exclude_from: int | None = None) -> np.ndarray:
+        """Solid edges of the global model within ``radius`` of ``xy`` (what ALIGN matches against)."""
+        solid = self.global_map().solid_edges()
+        if len(solid) == 0:
+            return solid
+        lines = shapely.linestrings(solid)
+        near = shapely.dwithin(lines, shapely.Point(xy), radius)
+        return solid[near]
+
+    def _align(self, local: LocalModel, prior, prior_cov, map_segments=None):
+        from slam.align import AlignParams, align
+
+        segs = local.wall_segments()
+        if map_segments is None:
+            map_segments = self._map_segments_near(prior[:2], self.sensor.r_max + 1.0)
+        params = AlignParams(min_overlap=self.settings.min_align_length)
+        return align(segs, map_segments, prior, prior_cov, local.wall_points(), params)
+
+    def _close_loops(self, j: int) -> None:
+        """Search earlier keyframes near node j, align j against their neighbourhood, add robust factors."""
+        from slam.loop_closure import loop_closure_candidates
+
+        s = self.settings
+        if j <= s.loop_exclude_recent:
+            return
+        cands = loop_closure_candidates(
+            self._poses,
+            j,
+            self.graph.relative_position_covariance,
+            s.loop_search_radius,
+            s.loop_exclude_recent,
+        )
+        for cand in cands[:1]:
+            i = cand.node
+            lo, hi = max(0, i - 2), min(j - s.loop_exclude_recent, i + 3)
+            items = [(self._poses[m], self.keyframes[m].local.region) for m in range(lo, hi)]
+            local_map = merge_local_models(items, s.resolution)
+            segs = local_map.solid_edges()
+            res = self._align(self.keyframes[j].local, self._poses[j], np.diag([0.3, 0.3, 0.1]) ** 2, segs)
+            if not res.ok or res.matched_length < 2 * s.min_align_length or res.degenerate:
+                continue
+            delta = between(self._poses[i], res.pose)
+            self.graph.add_loop_closure(i, j, delta, res.covariance)
+            self._poses = self.graph.update()
+            self.loop_closures.append((i, j))
