@@ -21,6 +21,8 @@ from drivers.se2 import transform_points
 
 from .safe_region import LocalSafeRegion
 
+GRID = 1e-6  # m: precision grid of the union (far below the sensor's resolution)
+
 __all__ = ["GlobalMap", "free_chains", "label_boundary", "merge_local_models"]
 
 
@@ -216,15 +218,23 @@ def merge_local_models(
     if not polys:
         return GlobalMap(shapely.Polygon(), (), (), tuple(small_obstacles))
     polys = [p if p.is_valid else shapely.make_valid(p) for p in polys]
-    region = shapely.union_all(polys, grid_size=None)
+    # snap-rounded overlay (OverlayNG): robust where many local boundaries nearly coincide
+    region = shapely.union_all(polys, grid_size=GRID)
     region = _polygonal(region)
     solid_all = np.concatenate(solid_segs) if solid_segs else np.zeros((0, 2, 2))
     rings = _rings_of(region)
     labels = label_boundary(rings, solid_all, tol=resolution)
-    fused = [_fuse_collinear(r, lab, resolution) for r, lab in zip(rings, labels, strict=True)]
+    fused = []
+    for r, lab in zip(rings, labels, strict=True):
+        fr, fl = _fuse_collinear(r, lab, resolution)
+        # fusing runs independently can make a ring touch itself at a spike: keep such a ring as it was
+        fused.append((fr, fl) if shapely.LinearRing(fr).is_simple else (r, lab))
     rings_f = tuple(f[0] for f in fused)
     labels_f = tuple(f[1] for f in fused)
     region_f = _polygon_from_rings(rings_f)
+    if not region_f.is_valid:  # fused rings crossing one another: fall back to the exact union
+        rings_f, labels_f = tuple(rings), tuple(labels)
+        region_f = _polygon_from_rings(rings_f)
     return GlobalMap(region_f, rings_f, labels_f, tuple(small_obstacles))
 
 

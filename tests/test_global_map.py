@@ -1,0 +1,116 @@
+"""Merging (Section 5.4): the global safe region is the union of local ones, labels survive, collinear
+edges are fused, the model is rebuilt from (pose, local model) pairs; small obstacles (5.5)."""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+import shapely.affinity
+
+from drivers.laser import LaserModel
+from drivers.se2 import compose, transform_points
+from drivers.world import World, bundled_world
+from hybridmap.global_map import free_chains, merge_local_models
+from hybridmap.local_model import LocalModelParams, build_local_model
+
+LASER = LaserModel(r_max=5.5, tau=np.deg2rad(85), n_beams=720, range_sigma=0.0)
+PARAMS = LocalModelParams(eps=0.02, noise_bound=0.0)
+
+
+def _locals(world: World, poses):
+    rng = np.random.default_rng(0)
+    return [
+        (np.asarray(p), build_local_model(LASER.scan(world, p, rng), LASER.sensor_model(), PARAMS))
+        for p in poses
+    ]
+
+
+def _room() -> World:
+    free = shapely.box(0, 0, 8, 5).difference(shapely.box(3, 1.5, 4, 2.5))
+    return World.from_geometry("room", free)
+
+
+def test_union_is_the_union_of_local_regions_and_labels_survive():
+    world = _room()
+    items = _locals(world, [(1.5, 2.0, 0.3), (5.0, 1.0, 0.0), (6.5, 4.0, 1.0), (2.0, 4.5, 0.0)])
+    g = merge_local_models([(p, lm.region) for p, lm in items], resolution=0.01)
+    union = shapely.union_all([lm.region.transformed(p).polygon for p, lm in items], grid_size=1e-6)
+    assert abs(g.region.area - union.area) < 1e-3 * union.area
+    assert shapely.symmetric_difference(g.region, union, grid_size=1e-6).area < 1e-3 * union.area
+    # every solid edge of the global model lies on a wall of the true world
+    walls = shapely.MultiLineString(list(world.walls))
+    mids = shapely.points(0.5 * (g.solid_edges()[:, 0] + g.solid_edges()[:, 1]))
+    assert (shapely.distance(mids, walls) < PARAMS.eps + 1e-6).all()
+    # four views see almost the whole room: most of the boundary is wall
+    solid_len = np.hypot(*np.diff(g.solid_edges(), axis=1)[:, 0].T).sum()
+    assert solid_len > 0.95 * world.free.boundary.length
+    # every free edge of the union lies on a free edge of some local model
+    free_local = np.concatenate([lm.region.transformed(p).free_edges() for p, lm in items])
+    tree = shapely.STRtree(shapely.linestrings(free_local))
+    fm = shapely.points(0.5 * (g.free_edges()[:, 0] + g.free_edges()[:, 1]))
+    assert (shapely.distance(fm, shapely.MultiLineString(list(free_local))) < 0.011).all()
+    del tree
+
+
+def test_collinear_edges_are_fused():
+    world = _room()
+    items = _locals(world, [(1.5, 2.0, 0.3), (5.0, 1.0, 0.0), (6.5, 4.0, 1.0), (2.0, 4.5, 0.0)])
+    g = merge_local_models([(p, lm.region) for p, lm in items], resolution=0.01)
+    # the room's 8 straight walls end up as few long solid edges, not hundreds of beam-sized pieces
+    long = np.hypot(*np.diff(g.solid_edges(), axis=1)[:, 0].T) > 0.5
+    assert long.sum() <= 16
+    assert len(g.solid_edges()) < 60
+
+
+def test_rebuilt_from_revised_poses_follows_them():
+    world = _room()
+    items = _locals(world, [(1.5, 2.0, 0.3), (5.0, 1.0, 0.0)])
+    g0 = merge_local_models([(p, lm.region) for p, lm in items])
+    shift = np.array([0.5, -0.2, 0.1])
+    g1 = merge_local_models([(compose(shift, p), lm.region) for p, lm in items])
+    moved = shapely.affinity.affine_transform(
+        g0.region, [np.cos(0.1), -np.sin(0.1), np.sin(0.1), np.cos(0.1), 0.5, -0.2]
+    )
+    assert shapely.symmetric_difference(g1.region, moved, grid_size=1e-6).area < 1e-6 * g1.region.area + 1e-5
+    assert len(g1.solid_edges()) == len(g0.solid_edges())
+    assert np.allclose(
+        transform_points(shift, g0.solid_edges()), g1.solid_edges(), atol=3e-6
+    )  # the union snaps to a 1e-6 m grid
+
+
+def test_termination_measures_free_curves_not_polygon_edges():
+    ring = np.array([[0, 0], [4, 0], [4, 1], [3, 1.1], [2, 1.2], [1, 1.1], [0, 1.0]], float)
+    solid = np.array([True, True, False, False, False, False, True])
+    chains = free_chains(ring, solid)
+    assert len(chains) == 1
+    length = np.hypot(*np.diff(chains[0], axis=0).T).sum()
+    assert np.isclose(length, np.hypot(1, 0.1) * 2 + np.hypot(1, 0.1) * 2)
+
+
+def test_small_obstacles_are_kept_apart_from_the_layout():
+    world = bundled_world("office_small_obstacles")
+    legs = [shapely.Polygon(h) for h in world.free.interiors if shapely.Polygon(h).area < 0.01]
+    centres = np.array([p.centroid.coords[0] for p in legs])
+    pose = np.array([3.0, 4.2, 0.0])
+    rng = np.random.default_rng(1)
+    laser = LaserModel(r_max=5.5, tau=np.deg2rad(85), n_beams=720, range_sigma=0.005)
+    params = LocalModelParams(eps=0.03, noise_bound=laser.noise_bound())
+    lm = build_local_model(laser.scan(world, pose, rng), laser.sensor_model(), params)
+    apexes = [transform_points(pose, a) for a in lm.apexes()]
+    assert len(apexes) >= 3
+    # every apex is on a small obstacle (a chair leg or tripod leg), none on a wall
+    for a in apexes:
+        d = np.hypot(*(centres - a.mean(axis=0)).T).min()
+        assert d < 0.05, f"apex at {a.mean(axis=0)} is {d:.2f} m from the nearest leg"
+    # the apex edges are not walls of the layout
+    g = merge_local_models([(pose, lm.region)], small_obstacles=apexes)
+    walls = g.solid_edges()
+    if len(walls):
+        mids = 0.5 * (walls[:, 0] + walls[:, 1])
+        dist = np.hypot(*(mids[:, None, :] - centres[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+        assert (dist > 0.05).all()
+    assert len(g.small_obstacles) == len(apexes)
+    # and the local region still keeps the legs out (safety)
+    region = lm.region.transformed(pose).polygon
+    for leg in legs:
+        assert not region.contains(leg.centroid)
