@@ -54,10 +54,13 @@ class RobotConfig:
 
 @dataclass
 class OdometryConfig:
-    alpha1: float = 0.02  # rot noise from rot (rad^2/rad^2)
-    alpha2: float = 0.005  # rot noise from trans (rad^2/m^2)
-    alpha3: float = 0.02  # trans noise from trans (m^2/m^2)
-    alpha4: float = 0.005  # trans noise from rot (m^2/rad^2)
+    """Thrun et al.'s odometry noise (drivers.odometry); defaults: 5 % of each turn, 0.01 rad per metre,
+    2 % of the distance and 1 cm per radian, all one standard deviation."""
+
+    alpha1: float = 0.0025  # rad^2 of rotation noise per rad^2 turned
+    alpha2: float = 0.0001  # rad^2 per m^2 driven
+    alpha3: float = 0.0004  # m^2 of translation noise per m^2 driven
+    alpha4: float = 0.0001  # m^2 per rad^2 turned
 
 
 @dataclass

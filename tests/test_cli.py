@@ -1,0 +1,111 @@
+"""The command line's bad-input paths: each gets one clear line naming the file and key, a non-zero exit
+status, and no half-written output folder without a report saying it failed."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hybridmap.cli import main
+from hybridmap.config import ConfigError, load_config, parse_override
+
+
+def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("[sensor]\nr_maxx = 5\n", "[sensor] unknown key 'r_maxx'"),
+        ("[sensor]\nr_max = 'far'\n", "[sensor] r_max: expected a number"),
+        ("[sensors]\nr_max = 5\n", "unknown section [sensors]"),
+        ("[sensor]\nr_max = -1\n", "[sensor] r_max: must be > 0"),
+        ("[sensor]\ntau_deg = 95\n", "[sensor] tau_deg: must be in (0, 90)"),
+        ("[planner]\nstrategy = 'random'\n", "[planner] strategy: must be one of"),
+        ("[world]\nstart = [1, 2]\n", "[world] start: expected [x, y, heading_deg]"),
+        ("[run]\nmax_views = 2.5\n", "[run] max_views: expected an integer"),
+        ("[sensor\nr_max = 5\n", "not valid TOML"),
+    ],
+)
+def test_bad_config_is_one_clear_line(tmp_path, capsys, text, needle):
+    cfg = _write(tmp_path, text)
+    code = main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1, err
+    assert needle in err[0]
+    assert str(cfg) in err[0]
+
+
+def test_missing_config_file(tmp_path, capsys):
+    code = main(["run", str(tmp_path / "nope.toml"), "--quiet"])
+    assert code == 2
+    assert "config file not found" in capsys.readouterr().err
+
+
+def test_missing_world_file_names_key_and_file(tmp_path, capsys):
+    cfg = _write(tmp_path, "[world]\npath = 'no_such_world.json'\n")
+    out = tmp_path / "out"
+    code = main(["run", str(cfg), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert "[world] path" in err and "no_such_world.json" in err
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] == "failed"
+    assert "no_such_world.json" in report["error"]
+
+
+def test_malformed_world_file(tmp_path, capsys):
+    (tmp_path / "bad.json").write_text('{"verts": [[0, 0], [1, 0]]', encoding="utf-8")
+    cfg = _write(tmp_path, "[world]\npath = 'bad.json'\n")
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.json" in err[0]
+    assert json.loads((out / "report.json").read_text())["status"] == "failed"
+
+
+def test_bad_override_names_the_override(tmp_path, capsys):
+    cfg = _write(tmp_path, "")
+    code = main(["run", str(cfg), "--set", "sensor.tau_deg=steep", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "--set sensor.tau_deg=steep" in err and "expected a number" in err
+
+
+def test_overrides_parse_toml_values():
+    assert parse_override("sensor.r_max=2.75") == ("sensor", "r_max", 2.75)
+    assert parse_override("slam.pose_graph=false") == ("slam", "pose_graph", False)
+    assert parse_override("world.path=house") == ("world", "path", "house")
+    assert parse_override("world.start=[1.0, 2.0, 90]") == ("world", "start", [1.0, 2.0, 90])
+    with pytest.raises(ConfigError):
+        parse_override("r_max=3")
+    cfg = load_config(None, ["sensor.r_max=2.75", "slam.pose_graph=false"])
+    assert cfg.sensor.r_max == 2.75 and cfg.slam.pose_graph is False
+
+
+def test_all_bundled_configs_load():
+    root = Path(__file__).resolve().parents[1] / "configs"
+    names = sorted(p.name for p in root.glob("*.toml"))
+    assert {
+        "default.toml",
+        "fig13.toml",
+        "fig14.toml",
+        "small_obstacles.toml",
+        "glass_door.toml",
+        "fig18_loop.toml",
+    } <= set(names)
+    for p in root.glob("*.toml"):
+        load_config(p)
+
+
+def test_console_script_is_installed():
+    r = subprocess.run([sys.executable, "-m", "hybridmap.cli", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "run" in r.stdout
