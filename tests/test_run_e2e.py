@@ -1,0 +1,81 @@
+"""End to end: ``hybridmap run`` explores bundled worlds, reaches the coverage goal without leaving the
+free space, writes every file of the run contract, and is reproducible from its seed."""
+
+from __future__ import annotations
+
+import json
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import shape
+
+from hybridmap.cli import main
+from hybridmap.export import read_ros_map
+from hybridmap.tum import read_tum
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONTRACT = ["map.geojson", "map.svg", "occupancy.pgm", "occupancy.yaml", "map.png", "trajectory.tum",
+            "ground_truth.tum", "report.json"]
+
+
+def _run(out: Path, config: str, *overrides: str) -> dict:
+    args = ["run", str(CONFIGS / config), "--out", str(out), "--quiet"]
+    for o in overrides:
+        args += ["--set", o]
+    assert main(args) == 0
+    return json.loads((out / "report.json").read_text())
+
+
+def _check_contract(out: Path, report: dict) -> None:
+    for name in CONTRACT:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    gj = json.loads((out / "map.geojson").read_text())
+    roles = {f["properties"]["role"] for f in gj["features"]}
+    assert {"safe_region", "wall", "view"} <= roles
+    region = shapely.union_all([shape(f["geometry"]) for f in gj["features"] if f["properties"]["role"] == "safe_region"])
+    assert region.area == pytest.approx(report["safe_area_m2"], rel=1e-3)
+    svg = ET.parse(out / "map.svg").getroot()
+    assert svg.tag.endswith("svg")
+    grid = read_ros_map(out / "occupancy.yaml")
+    assert (grid.data == 100).any() and (grid.data == 0).any()
+    t_est, est = read_tum(out / "trajectory.tum")
+    t_gt, gt = read_tum(out / "ground_truth.tum")
+    assert len(est) == len(gt) == report["sensing_operations"]
+    assert np.array_equal(t_est, t_gt)
+    err = np.hypot(*(est[:, :2] - gt[:, :2]).T)
+    assert np.sqrt(np.mean(err**2)) == pytest.approx(report["trajectory_error"]["ate_rmse_m"], abs=1e-5)
+    assert (out / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("config", "overrides"),
+    [
+        ("default.toml", ()),
+        ("small_obstacles.toml", ()),
+        ("fig18_loop.toml", ("run.max_views=120",)),
+    ],
+)
+def test_exploration_covers_the_world_safely(tmp_path, config, overrides):
+    report = _run(tmp_path / "run", config, *overrides)
+    assert report["status"] == "ok"
+    assert report["termination"].startswith("complete"), report["termination"]
+    assert report["coverage"] >= 0.95, report["coverage"]
+    assert report["outside_free_space_fraction"] < 0.005, report["outside_free_space_fraction"]
+    _check_contract(tmp_path / "run", report)
+
+
+def test_same_seed_same_run(tmp_path):
+    a = _run(tmp_path / "a", "default.toml", "run.max_views=6")
+    b = _run(tmp_path / "b", "default.toml", "run.max_views=6")
+    assert (tmp_path / "a" / "trajectory.tum").read_text() == (tmp_path / "b" / "trajectory.tum").read_text()
+    assert a["path_length_m"] == b["path_length_m"] and a["safe_area_m2"] == b["safe_area_m2"]
+
+
+def test_snapshots_and_gif(tmp_path):
+    _run(tmp_path / "s", "default.toml", "run.max_views=3", "run.snapshots=true")
+    frames = sorted((tmp_path / "s" / "snapshots").glob("*.png"))
+    assert len(frames) >= 1
+    assert (tmp_path / "s" / "run.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
