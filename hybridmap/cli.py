@@ -91,11 +91,11 @@ def _run(cfg, out: Path, quiet: bool):
     from .explore import explore
     from .run_outputs import SnapshotWriter, write_run
 
-    if cfg.run.mode != "explore":
+    if cfg.run.mode not in ("explore", "route"):
         from .config import ConfigError
 
         raise ConfigError(
-            f"{cfg.source}: [run] mode = '{cfg.run.mode}' is not available yet (only 'explore')"
+            f"{cfg.source}: [run] mode = '{cfg.run.mode}' is not available yet (only 'explore' and 'route')"
         )
     out.mkdir(parents=True, exist_ok=True)
     snap = None

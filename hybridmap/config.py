@@ -23,7 +23,9 @@ class ConfigError(ValueError):
 
 @dataclass
 class RunConfig:
-    mode: str = "explore"  # "explore": a simulated world; "log": replay a recorded log; "tcp": a live link
+    mode: str = (
+        "explore"  # "explore": NBV in a simulated world; "route": drive [route] waypoints; "log"; "tcp"
+    )
     seed: int = 1
     max_views: int = 80  # limit on sensing operations
     time_budget_s: float = 900.0
@@ -109,6 +111,14 @@ class LogConfig:
 
 
 @dataclass
+class RouteConfig:
+    """A scripted drive through the simulated world (``[run] mode = "route"``), e.g. the Figure 18 loop."""
+
+    waypoints: list[list[float]] = field(default_factory=list)  # [[x, y], ...] in the world frame
+    sense_every: float = 1.0  # m between sensing operations along the route
+
+
+@dataclass
 class Config:
     run: RunConfig = field(default_factory=RunConfig)
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -121,6 +131,7 @@ class Config:
     occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     log: LogConfig = field(default_factory=LogConfig)
+    route: RouteConfig = field(default_factory=RouteConfig)
     base_dir: Path = field(default_factory=Path.cwd)  # where relative paths are resolved
     source: str = "<defaults>"
 
@@ -137,7 +148,7 @@ class Config:
 
 
 _CHOICES = {
-    ("run", "mode"): ("explore", "log", "tcp"),
+    ("run", "mode"): ("explore", "route", "log", "tcp"),
     ("planner", "strategy"): ("nbv", "nbv_no_overlap", "nearest_frontier"),
 }
 _POSITIVE = {
@@ -231,6 +242,10 @@ def _validate(cfg: Config) -> None:
     d = cfg.output.datum
     if d is not None and (len(d) != 3 or not -90 <= d[0] <= 90 or not -180 <= d[1] <= 180):
         raise ConfigError(f"{src}: [output] datum: expected [latitude, longitude, heading_deg], got {d}")
+    if cfg.run.mode == "route" and len(cfg.route.waypoints) < 2:
+        raise ConfigError(f"{src}: [route] waypoints: at least two [x, y] points needed for mode 'route'")
+    if any(len(w) != 2 for w in cfg.route.waypoints):
+        raise ConfigError(f"{src}: [route] waypoints: every waypoint is [x, y]")
     if cfg.run.mode == "log" and not cfg.log.path:
         raise ConfigError(f"{src}: [log] path: required when [run] mode = 'log'")
 

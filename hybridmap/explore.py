@@ -83,7 +83,7 @@ def _start_pose(cfg: Config, world: World) -> np.ndarray:
     if s == "auto":
         return world.auto_start_pose(cfg.run.seed, min_clearance=max(0.5, 2 * cfg.robot.radius))
     pose = np.array([s[0], s[1], np.deg2rad(s[2])], dtype=float)
-    if not bool(world.contains(pose[:2])) or float(world.clearance(pose[:2])[0]) < cfg.robot.radius:
+    if not bool(world.contains(pose[:2])) or float(np.min(world.clearance(pose[:2]))) < cfg.robot.radius:
         raise ConfigError(
             f"{cfg.source}: [world] start: {s} is not a free pose for a robot of radius {cfg.robot.radius}"
         )
@@ -165,114 +165,173 @@ def build_mapper(cfg: Config, laser: LaserModel) -> Mapper:
     )
 
 
+class _Session:
+    """The state shared by the NBV exploration and the scripted route: world, robot, mapper, records."""
+
+    def __init__(self, cfg: Config, on_step) -> None:
+        self.t_start = time.perf_counter()
+        self.cfg = cfg
+        self.on_step = on_step
+        self.world = load_config_world(cfg)
+        self.start = _start_pose(cfg, self.world)
+        s = cfg.sensor
+        self.laser = LaserModel(
+            r_max=s.r_max,
+            tau=np.deg2rad(s.tau_deg),
+            fov=np.deg2rad(s.fov_deg),
+            n_beams=s.n_beams,
+            range_sigma=s.range_sigma,
+        )
+        odo = cfg.odometry
+        self.robot = SimulatedRobot(
+            self.world,
+            self.start,
+            radius=cfg.robot.radius,
+            odometry_model=OdometryModel(odo.alpha1, odo.alpha2, odo.alpha3, odo.alpha4),
+            laser=self.laser,
+            seed=cfg.run.seed,
+            sensing="quarters" if s.quarters else "full",
+        )
+        self.mapper = build_mapper(cfg, self.laser)
+        self.steps: list[ExplorationStep] = []
+        self.stamps: list[float] = []
+        self.truth: list[np.ndarray] = []
+        self.travelled = 0.0
+        self.collisions = 0
+        self.reason = "limit on sensing operations"
+
+    def sense(self) -> ExplorationStep:
+        """Sensing operation(s) at the current position, integrated into the map (4.5 steps 1-2)."""
+        for reading in self.robot.sense():
+            first = self.start if self.mapper.n == 0 else None
+            self.mapper.add(reading.scan, reading.odom_pose, reading.true_pose, first_pose=first)
+            self.stamps.append(reading.scan.timestamp)
+            self.truth.append(reading.true_pose)
+        step = ExplorationStep(self.mapper.n - 1, self.mapper.poses[-1], self.truth[-1])
+        self.steps.append(step)
+        return step
+
+    def stop(self, step: ExplorationStep, reason: str) -> None:
+        self.reason = step.stop_reason = reason
+        _notify(self.on_step, step, self.mapper)
+
+    def over_budget(self) -> bool:
+        return time.perf_counter() - self.t_start > self.cfg.run.time_budget_s
+
+    def move(self, path_map: np.ndarray):
+        """Follow a path given in the map frame: the robot steers by odometry, so the waypoints are carried
+        into its odometry frame through the current pose estimate."""
+        odom_from_map = compose(self.robot.odom_pose, inverse(robot_pose_in_map(self.mapper, self.robot)))
+        motion = self.robot.move_along(transform_points(odom_from_map, path_map))
+        self.travelled += motion.distance
+        self.collisions += int(motion.collided)
+        return motion
+
+    def result(self) -> ExplorationResult:
+        mapper = self.mapper
+        est = mapper.poses
+        model = mapper.global_map()
+        occ = mapper.occupancy()
+        layers = MapLayers(
+            safe_region=model.region,
+            walls=model.solid_edges(),
+            frontiers=model.free_edges(),
+            small_obstacles=list(model.small_obstacles),
+            path=est[:, :2],
+            views=est,
+            occupancy=occ,
+        )
+        truth = np.asarray(self.truth)
+        report = _report(
+            self.cfg,
+            self.world,
+            self.start,
+            model,
+            mapper,
+            est,
+            truth,
+            self.travelled,
+            self.reason,
+            self.collisions,
+        )
+        report["timings_s"]["total"] = time.perf_counter() - self.t_start
+        return ExplorationResult(
+            model, layers, self.world, np.asarray(self.stamps), est, truth, report, self.steps, mapper
+        )
+
+
 def explore(
     cfg: Config, on_step: Callable[[ExplorationStep, Mapper], None] | None = None
 ) -> ExplorationResult:
-    """Run the exploration of Section 4.5 in the configured simulated world."""
-    t_start = time.perf_counter()
-    world = load_config_world(cfg)
-    start = _start_pose(cfg, world)
-    s = cfg.sensor
-    laser = LaserModel(
-        r_max=s.r_max,
-        tau=np.deg2rad(s.tau_deg),
-        fov=np.deg2rad(s.fov_deg),
-        n_beams=s.n_beams,
-        range_sigma=s.range_sigma,
-    )
-    odo = cfg.odometry
-    robot = SimulatedRobot(
-        world,
-        start,
-        radius=cfg.robot.radius,
-        odometry_model=OdometryModel(odo.alpha1, odo.alpha2, odo.alpha3, odo.alpha4),
-        laser=laser,
-        seed=cfg.run.seed,
-        sensing="quarters" if s.quarters else "full",
-    )
-    mapper = build_mapper(cfg, laser)
+    """Run the exploration of Section 4.5 in the configured simulated world (or the scripted route of
+    ``[route]`` when ``[run] mode = "route"``)."""
+    if cfg.run.mode == "route":
+        return drive_route(cfg, on_step)
+    run = _Session(cfg, on_step)
+    mapper = run.mapper
     planner = nbv.make_planner(cfg.planner.strategy, _planner_config(cfg))
     blacklist = nbv.Blacklist(radius=max(0.3, cfg.robot.radius))
-    sensor = laser.sensor_model()
-
-    steps: list[ExplorationStep] = []
-    stamps, est, truth = [], [], []
-    reason = "limit on sensing operations"
-    path_true = [robot.true_pose[:2].copy()]
-    travelled = 0.0
+    sensor = run.laser.sensor_model()
     t_plan = 0.0
-    collisions = 0
     while mapper.n < cfg.run.max_views:
-        for reading in robot.sense():
-            first = start if mapper.n == 0 else None
-            mapper.add(reading.scan, reading.odom_pose, reading.true_pose, first_pose=first)
-            stamps.append(reading.scan.timestamp)
-            est.append(mapper.poses[-1])
-            truth.append(reading.true_pose)
-        # earlier estimates may have moved (pose graph): keep the trajectory current
-        est = list(mapper.poses)
+        step = run.sense()
         model = mapper.global_map()
-        pose_est = mapper.poses[-1]
-        step = ExplorationStep(mapper.n - 1, pose_est, truth[-1])
-        steps.append(step)
         if model.region.is_empty:
-            reason = "empty safe region (nothing seen)"
-            step.stop_reason = reason
-            _notify(on_step, step, mapper)
+            run.stop(step, "empty safe region (nothing seen)")
             break
         if model.longest_free_curve() <= cfg.planner.free_edge_threshold:
-            reason = "complete: no free curve longer than the threshold"
-            step.stop_reason = reason
-            _notify(on_step, step, mapper)
+            run.stop(step, "complete: no free curve longer than the threshold")
             break
-        if time.perf_counter() - t_start > cfg.run.time_budget_s:
-            reason = "time budget"
-            step.stop_reason = reason
-            _notify(on_step, step, mapper)
+        if run.over_budget():
+            run.stop(step, "time budget")
             break
         t0 = time.perf_counter()
         try:
-            snap = snapshot_of(model)
-            result = planner.plan(snap, pose_est, sensor, cfg.robot.radius, blacklist=blacklist)
+            result = planner.plan(
+                snapshot_of(model), step.pose, sensor, cfg.robot.radius, blacklist=blacklist
+            )
         except ValueError as e:
-            reason = f"planner refused the map: {e}"
-            step.stop_reason = reason
-            _notify(on_step, step, mapper)
+            run.stop(step, f"planner refused the map: {e}")
             break
-        t_plan += time.perf_counter() - t0
+        finally:
+            t_plan += time.perf_counter() - t0
         if result.stopped:
-            reason = str(result.stop_reason)
-            step.stop_reason = reason
-            _notify(on_step, step, mapper)
+            run.stop(step, str(result.stop_reason))
             break
         step.goal, step.path = np.asarray(result.goal), np.asarray(result.path)
         _notify(on_step, step, mapper)
-        # the path is in the map frame; the robot follows waypoints in its odometry frame
-        odom_from_map = compose(robot.odom_pose, inverse(robot_pose_in_map(mapper, robot)))
-        motion = robot.move_along(transform_points(odom_from_map, result.path[1:]))
-        travelled += motion.distance
-        path_true.append(robot.true_pose[:2].copy())
+        motion = run.move(result.path[1:])
         if motion.collided or motion.waypoints_reached < len(result.path) - 1:
-            collisions += int(motion.collided)
-            blacklist.add(result.goal)
-
-    est = mapper.poses
-    model = mapper.global_map()
+            blacklist.add(result.goal)  # a goal that proved unreachable is not tried again
     mapper.timings.seconds["plan"] += t_plan
-    occ = mapper.occupancy()
-    layers = MapLayers(
-        safe_region=model.region,
-        walls=model.solid_edges(),
-        frontiers=model.free_edges(),
-        small_obstacles=list(model.small_obstacles),
-        path=est[:, :2],
-        views=est,
-        occupancy=occ,
-    )
-    truth_arr = np.asarray(truth)
-    report = _report(cfg, world, start, model, mapper, est, truth_arr, travelled, reason, collisions)
-    report["timings_s"]["total"] = time.perf_counter() - t_start
-    return ExplorationResult(model, layers, world, np.asarray(stamps), est, truth_arr, report, steps, mapper)
+    return run.result()
+
+
+def drive_route(cfg: Config, on_step=None) -> ExplorationResult:
+    """Drive the ``[route]`` waypoints (world frame), sensing every ``sense_every`` metres (Figure 18)."""
+    run = _Session(cfg, on_step)
+    route = np.vstack((run.start[:2], np.asarray(cfg.route.waypoints, dtype=float)))  # from where it starts
+    seg = np.diff(route, axis=0)
+    cum = np.concatenate(([0.0], np.cumsum(np.hypot(*seg.T))))
+    n_stops = int(np.ceil(cum[-1] / cfg.route.sense_every))
+    stops = np.linspace(0.0, cum[-1], n_stops + 1)[1:]
+    targets = np.column_stack([np.interp(stops, cum, route[:, k]) for k in range(2)])
+    run.reason = "route completed"
+    for target in targets:
+        step = run.sense()
+        if run.mapper.n >= cfg.run.max_views:
+            run.stop(step, "limit on sensing operations")
+            break
+        if run.over_budget():
+            run.stop(step, "time budget")
+            break
+        step.goal, step.path = target, np.vstack((step.pose[:2], target))
+        _notify(on_step, step, run.mapper)
+        run.move(target[None, :])
+    else:
+        step = run.sense()
+        _notify(on_step, step, run.mapper)
+    return run.result()
 
 
 def robot_pose_in_map(mapper: Mapper, robot: SimulatedRobot) -> np.ndarray:

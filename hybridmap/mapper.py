@@ -48,6 +48,7 @@ class MapperSettings:
     loop_exclude_recent: int = 5
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
+    submap_size: int = 5  # keyframes in the submap ALIGN matches against when the pose graph is on
 
 
 @dataclass
@@ -155,7 +156,11 @@ class Mapper:
         pose, cov = prior, delta_cov
         if self.settings.align:
             with self.timings.stage("align"):
-                res = self._align(local, prior, delta_cov)
+                # the paper aligns against the whole global model; with the pose graph, against the
+                # submap of the last few keyframes, so that the factor ties node j to its predecessor and
+                # older parts of the map enter only through verified, robust loop closures
+                segs = self._recent_submap_segments() if self.graph is not None else None
+                res = self._align(local, prior, delta_cov, segs)
             kf.align_ok, kf.align_reason = bool(res.ok), res.reason
             if res.ok:
                 pose, cov = res.pose, res.covariance
@@ -199,6 +204,12 @@ class Mapper:
         lines = shapely.linestrings(solid)
         near = shapely.dwithin(lines, shapely.Point(xy), radius)
         return solid[near]
+
+    def _recent_submap_segments(self) -> np.ndarray:
+        """Solid edges of the union of the last ``submap_size`` local models at their current poses."""
+        lo = max(0, len(self.keyframes) - self.settings.submap_size)
+        items = [(self._poses[m], self.keyframes[m].local.region) for m in range(lo, len(self.keyframes))]
+        return merge_local_models(items, self.settings.resolution).solid_edges()
 
     def _align(self, local: LocalModel, prior, prior_cov, map_segments=None):
         from slam.align import AlignParams, align
