@@ -52,6 +52,7 @@ class SensorConfig:
 @dataclass
 class RobotConfig:
     radius: float = 0.2  # m, the disc robot of Section 6.2
+    safety_margin: float = 0.05  # m added to the radius when planning (the map is only so accurate)
 
 
 @dataclass

@@ -28,7 +28,7 @@ from drivers.se2 import compose, inverse, transform_points
 from drivers.world import World, bundled_world, bundled_world_names, load_world
 
 from .config import Config, ConfigError
-from .global_map import GlobalMap
+from .global_map import GlobalMap, label_boundary
 from .local_model import LocalModelParams
 from .map_layers import MapLayers
 from .mapper import Mapper, MapperSettings
@@ -91,38 +91,37 @@ def _start_pose(cfg: Config, world: World) -> np.ndarray:
 
 
 def snapshot_of(model: GlobalMap, small_clearance: float = 0.05) -> nbv.MapSnapshot:
-    """The planner's view of the map: the safe region, solid and free edges; small obstacles (5.5) are cut
-    out as holes with solid boundaries so that no path runs through a chair leg."""
+    """The planner's view of the map: the safe region with its solid and free edges. Small obstacles
+    (Section 5.5) are cut out as holes with solid boundaries, so that no path runs through a chair leg;
+    the cut region's boundary is labelled again (solid where it lies on a wall or on a cut)."""
     region, solid, free = model.region, model.solid_edges(), model.free_edges()
     if model.small_obstacles:
         blobs = shapely.union_all(
             [shapely.MultiPoint(a).buffer(small_clearance, 8) for a in model.small_obstacles]
         )
-        cut = region.difference(blobs)
-        if not cut.is_empty and cut.is_valid:
+        cut = region.difference(blobs, grid_size=1e-6)
+        if isinstance(cut, shapely.Polygon | shapely.MultiPolygon) and not cut.is_empty and cut.is_valid:
+            rings = _rings(cut)
+            blob_edges = _ring_segments(_rings(blobs))
+            walls = np.concatenate((solid, blob_edges)) if len(solid) else blob_edges
+            labels = label_boundary(rings, walls, tol=2e-3)
+            edges = [np.stack((r, np.roll(r, -1, axis=0)), axis=1) for r in rings]
             region = cut
-            solid_extra = _ring_edges(cut, exclude=np.concatenate((solid, free)) if len(free) else solid)
-            solid = np.concatenate((solid, solid_extra)) if len(solid_extra) else solid
+            solid = np.concatenate([e[lab] for e, lab in zip(edges, labels, strict=True)])
+            free = np.concatenate([e[~lab] for e, lab in zip(edges, labels, strict=True)])
     return nbv.MapSnapshot(region, solid, free, tol=2e-3)
 
 
-def _ring_edges(geom, exclude: np.ndarray, tol: float = 2e-3) -> np.ndarray:
-    """Edges of geom's boundary that lie on none of the ``exclude`` edges."""
-    parts = getattr(geom, "geoms", [geom])
-    edges = []
-    for p in parts:
+def _rings(geom) -> list[np.ndarray]:
+    out = []
+    for p in getattr(geom, "geoms", [geom]):
         for ring in [p.exterior, *p.interiors]:
-            c = np.asarray(ring.coords)
-            edges.append(np.stack((c[:-1], c[1:]), axis=1))
-    e = np.concatenate(edges)
-    if len(exclude) == 0:
-        return e
-    tree = shapely.STRtree(shapely.linestrings(exclude))
-    mids = shapely.points(0.5 * (e[:, 0] + e[:, 1]))
-    hit = tree.query(mids, predicate="dwithin", distance=tol)
-    on = np.zeros(len(e), dtype=bool)
-    on[hit[0]] = True
-    return e[~on]
+            out.append(np.asarray(ring.coords)[:-1])
+    return out
+
+
+def _ring_segments(rings: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate([np.stack((r, np.roll(r, -1, axis=0)), axis=1) for r in rings])
 
 
 def _planner_config(cfg: Config) -> nbv.PlannerConfig:
@@ -142,7 +141,7 @@ def _planner_config(cfg: Config) -> nbv.PlannerConfig:
 def build_mapper(cfg: Config, laser: LaserModel) -> Mapper:
     noise = laser.noise_bound()
     local = LocalModelParams(
-        eps=max(cfg.mapping.eps, 2 * noise),
+        eps=max(cfg.mapping.eps, noise),
         noise_bound=noise,
         small_obstacle_size=cfg.mapping.small_obstacle_size,
         small_obstacle_jump=cfg.mapping.small_obstacle_jump,
@@ -270,7 +269,8 @@ def explore(
     run = _Session(cfg, on_step)
     mapper = run.mapper
     planner = nbv.make_planner(cfg.planner.strategy, _planner_config(cfg))
-    blacklist = nbv.Blacklist(radius=max(0.3, cfg.robot.radius))
+    blacklist = nbv.Blacklist(radius=max(0.75, 3 * cfg.robot.radius))
+    plan_radius = cfg.robot.radius + cfg.robot.safety_margin
     sensor = run.laser.sensor_model()
     t_plan = 0.0
     while mapper.n < cfg.run.max_views:
@@ -288,7 +288,7 @@ def explore(
         t0 = time.perf_counter()
         try:
             result = planner.plan(
-                snapshot_of(model), step.pose, sensor, cfg.robot.radius, blacklist=blacklist
+                snapshot_of(model), step.pose, sensor, plan_radius, blacklist=blacklist
             )
         except ValueError as e:
             run.stop(step, f"planner refused the map: {e}")

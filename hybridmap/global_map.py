@@ -198,13 +198,17 @@ def merge_local_models(
     items: Sequence[tuple[np.ndarray, LocalSafeRegion]],
     resolution: float = 0.01,
     small_obstacles: Sequence[np.ndarray] = (),
+    label_tol: float | None = None,
 ) -> GlobalMap:
     """Rebuild ``M_g`` from local models at their poses (Section 5.4).
 
     Args:
         items: (pose, local model) pairs; pose = sensor pose (x, y, theta) in the map frame.
-        resolution: the sensor's resolution (m): label-matching tolerance and collinear-fusion tolerance.
+        resolution: the sensor's resolution (m): the collinear-fusion tolerance.
         small_obstacles: apex polylines of small obstacles, map frame (kept in their own layer).
+        label_tol: a boundary edge within this distance of a local model's solid edge is solid (default:
+            ``resolution``). Give it the polyline tolerance ``eps``: where two views of the same wall are
+            a few millimetres apart, the sliver between them is wall, not a frontier.
     """
     polys = []
     solid_segs = []
@@ -223,7 +227,7 @@ def merge_local_models(
     region = _polygonal(region)
     solid_all = np.concatenate(solid_segs) if solid_segs else np.zeros((0, 2, 2))
     rings = _rings_of(region)
-    labels = label_boundary(rings, solid_all, tol=resolution)
+    labels = label_boundary(rings, solid_all, tol=resolution if label_tol is None else label_tol)
     fused = []
     for r, lab in zip(rings, labels, strict=True):
         fr, fl = _fuse_collinear(r, lab, resolution)

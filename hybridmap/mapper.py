@@ -19,7 +19,7 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import shapely
@@ -48,7 +48,9 @@ class MapperSettings:
     loop_exclude_recent: int = 5
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
-    submap_size: int = 5  # keyframes in the submap ALIGN matches against when the pose graph is on
+    align_floor: np.ndarray = field(
+        default_factory=lambda: np.diag([0.01**2, 0.01**2, np.deg2rad(0.5) ** 2])
+    )  # added to ALIGN's covariance (m^2, m^2, rad^2)
 
 
 @dataclass
@@ -75,6 +77,20 @@ class _Timings:
             yield
         finally:
             self.seconds[name] += time.perf_counter() - t0
+
+
+def _free_standing(apexes, layout: GlobalMap, clearance: float = 0.1) -> list[np.ndarray]:
+    """Small obstacles stand free (Section 5.5): an isolated short polyline within ``clearance`` of a wall
+    of the layout is the end of that wall (a door jamb seen end-on), not a chair leg."""
+    walls = layout.solid_edges()
+    if not apexes or len(walls) == 0:
+        return list(apexes)
+    tree = shapely.STRtree(shapely.linestrings(walls))
+    return [
+        a
+        for a in apexes
+        if tree.query(shapely.multipoints(a), predicate="dwithin", distance=clearance).size == 0
+    ]
 
 
 class Mapper:
@@ -156,24 +172,25 @@ class Mapper:
         pose, cov = prior, delta_cov
         if self.settings.align:
             with self.timings.stage("align"):
-                # the paper aligns against the whole global model; with the pose graph, against the
-                # submap of the last few keyframes, so that the factor ties node j to its predecessor and
-                # older parts of the map enter only through verified, robust loop closures
-                segs = self._recent_submap_segments() if self.graph is not None else None
-                res = self._align(local, prior, delta_cov, segs)
+                # ALIGN against the solid edges of the global model near the prediction (Section 5.3)
+                res = self._align(local, prior, delta_cov)
             kf.align_ok, kf.align_reason = bool(res.ok), res.reason
             if res.ok:
-                pose, cov = res.pose, res.covariance
+                # ALIGN's covariance models the range noise of hundreds of points; the polyline fit and
+                # the map itself add errors of their own, so the factor is never trusted beyond a floor
+                pose, cov = res.pose, res.covariance + self.settings.align_floor
         self.keyframes.append(kf)
-        if self.graph is None:
+        if self.graph is None:  # the paper: the aligned pose is final
             self._poses = np.vstack((self._poses, pose))
         else:
             with self.timings.stage("graph"):
                 j = self.graph.add_node(pose)
                 self.graph.add_odometry(j - 1, j, delta, delta_cov)
                 if kf.align_ok:
-                    # ALIGN places node j against the map, which the previous node anchors
-                    self.graph.add_alignment(j - 1, j, between(self._poses[-1], pose), cov)
+                    # the map ALIGN matched is anchored by the earlier keyframe nearest to the aligned
+                    # pose (the predecessor while the robot moves on, an old one when it comes back)
+                    anchor = int(np.argmin(np.hypot(*(self._poses[:, :2] - pose[:2]).T)))
+                    self.graph.add_alignment(anchor, j, between(self._poses[anchor], pose), cov)
                 self._poses = np.vstack((self._poses, pose))
                 self._poses = self.graph.update()
             if self.settings.loop_closures:
@@ -194,7 +211,8 @@ class Mapper:
             for p, k in zip(self._poses, self.keyframes, strict=True)
             for a in k.local.apexes()
         ]
-        return merge_local_models(items, self.settings.resolution, fuse_small_obstacles(apexes))
+        layout = merge_local_models(items, self.settings.resolution, label_tol=self.local_params.eps)
+        return replace(layout, small_obstacles=tuple(_free_standing(fuse_small_obstacles(apexes), layout)))
 
     def _map_segments_near(self, xy, radius: float, exclude_from: int | None = None) -> np.ndarray:
         """Solid edges of the global model within ``radius`` of ``xy`` (what ALIGN matches against)."""
@@ -204,12 +222,6 @@ class Mapper:
         lines = shapely.linestrings(solid)
         near = shapely.dwithin(lines, shapely.Point(xy), radius)
         return solid[near]
-
-    def _recent_submap_segments(self) -> np.ndarray:
-        """Solid edges of the union of the last ``submap_size`` local models at their current poses."""
-        lo = max(0, len(self.keyframes) - self.settings.submap_size)
-        items = [(self._poses[m], self.keyframes[m].local.region) for m in range(lo, len(self.keyframes))]
-        return merge_local_models(items, self.settings.resolution).solid_edges()
 
     def _align(self, local: LocalModel, prior, prior_cov, map_segments=None):
         from slam.align import AlignParams, align

@@ -1,0 +1,143 @@
+"""Baseline exploration strategies with the planner's interface, and ``make_planner`` to pick one by name.
+
+* ``"nbv"``: the paper's NEXT-BEST-VIEW (:class:`nbv.planner.NBVPlanner`);
+* ``"nbv_no_overlap"``: the same score without the overlap constraint of Section 4.2 step 2;
+* ``"nearest_frontier"``: Yamauchi's frontier-based exploration (1997), as in ROS ``explore_lite``: go to
+  the reachable point nearest by path length that lies next to a free curve longer than the threshold.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+import shapely
+
+from nbv.blacklist import Blacklist
+from nbv.candidates import INWARD_OFFSET, inward_normals, points_along_curves, prepared_region
+from nbv.config import PlannerConfig
+from nbv.gain import visibility_gain
+from nbv.paths import SLACK, shortest_paths
+from nbv.planner import NBVPlanner, PlanResult, Timer, cast_from, finish, first_hits, overlap_of, prepare
+from nbv.result import StopReason
+from nbv.sensor import SensorModel
+from nbv.snapshot import MapSnapshot
+
+Array = np.ndarray
+
+
+class Strategy(Protocol):
+    """An exploration strategy: picks the next goal from a map snapshot."""
+
+    name: str
+    config: PlannerConfig
+
+    def plan(
+        self,
+        snapshot: MapSnapshot,
+        pose: Sequence[float],
+        sensor: SensorModel,
+        robot_radius: float,
+        blacklist: Blacklist | None = None,
+    ) -> PlanResult: ...
+
+
+class NearestFrontierPlanner:
+    """Nearest frontier (Yamauchi 1997; ``explore_lite``).
+
+    Points are spaced ``spacing`` m apart along every free curve longer than the threshold and pulled to
+    the nearest point of the robot's component of the shrunk region (at most ``max_pull`` m away, default
+    ``2 R``, and in sight of the frontier point); the goal is the one with the shortest path.  Candidates
+    are ranked by path length (``g = -L``); their ``A`` and ``zeta`` are reported for comparison only.
+    """
+
+    name = "nearest_frontier"
+
+    def __init__(self, config: PlannerConfig | None = None, *, spacing: float = 0.25,
+                 max_pull: float | None = None) -> None:
+        if not spacing > 0:
+            raise ValueError(f"spacing must be > 0, got {spacing}")
+        self.config = config or PlannerConfig()
+        self.spacing = float(spacing)
+        self.max_pull = max_pull
+
+    def plan(
+        self,
+        snapshot: MapSnapshot,
+        pose: Sequence[float],
+        sensor: SensorModel,
+        robot_radius: float,
+        blacklist: Blacklist | None = None,
+    ) -> PlanResult:
+        cfg = self.config
+        timer = Timer()
+        ctx = prepare(snapshot, pose, sensor, robot_radius, cfg, timer, self.name)
+        if isinstance(ctx, PlanResult):
+            return ctx
+        counts = {"free_curves": len(ctx.curves), "qualifying_curves": int(ctx.qualifying.size)}
+        with timer.step("candidates"):
+            which = ctx.qualifying
+            n = np.maximum(1, np.ceil(ctx.curves.lengths[which] / self.spacing)).astype(np.int64)
+            owner = np.repeat(which, n)
+            first = np.cumsum(n) - n
+            i = np.arange(owner.size) - np.repeat(first, n)
+            s = (i + 0.5) * ctx.curves.lengths[owner] / np.repeat(n, n)
+            frontier, piece = points_along_curves(snapshot, ctx.curves, owner, s)
+            counts["frontier_points"] = len(frontier)
+            part = ctx.space.parts[ctx.start.part]
+            pulled = shapely.get_coordinates(shapely.shortest_line(part, shapely.points(frontier)))[0::2]
+            pull = np.hypot(*(pulled - frontier).T)
+            max_pull = 2.0 * robot_radius + 1e-6 if self.max_pull is None else self.max_pull
+            # the frontier point itself, nudged off the boundary, must be in sight of the pulled point
+            probe = frontier + INWARD_OFFSET * inward_normals(snapshot, piece)
+            region = prepared_region(snapshot)
+            in_sight = shapely.covers(region, shapely.linestrings(np.stack([pulled, probe], axis=1)))
+            keep = (pull <= max_pull) & (in_sight | (pull <= SLACK))
+            pts = pulled[keep]
+            counts["pulled_inside"] = len(pts)
+            if blacklist is not None and len(blacklist):
+                pts = pts[~blacklist.blocked(pts)]
+            counts["not_blacklisted"] = len(pts)
+        if len(pts) == 0:
+            return PlanResult(None, None, [], StopReason.NO_CANDIDATE, self.name, timer.done(), counts,
+                              ctx.start, ctx.notes)
+        with timer.step("raycast"):
+            rows = np.flatnonzero(shapely.contains_xy(region, pts[:, 0], pts[:, 1]))
+            hits = cast_from(snapshot, pts[rows], sensor, cfg.n_rays)
+            sight = first_hits(snapshot, pts[rows], hits)
+        with timer.step("paths"):
+            tree = shortest_paths(ctx.space, ctx.start)
+            L = np.full(len(pts), np.inf)
+            via = np.full(len(pts), -1, dtype=np.int64)
+            L[rows], via[rows] = tree.connect(pts[rows], sight)
+            others = np.setdiff1d(np.arange(len(pts)), rows)
+            L[others], via[others] = tree.connect(pts[others])
+            ok = np.flatnonzero(np.isfinite(L))
+            ok = ok[np.argsort(L[ok], kind="stable")][: cfg.max_candidates]
+            counts["reachable"] = len(ok)
+        if len(ok) == 0:
+            return PlanResult(None, None, [], StopReason.NO_CANDIDATE, self.name, timer.done(), counts,
+                              ctx.start, ctx.notes)
+        with timer.step("overlap"):
+            zeta = np.full(len(pts), np.nan)
+            zeta[rows] = overlap_of(snapshot, sight, sensor, cfg.overlap_step)
+        with timer.step("gain"):
+            A = np.full(len(pts), np.nan)
+            A[rows] = visibility_gain(hits, snapshot.boundary.is_solid, cfg.gain_form)
+        pts, A, zeta, L, via = pts[ok], A[ok], zeta[ok], L[ok], via[ok]
+        return finish(pts, A, zeta, L, -L, via, tree, ctx, timer, counts, self.name)
+
+
+STRATEGIES = ("nbv", "nbv_no_overlap", "nearest_frontier")
+
+
+def make_planner(name: str, config: PlannerConfig | None = None) -> Strategy:
+    """A strategy by name: ``"nbv"``, ``"nbv_no_overlap"`` or ``"nearest_frontier"``."""
+    if name == "nbv":
+        return NBVPlanner(config)
+    if name == "nbv_no_overlap":
+        return NBVPlanner(config, use_overlap=False)
+    if name == "nearest_frontier":
+        return NearestFrontierPlanner(config)
+    raise ValueError(f"unknown strategy {name!r}; choose one of {', '.join(STRATEGIES)}")

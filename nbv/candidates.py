@@ -1,0 +1,121 @@
+"""NBV candidate generation (Section 6.1; Section 4.2 step 1).
+
+1. On every qualifying free curve ``e`` pick ``sigma * length[e]`` points uniformly at random (at least
+   one): the set ``B``.
+2. For every ``p`` in ``B`` compute the visibility region ``V(p)`` inside the safe region, limited by
+   ``r_max``, and draw ``rho * area[V(p)]`` uniform random points in it: the set ``N_sam``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from nbv.frontiers import FreeCurves
+from nbv.snapshot import MapSnapshot
+from nbv.visibility import sample_in_stars, star_areas, visibility_radii
+
+Array = np.ndarray
+
+#: how far (m) a free-curve point is moved into the region before casting its visibility rays
+INWARD_OFFSET = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class CandidateSamples:
+    """The sets ``B`` and ``N_sam`` of Section 6.1.
+
+    Attributes:
+        base: ``(b, 2)`` points picked on the free curves (``B``).
+        base_area: ``(b,)`` area (m^2) of each point's visibility region ``V(p)``.
+        points: ``(n, 2)`` candidates drawn in the visibility regions, inside the safe region (``N_sam``).
+        parent: ``(n,)`` index into ``base`` of the point whose ``V(p)`` each candidate was drawn from.
+    """
+
+    base: Array
+    base_area: Array
+    points: Array
+    parent: Array
+
+
+def prepared_region(snapshot: MapSnapshot) -> shapely.Geometry:
+    """The safe region, prepared for fast vectorised point/line predicates (cached)."""
+
+    def make() -> shapely.Geometry:
+        g = shapely.from_wkb(shapely.to_wkb(snapshot.region))
+        shapely.prepare(g)
+        return g
+
+    return snapshot.cached("prepared_region", make)
+
+
+def points_along_curves(
+    snapshot: MapSnapshot, curves: FreeCurves, curve: Array, s: Array
+) -> tuple[Array, Array]:
+    """The points at arc length ``s[i]`` along free curve ``curve[i]``; returns ``(points, piece)``."""
+    seg = snapshot.boundary.segments[curves.pieces]
+    length = snapshot.boundary.lengths[curves.pieces]
+    cum = np.cumsum(length)
+    curve_start = np.r_[0.0, cum][np.searchsorted(curves.curve, np.arange(len(curves)))]
+    g = curve_start[curve] + np.clip(s, 0.0, curves.lengths[curve])
+    j = np.clip(np.searchsorted(cum, g, side="right"), 0, len(cum) - 1)
+    frac = np.clip((g - (cum[j] - length[j])) / length[j], 0.0, 1.0)
+    return seg[j, 0] + (seg[j, 1] - seg[j, 0]) * frac[:, None], curves.pieces[j]
+
+
+def points_on_free_curves(
+    snapshot: MapSnapshot, curves: FreeCurves, which: Array, per_metre: float, rng: np.random.Generator
+) -> tuple[Array, Array]:
+    """``max(1, round(per_metre * length))`` uniform random points on each free curve in ``which``.
+
+    Returns ``(points (b, 2), piece (b,))`` where ``piece`` is the boundary piece each point lies on.
+    """
+    which = np.asarray(which, dtype=np.int64)
+    if which.size == 0:
+        return np.zeros((0, 2)), np.zeros(0, np.int64)
+    n = np.maximum(1, np.rint(per_metre * curves.lengths[which])).astype(np.int64)
+    owner = np.repeat(which, n)
+    return points_along_curves(snapshot, curves, owner, rng.random(owner.size) * curves.lengths[owner])
+
+
+def inward_normals(snapshot: MapSnapshot, piece: Array) -> Array:
+    """Unit normals of boundary pieces pointing into the region (the pieces have the region on their left)."""
+    seg = snapshot.boundary.segments[piece]
+    d = seg[:, 1] - seg[:, 0]
+    return np.stack([-d[:, 1], d[:, 0]], axis=1) / np.hypot(d[:, 0], d[:, 1])[:, None]
+
+
+def generate_candidates(
+    snapshot: MapSnapshot,
+    curves: FreeCurves,
+    which: Array,
+    r_max: float,
+    sigma: float,
+    rho: float,
+    n_rays: int,
+    rng: np.random.Generator,
+    max_draws: int | None = None,
+) -> CandidateSamples:
+    """Section 6.1: candidates drawn in the visibility regions of random points on the free curves.
+
+    ``max_draws``: when ``rho * sum(area)`` exceeds it, every ``V(p)`` gets proportionally fewer points
+    (stochastically rounded), which draws a uniform subsample of the same distribution for less work.
+    """
+    base, piece = points_on_free_curves(snapshot, curves, which, sigma, rng)
+    if len(base) == 0:
+        return CandidateSamples(base, np.zeros(0), np.zeros((0, 2)), np.zeros(0, np.int64))
+    origin = base + INWARD_OFFSET * inward_normals(snapshot, piece)
+    region = prepared_region(snapshot)
+    inside = shapely.contains_xy(region, origin[:, 0], origin[:, 1])
+    base, origin = base[inside], origin[inside]
+    radii = visibility_radii(snapshot, origin, n_rays, r_max)
+    area = star_areas(radii)
+    expected = rho * area
+    if max_draws is not None and expected.sum() > max_draws:
+        expected *= max_draws / expected.sum()
+    counts = np.floor(expected + rng.random(len(expected))).astype(np.int64)
+    pts, parent = sample_in_stars(origin, radii, counts, rng)
+    keep = shapely.contains_xy(region, pts[:, 0], pts[:, 1])
+    return CandidateSamples(base=base, base_area=area, points=pts[keep], parent=parent[keep])

@@ -1,0 +1,70 @@
+"""Planner parameters (Sections 4 and 6)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Parameters of the NEXT-BEST-VIEW planner.
+
+    Attributes:
+        sigma: points per metre of free curve picked at random on every qualifying free curve (6.1 step 1);
+            at least one point per curve.
+        rho: candidates per m^2 of visibility region ``V(p)`` of each free-curve point (6.1 step 2).
+        lam: the ``lambda`` of ``g(q) = A(q) exp(-lambda L(q))`` (eq. 1), per metre of path.  The paper
+            says "20 cm^-1" (Section 6.3), which is evidently a typo: it would make ``exp(-lambda L)``
+            vanish for any motion of more than a millimetre.  The default ``0.2 /m`` halves the score for
+            every ~3.5 m of path, which trades gain against motion as Section 4.3 describes.
+        min_overlap: ``zeta`` threshold (m of visible solid curve) required by ALIGN (4.2 step 2).
+        free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is
+            longer than this (m).  Only curves longer than it are sampled for candidates.
+        n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``
+            and for line-of-sight in the overlap test.
+        max_candidates: cap on the candidates evaluated per decision (a uniform random subset is kept).
+        seed: seed of the planner's random generator (None: fresh entropy).
+        overlap_step: sampling step (m) along solid curves when measuring ``zeta``.
+        fuse_angle: consecutive free pieces whose directions differ by less than this (rad) count as one
+            free curve (default: the whole chain, as a polygonised arc or spiral turns at every vertex);
+            free curve for the termination test.
+        gain_form: ``"area"``: a ray's outside portion ``[s0, s1]`` contributes ``(s1^2 - s0^2)/2 dtheta``,
+            the true area of that sector piece, so ``A`` estimates an area in m^2; ``"length"``: it
+            contributes ``s1 - s0`` (the paper's literal sum of lengths, Section 6.3 step 3).
+        max_start_offset: if the robot lies outside the shrunk region by at most this (m; None: the
+            robot radius), it is first connected to the nearest point of the shrunk region.
+    """
+
+    sigma: float = 1.0
+    rho: float = 2.0
+    lam: float = 0.2
+    min_overlap: float = 2.0
+    free_edge_threshold: float = 0.5
+    n_rays: int = 360
+    max_candidates: int = 300
+    seed: int | None = None
+    overlap_step: float = 0.05
+    fuse_angle: float = float(np.deg2rad(179.0))
+    gain_form: Literal["area", "length"] = "area"
+    max_start_offset: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("sigma", "rho", "overlap_step"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be > 0, got {v}")
+        for name in ("lam", "min_overlap", "free_edge_threshold", "fuse_angle"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be >= 0, got {v}")
+        if int(self.n_rays) != self.n_rays or self.n_rays < 8:
+            raise ValueError(f"n_rays must be an integer >= 8, got {self.n_rays}")
+        if int(self.max_candidates) != self.max_candidates or self.max_candidates < 1:
+            raise ValueError(f"max_candidates must be an integer >= 1, got {self.max_candidates}")
+        if self.gain_form not in ("area", "length"):
+            raise ValueError(f"gain_form must be 'area' or 'length', got {self.gain_form!r}")
+        if self.max_start_offset is not None and not (self.max_start_offset >= 0):
+            raise ValueError(f"max_start_offset must be >= 0 or None, got {self.max_start_offset}")

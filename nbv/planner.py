@@ -1,0 +1,255 @@
+"""The NEXT-BEST-VIEW planner of Sections 4.5 and 6.
+
+One decision, given the map ``M_g(q_k)`` and the robot at ``q_k``:
+
+1. termination (4.4): stop when no free curve is longer than ``free_edge_threshold``;
+2. candidates (6.1): random points on the free curves, then random points in their visibility regions;
+3. overlap (4.2 step 2): drop candidates that see less than ``min_overlap`` m of solid curve;
+4. paths (6.2): drop candidates outside the shrunk region or unreachable, get ``L(q)``;
+5. gain (6.3): ``A(q)`` by ray casting, free curves transparent;
+6. score (4.3, eq. 1): ``g(q) = A(q) exp(-lambda L(q))``; the best candidate is the goal.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import numpy as np
+
+from nbv.blacklist import Blacklist
+from nbv.candidates import generate_candidates
+from nbv.config import PlannerConfig
+from nbv.frontiers import FreeCurves, free_curves
+from nbv.gain import visibility_gain
+from nbv.overlap import visible_solid_length
+from nbv.paths import FreeSpace, ShortestPathTree, Start, free_space, locate_start, shortest_paths
+from nbv.raycast import FirstHits, RayHits, cast_rays
+from nbv.result import Candidate, PlanResult, StopReason
+from nbv.sensor import SensorModel
+from nbv.snapshot import MapSnapshot
+from nbv.visibility import boundary_tree
+
+Array = np.ndarray
+
+
+class Timer:
+    """Accumulates wall-clock seconds per named step."""
+
+    def __init__(self) -> None:
+        self.timings: dict[str, float] = {}
+        self._t0 = time.perf_counter()
+
+    @contextmanager
+    def step(self, name: str) -> Iterator[None]:
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t
+
+    def done(self) -> dict[str, float]:
+        self.timings["total"] = time.perf_counter() - self._t0
+        return self.timings
+
+
+def check_pose(pose: Sequence[float]) -> Array:
+    """The robot's ``(x, y)`` from a pose ``(x, y, theta)``; ValueError if malformed."""
+    p = np.asarray(pose, dtype=float).reshape(-1)
+    if p.size not in (2, 3) or not np.isfinite(p).all():
+        raise ValueError(f"pose must be a finite (x, y, theta), got {pose!r}")
+    return p[:2]
+
+
+def check_inputs(snapshot: MapSnapshot, sensor: SensorModel, robot_radius: float) -> None:
+    if not isinstance(snapshot, MapSnapshot):
+        raise ValueError(f"snapshot must be a MapSnapshot, got {type(snapshot).__name__}")
+    if not isinstance(sensor, SensorModel):
+        raise ValueError(f"sensor must be a SensorModel, got {type(sensor).__name__}")
+    if not (np.isfinite(robot_radius) and robot_radius >= 0):
+        raise ValueError(f"robot radius must be >= 0, got {robot_radius}")
+
+
+def cached_free_curves(snapshot: MapSnapshot, angle_tol: float) -> FreeCurves:
+    return snapshot.cached(("free_curves", float(angle_tol)), lambda: free_curves(snapshot, angle_tol))
+
+
+def cast_from(snapshot: MapSnapshot, points: Array, sensor: SensorModel, n_rays: int) -> RayHits:
+    """The candidates' rays against all boundary pieces (shared by overlap and gain)."""
+    return cast_rays(points, snapshot.boundary.segments, n_rays, sensor.r_max, tree=boundary_tree(snapshot))
+
+
+def first_hits(snapshot: MapSnapshot, points: Array, hits: RayHits) -> FirstHits:
+    return FirstHits(np.asarray(points, dtype=float), hits.first()[1], snapshot.boundary.segments, hits.r_max)
+
+
+def overlap_of(snapshot: MapSnapshot, sight: FirstHits, sensor: SensorModel, step: float) -> Array:
+    return visible_solid_length(snapshot, sight.origins, sensor.r_max, sensor.tau, sight.piece, step)
+
+
+@dataclass(frozen=True, eq=False)
+class PlanningContext:
+    space: FreeSpace
+    start: Start
+    curves: FreeCurves
+    qualifying: Array
+    notes: list[str]
+
+
+def prepare(
+    snapshot: MapSnapshot,
+    pose: Sequence[float],
+    sensor: SensorModel,
+    robot_radius: float,
+    config: PlannerConfig,
+    timer: Timer,
+    strategy: str,
+) -> PlanningContext | PlanResult:
+    """Termination test, shrunk region and start point; a stopped PlanResult if planning cannot go on."""
+    check_inputs(snapshot, sensor, robot_radius)
+    robot = check_pose(pose)
+    with timer.step("termination"):
+        curves = cached_free_curves(snapshot, config.fuse_angle)
+        qualifying = curves.longer_than(config.free_edge_threshold)
+    if qualifying.size == 0:
+        return PlanResult(None, None, [], StopReason.NO_FREE_EDGE, strategy, timer.done(),
+                          {"free_curves": len(curves), "qualifying_curves": 0})
+    with timer.step("free_space"):
+        space = free_space(snapshot, robot_radius)
+        max_offset = robot_radius if config.max_start_offset is None else config.max_start_offset
+        start = locate_start(space, robot, max_offset)
+    if start is None:
+        return PlanResult(None, None, [], StopReason.ROBOT_OUTSIDE, strategy, timer.done(),
+                          {"free_curves": len(curves), "qualifying_curves": int(qualifying.size)},
+                          notes=[f"robot at ({robot[0]:.3f}, {robot[1]:.3f}) is farther than "
+                                 f"{max_offset:.3g} m from the shrunk safe region"])
+    notes = []
+    if start.snapped:
+        notes.append(
+            f"robot at ({start.robot[0]:.3f}, {start.robot[1]:.3f}) lies {start.offset:.3g} m outside the "
+            f"shrunk region; paths start by joining it to ({start.point[0]:.3f}, {start.point[1]:.3f})"
+        )
+    return PlanningContext(space, start, curves, qualifying, notes)
+
+
+def finish(
+    points: Array,
+    A: Array,
+    zeta: Array,
+    L: Array,
+    g: Array,
+    via: Array,
+    tree: ShortestPathTree,
+    ctx: PlanningContext,
+    timer: Timer,
+    counts: dict[str, int],
+    strategy: str,
+) -> PlanResult:
+    """Rank by ``g`` (ties: shorter path first); the goal is the best candidate whose path checks out.
+
+    The road map is exact, so the check (GEOS, on the final polyline) should never fail; if it does, the
+    candidate is dropped with a note rather than sending the robot along a bad path.
+    """
+    with timer.step("score"):
+        order = np.lexsort((L, -g))
+        notes = list(ctx.notes)
+        goal = path = None
+        keep = np.ones(order.size, bool)
+        for rank, i in enumerate(order):
+            p = tree.path(points[i], int(via[i]))
+            if ctx.space.path_inside(p[1:] if ctx.start.snapped else p):
+                goal, path = (float(points[i, 0]), float(points[i, 1])), p
+                break
+            keep[rank] = False
+            x, y = points[i]
+            notes.append(f"dropped candidate ({x:.3f}, {y:.3f}): its path failed the final check")
+        order = order[keep]
+        cands = [
+            Candidate((float(points[i, 0]), float(points[i, 1])), float(A[i]), float(zeta[i]), float(L[i]),
+                      float(g[i]))
+            for i in order
+        ]
+    if goal is None:
+        return PlanResult(None, None, [], StopReason.NO_CANDIDATE, strategy, timer.done(), counts, ctx.start,
+                          notes)
+    return PlanResult(goal, path, cands, None, strategy, timer.done(), counts, ctx.start, notes,
+                      _tree=tree, _via=via[order])
+
+
+class NBVPlanner:
+    """The paper's NEXT-BEST-VIEW strategy (``"nbv"``), or its score without overlap (``"nbv_no_overlap"``).
+
+    Args:
+        config: planner parameters.
+        use_overlap: apply the ``zeta >= min_overlap`` constraint of Section 4.2 step 2.
+
+    The random draws of all decisions come from one generator seeded with ``config.seed``, so a run is
+    reproducible; two planners built with the same seed make the same first decision.  The pose's
+    heading is not used: the sensor is taken as omnidirectional at the goal (the robot can turn).
+    """
+
+    def __init__(self, config: PlannerConfig | None = None, *, use_overlap: bool = True) -> None:
+        self.config = config or PlannerConfig()
+        self.use_overlap = use_overlap
+        self.name = "nbv" if use_overlap else "nbv_no_overlap"
+        self.rng = np.random.default_rng(self.config.seed)
+
+    def plan(
+        self,
+        snapshot: MapSnapshot,
+        pose: Sequence[float],
+        sensor: SensorModel,
+        robot_radius: float,
+        blacklist: Blacklist | None = None,
+    ) -> PlanResult:
+        """Choose the next sensing position ``q_{k+1}`` from the robot at ``pose``."""
+        cfg = self.config
+        timer = Timer()
+        ctx = prepare(snapshot, pose, sensor, robot_radius, cfg, timer, self.name)
+        if isinstance(ctx, PlanResult):
+            return ctx
+        counts = {"free_curves": len(ctx.curves), "qualifying_curves": int(ctx.qualifying.size)}
+
+        def stop(reason: StopReason = StopReason.NO_CANDIDATE) -> PlanResult:
+            return PlanResult(None, None, [], reason, self.name, timer.done(), counts, ctx.start, ctx.notes)
+
+        with timer.step("candidates"):
+            samples = generate_candidates(snapshot, ctx.curves, ctx.qualifying, sensor.r_max, cfg.sigma,
+                                          cfg.rho, cfg.n_rays, self.rng, max_draws=4 * cfg.max_candidates)
+            pts = samples.points
+            counts["free_curve_points"] = len(samples.base)
+            counts["sampled"] = len(pts)
+            pts = pts[ctx.space.part_of(pts) == ctx.start.part]
+            counts["in_shrunk_region"] = len(pts)
+            if blacklist is not None and len(blacklist):
+                pts = pts[~blacklist.blocked(pts)]
+            counts["not_blacklisted"] = len(pts)
+            if len(pts) > cfg.max_candidates:
+                pts = pts[np.sort(self.rng.choice(len(pts), cfg.max_candidates, replace=False))]
+            counts["evaluated"] = len(pts)
+        if len(pts) == 0:
+            return stop()
+        with timer.step("raycast"):
+            hits = cast_from(snapshot, pts, sensor, cfg.n_rays)
+        with timer.step("overlap"):
+            sight = first_hits(snapshot, pts, hits)
+            zeta = overlap_of(snapshot, sight, sensor, cfg.overlap_step)
+            keep = zeta >= cfg.min_overlap if self.use_overlap else np.ones(len(pts), bool)
+            rows = np.flatnonzero(keep)
+            counts["enough_overlap"] = int(rows.size)
+        if rows.size == 0:
+            return stop()
+        with timer.step("paths"):
+            tree = shortest_paths(ctx.space, ctx.start)
+            L, via = tree.connect(pts[rows], sight.subset(rows))
+            ok = np.isfinite(L)
+            rows, L, via = rows[ok], L[ok], via[ok]
+            counts["reachable"] = int(rows.size)
+        if rows.size == 0:
+            return stop()
+        with timer.step("gain"):
+            A = visibility_gain(hits, snapshot.boundary.is_solid, cfg.gain_form)[rows]
+        g = A * np.exp(-cfg.lam * L)
+        return finish(pts[rows], A, zeta[rows], L, g, via, tree, ctx, timer, counts, self.name)

@@ -1,0 +1,194 @@
+"""Planner behaviour on small hand-made maps (Sections 4 and 6)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import shapely
+
+import nbv
+from nbv.gain import gain_per_ray
+from nbv.raycast import cast_rays
+
+SENSOR = nbv.SensorModel.from_degrees(6.0, 70.0)
+R = 0.3
+
+
+def l_corridor() -> nbv.MapSnapshot:
+    """An L-shaped corridor, 2 m wide: east along y in [0, 2], then north along x in [10, 12]; the north
+    end (y = 12) is a frontier."""
+    ring = [(0, 0), (12, 0), (12, 12), (10, 12), (10, 2), (0, 2)]
+    return nbv.MapSnapshot.from_labelled_rings([ring], [[True, True, False, True, True, True]])
+
+
+def test_corridor_candidates_gather_at_the_frontier_and_path_turns_the_corner():
+    snap = l_corridor()
+    res = nbv.make_planner("nbv", nbv.PlannerConfig(seed=3)).plan(snap, (1.0, 1.0, 0.0), SENSOR, R)
+    assert res.stop_reason is None
+    frontier = shapely.LineString([(10, 12), (12, 12)])
+    pos = np.array([c.position for c in res.candidates])
+    assert len(pos) > 10
+    assert (shapely.distance(frontier, shapely.points(pos)) <= SENSOR.r_max + 1e-9).all()
+    assert res.goal[1] > 8.0  # near the frontier end of the corridor
+    # the path goes down the corridor and around the inner corner's mitred offset (10 + R, 2 - R)
+    assert np.allclose(res.path[0], (1, 1))
+    # the path turns the corner (10, 2) on the arc of radius R of the exact erosion
+    corner_d = np.hypot(*(res.path[1:-1] - (10, 2)).T)
+    assert len(corner_d) >= 1 and np.allclose(corner_d, R, atol=2e-3)
+    assert np.allclose(res.path[-1], res.goal)
+    assert nbv.free_space(snap, R).shrunk.buffer(1e-6).covers(shapely.LineString(res.path))
+    best = res.candidates[0]
+    assert pytest.approx(np.hypot(*np.diff(res.path, axis=0).T).sum()) == best.L
+    assert best.g == pytest.approx(best.A * np.exp(-0.2 * best.L))
+    assert set(res.timings) >= {"termination", "candidates", "overlap", "paths", "gain", "total"}
+
+
+def test_same_seed_same_decision():
+    snap = l_corridor()
+    a = nbv.make_planner("nbv", nbv.PlannerConfig(seed=11)).plan(snap, (1, 1, 0), SENSOR, R)
+    b = nbv.make_planner("nbv", nbv.PlannerConfig(seed=11)).plan(snap, (1, 1, 0), SENSOR, R)
+    assert a.goal == b.goal and a.candidates == b.candidates
+
+
+def open_square(solid_from: float, solid_to: float) -> nbv.MapSnapshot:
+    """A 10 x 10 m square whose boundary is all frontier except a piece of its west wall."""
+    ring = [(0, 0), (10, 0), (10, 10), (0, 10), (0, solid_to), (0, solid_from)]
+    return nbv.MapSnapshot.from_labelled_rings([ring], [[False, False, False, False, True, False]])
+
+
+def test_overlap_threshold_filters_candidates_that_see_no_wall():
+    snap = open_square(4.5, 5.5)  # only 1 m of wall anywhere
+    cfg = nbv.PlannerConfig(seed=0, min_overlap=2.0)
+    res = nbv.make_planner("nbv", cfg).plan(snap, (5, 5, 0), SENSOR, R)
+    assert res.goal is None
+    assert res.stop_reason == nbv.StopReason.NO_CANDIDATE == "no reachable candidate with enough overlap"
+    assert res.counts["evaluated"] > 0 and res.counts["enough_overlap"] == 0
+    # without the constraint the paper's score still picks a goal
+    res = nbv.make_planner("nbv_no_overlap", cfg).plan(snap, (5, 5, 0), SENSOR, R)
+    assert res.goal is not None
+    assert min(c.zeta for c in res.candidates) < 0.5
+    # a lower threshold keeps exactly the candidates that see enough of the wall
+    cfg = nbv.PlannerConfig(seed=0, min_overlap=0.5)
+    res = nbv.make_planner("nbv", cfg).plan(snap, (5, 5, 0), SENSOR, R)
+    assert res.goal is not None
+    assert all(c.zeta >= 0.5 for c in res.candidates)
+    assert res.counts["enough_overlap"] < res.counts["evaluated"]
+    far = [c for c in res.candidates if c.position[0] > SENSOR.r_max]
+    assert not far  # nothing farther than r_max from the wall can see it
+
+
+def test_nearest_frontier_goes_to_the_closest_frontier():
+    # a 20 x 4 m hall: a 1 m doorway frontier in the north wall near the robot, the whole east end far away
+    ring = [(0, 0), (20, 0), (20, 4), (5, 4), (4, 4), (0, 4)]
+    snap = nbv.MapSnapshot.from_labelled_rings([ring], [[True, False, True, False, True, True]])
+    res = nbv.make_planner("nearest_frontier").plan(snap, (2, 2, 0), SENSOR, R)
+    assert res.stop_reason is None
+    x, y = res.goal
+    assert 4 <= x <= 5 and y == pytest.approx(4 - R, abs=2e-3)
+    L = [c.L for c in res.candidates]
+    assert sorted(L) == L
+    assert pytest.approx(np.hypot(x - 2, y - 2)) == res.candidates[0].L
+    assert max(c.position[0] for c in res.candidates) > 19  # the far frontier was a candidate too
+    assert all(c.g == -c.L for c in res.candidates)
+
+
+def test_blacklisted_goals_are_not_proposed_again():
+    snap = l_corridor()
+    planner = nbv.make_planner("nbv", nbv.PlannerConfig(seed=5))
+    first = planner.plan(snap, (1, 1, 0), SENSOR, R)
+    bl = nbv.Blacklist(radius=1.0)
+    bl.add(first.goal)
+    again = planner.plan(snap, (1, 1, 0), SENSOR, R, blacklist=bl)
+    assert again.goal is not None
+    for c in again.candidates:
+        assert np.hypot(*(np.asarray(c.position) - first.goal)) > 1.0
+    assert first.goal in bl and len(bl) == 1
+
+
+def test_robot_slightly_outside_shrunk_region_is_connected_first():
+    snap = l_corridor()
+    robot = (1.0, 0.1)  # 0.2 m from the wall, inside the safe region but in the shrunk-away margin
+    res = nbv.make_planner("nbv", nbv.PlannerConfig(seed=1)).plan(snap, (*robot, 0.0), SENSOR, R)
+    assert res.goal is not None
+    assert res.start.snapped and res.start.offset == pytest.approx(0.2, abs=2e-3)
+    assert np.allclose(res.path[0], robot) and np.allclose(res.path[1], (1.0, R), atol=2e-3)
+    assert any("outside the shrunk region" in n for n in res.notes)
+    assert nbv.free_space(snap, R).shrunk.buffer(1e-6).covers(shapely.LineString(res.path[1:]))
+
+
+def test_robot_far_outside_the_region_stops_with_a_reason():
+    res = nbv.make_planner("nbv").plan(l_corridor(), (-3.0, -3.0, 0.0), SENSOR, R)
+    assert res.goal is None and res.stop_reason == nbv.StopReason.ROBOT_OUTSIDE
+
+
+def two_rooms_across_unknown() -> nbv.MapSnapshot:
+    """Room A (west) with a frontier as east wall; 2 m of unknown; room B (east), all walls solid."""
+    a = [(0, 0), (4, 0), (4, 4), (0, 4)]
+    b = [(6, 0), (10, 0), (10, 4), (6, 4)]
+    return nbv.MapSnapshot.from_labelled_rings([a, b], [[True, False, True, True], [True] * 4])
+
+
+def test_solid_wall_between_candidate_and_unknown_gains_nothing_through_it():
+    snap = two_rooms_across_unknown()
+    n, r_max = 72, 10.0
+    q = np.array([[2.0, 2.0]])
+    hits = cast_rays(q, snap.boundary.segments, n, r_max)
+    per_ray = gain_per_ray(hits, snap.boundary.is_solid, "area")[0]
+    dth = 2 * np.pi / n
+    # east: out through the frontier at x = 4 (t = 2), cut by room B's solid west wall at x = 6 (t = 4)
+    assert per_ray[0] == pytest.approx(0.5 * (4**2 - 2**2) * dth)
+    assert gain_per_ray(hits, snap.boundary.is_solid, "length")[0, 0] == pytest.approx(2.0)
+    # every ray whose first crossing is a solid wall gains nothing
+    first = hits.first()[1][0]
+    assert (per_ray[snap.boundary.is_solid[first]] == 0).all()
+    assert per_ray[n // 2] == 0  # west: room A's solid wall
+    # a candidate in room B sees no unknown space at all: everything around it is behind solid walls
+    hits_b = cast_rays(np.array([[8.0, 2.0]]), snap.boundary.segments, n, r_max)
+    assert nbv.visibility_gain(hits_b, snap.boundary.is_solid)[0] == 0
+
+
+def test_pillar_forces_path_around_it():
+    room = [(0, 0), (10, 0), (10, 6), (0, 6)]
+    pillar = [(4, 1), (4, 5), (6, 5), (6, 1)]
+    snap = nbv.MapSnapshot.from_labelled_rings([room, pillar], [[True, False, True, True], [True] * 4])
+    space = nbv.free_space(snap, R)
+    start = nbv.locate_start(space, (1, 3), R)
+    tree = nbv.shortest_paths(space, start)
+    L, via = tree.connect(np.array([[9.0, 3.0]]))
+    path = tree.path(np.array([9.0, 3.0]), int(via[0]))
+    assert L[0] > 8.0 + 1e-6  # cannot go straight through the pillar
+    # it bends round the two near corners of the pillar, on the arcs of the grown pillar (radius R)
+    bends = path[1:-1]
+    assert len(bends) >= 2
+    d = shapely.distance(shapely.Polygon(pillar), shapely.points(bends))
+    assert np.allclose(d, R, atol=2e-3)
+    assert space.shrunk.buffer(1e-6).covers(shapely.LineString(path))
+
+
+def test_unknown_strategy_and_bad_config_are_rejected():
+    with pytest.raises(ValueError, match="unknown strategy"):
+        nbv.make_planner("random")
+    with pytest.raises(ValueError, match="sigma"):
+        nbv.PlannerConfig(sigma=-1)
+    with pytest.raises(ValueError, match="n_rays"):
+        nbv.PlannerConfig(n_rays=3)
+    with pytest.raises(ValueError, match="pose"):
+        nbv.make_planner("nbv").plan(l_corridor(), (1, np.nan, 0), SENSOR, R)
+    with pytest.raises(ValueError, match="robot radius"):
+        nbv.make_planner("nbv").plan(l_corridor(), (1, 1, 0), SENSOR, -1)
+
+
+def test_candidates_lie_in_visibility_regions_of_free_curve_points():
+    from nbv.candidates import generate_candidates
+
+    snap = l_corridor()
+    curves = nbv.free_curves(snap)
+    rng = np.random.default_rng(0)
+    s = generate_candidates(snap, curves, curves.longer_than(0.5), 6.0, 2.0, 3.0, 180, rng)
+    assert len(s.base) == 4  # sigma * 2 m of frontier
+    assert shapely.contains_xy(snap.region, s.points[:, 0], s.points[:, 1]).all()
+    d = np.hypot(*(s.points - s.base[s.parent]).T)
+    assert (d <= 6.0 + 1e-9).all()
+    # rho * area(V(p)) points per free-curve point, area of a corridor end seen from its frontier ~ 2 x 6 m
+    assert s.base_area == pytest.approx(np.full(4, 12.0), rel=0.1)
+    assert len(s.points) == pytest.approx(3.0 * s.base_area.sum(), abs=4)
