@@ -1,0 +1,389 @@
+"""CARMEN log files (``.clf``): FLASER / ROBOTLASER1 scans, ODOM odometry, PARAM parameters.
+
+One message per line, space-separated, ``#`` starts a comment; every message ends with
+``ipc_timestamp ipc_hostname logger_timestamp`` (the Intel Research Lab log's own header):
+
+- ``FLASER num_readings r_1 .. r_n x y theta odom_x odom_y odom_theta ipc_timestamp hostname logger_ts``
+  (old format, ``n + 11`` fields). Beam angles are not recorded; the CARMEN front-laser convention is a
+  180 deg sweep from right to left, ``angle_i = -pi/2 + i * pi/180`` for 180 readings (see
+  :class:`CarmenReader` for the options). The sensor pose is ``odom * (robot_frontlaser_offset, 0, 0)``.
+- ``ROBOTLASER1 laser_type start_angle fov angular_resolution max_range accuracy remission_mode
+  num_readings r_1 .. r_n num_remissions rem_1 .. rem_m laser_pose_x laser_pose_y laser_pose_theta
+  robot_pose_x robot_pose_y robot_pose_theta laser_tv laser_rv forward_safety_dist side_safety_dist
+  turn_axis ipc_timestamp hostname logger_ts`` (``n + m + 24`` fields, angles in rad). The sensor pose is
+  ``laser_pose`` (CARMEN's robot module has already applied the laser offset to the odometry).
+- ``ODOM x y theta tv rv accel ipc_timestamp hostname logger_ts`` (10 fields): :func:`read_carmen_odometry`.
+- ``PARAM name value hostname logger_ts``: ``robot_frontlaser_offset`` (m ahead of the robot origin).
+
+Other messages (RLASER, TRUEPOS, SYNC, ...) are ignored and counted in ``reader.unknown``.
+"""
+
+from __future__ import annotations
+
+import bz2
+import gzip
+import math
+import warnings
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Literal
+
+import numpy as np
+
+from drivers.log_source import LogError, LogRecord, LogWarning, ReorderBuffer
+from drivers.scan import Scan, ScanError
+from drivers.se2 import compose
+
+__all__ = ["CarmenOdometry", "CarmenReader", "read_carmen_odometry"]
+
+InvalidPolicy = Literal["error", "no_return"]
+ErrorPolicy = Literal["raise", "skip"]
+
+HANDLED = frozenset({"FLASER", "ROBOTLASER1", "PARAM", "ODOM"})
+SKIPPED_LINES_KEPT = 10
+
+
+def open_text(path: Path) -> IO[str]:
+    """Open a text log, transparently decompressing ``.gz`` / ``.bz2``."""
+    suffix = path.suffix.lower()
+    if suffix == ".gz":
+        return gzip.open(path, "rt", encoding="utf-8", errors="replace")
+    if suffix == ".bz2":
+        return bz2.open(path, "rt", encoding="utf-8", errors="replace")
+    return open(path, encoding="utf-8", errors="replace")
+
+
+def _floats(f: list[str], start: int, stop: int, path: Path, lineno: int) -> np.ndarray:
+    """Fields ``f[start:stop]`` as float64; a non-number is named with its 1-based field number."""
+    try:
+        return np.array(f[start:stop], dtype=float)
+    except ValueError:
+        for k in range(start, stop):
+            try:
+                float(f[k])
+            except ValueError:
+                raise LogError(f"{f[0]} field {k + 1} of {len(f)} is {f[k]!r}, not a number", path,
+                               lineno) from None
+        raise  # pragma: no cover - numpy refused what float() accepts
+
+
+def _count(f: list[str], k: int, what: str, path: Path, lineno: int) -> int:
+    """Field ``f[k]`` as a count >= 0."""
+    if k >= len(f):
+        raise LogError(f"{f[0]} has {len(f)} fields, ends before {what}", path, lineno)
+    try:
+        n = int(f[k])
+    except ValueError:
+        raise LogError(f"{f[0]} {what} is {f[k]!r}, not an integer", path, lineno) from None
+    if n < 0:
+        raise LogError(f"{f[0]} {what} is {n}, must be >= 0", path, lineno)
+    return n
+
+
+def _check_fields(f: list[str], expected: int, detail: str, path: Path, lineno: int) -> None:
+    if len(f) != expected:
+        raise LogError(f"{f[0]} has {len(f)} fields, expected {expected} ({detail})", path, lineno)
+
+
+class CarmenReader:
+    """Stream the scans of a CARMEN log as :class:`LogRecord` s sorted by ``ipc_timestamp``.
+
+    Args:
+        path: the ``.clf`` / ``.log`` file (``.gz`` / ``.bz2`` are decompressed on the fly).
+        fov: FLASER field of view (rad), default pi.
+        angle_min: FLASER angle of the first reading (rad), default ``-fov / 2``.
+        angle_increment: FLASER beam spacing (rad); default ``fov / n`` for an even number of readings
+            (180 -> 1 deg, the last beam at +89 deg) and ``fov / (n - 1)`` for an odd one (181 -> both ends).
+        range_max: FLASER sensor maximum range (m); ROBOTLASER1 carries its own ``max_range``.
+        max_valid_range: readings ``>=`` this (m) are "no return" (Intel writes 81.83 m for it); readings
+            ``>=`` the sensor's maximum range are too. ``None``: only the sensor's maximum applies. The
+            scan's ``range_max`` is the smaller of the two.
+        invalid: a zero, negative or NaN reading is an ``"error"`` (LogError, default) or ``"no_return"``
+            (+inf, counted in ``invalid_readings``); never shifted or clipped.
+        on_error: a malformed line raises LogError naming file and line (``"raise"``, default) or is
+            skipped with a :class:`LogWarning` (``"skip"``; counted in ``skipped``, first line numbers in
+            ``skipped_lines``). Fields are never re-aligned.
+        reorder_window: the log is not strictly time-ordered (Intel: 631 FLASER messages earlier than
+            the one before, by at most 0.90 s). Records are held in a heap until the newest timestamp is
+            ``reorder_window`` seconds (default 2 s) beyond them, so the output is sorted while only that
+            many seconds of scans are in memory; a scan more than the window older than the newest one
+            read raises LogError. ``None``: file order, unsorted.
+        laser_offset: front-laser mounting offset (m along the robot's x, or a pose (x, y, theta)),
+            overriding the log's ``PARAM robot_frontlaser_offset``.
+        max_warnings: how many skipped lines are warned about one by one (then one summary at the end).
+
+    Counters (attributes): ``records``, ``counts`` (messages by name), ``unknown`` (names not handled),
+    ``skipped``, ``skipped_lines``, ``invalid_readings``, ``no_returns``, ``reordered`` (scans earlier
+    than the one before them in the file), ``params`` (every PARAM, as text).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        fov: float = math.pi,
+        angle_min: float | None = None,
+        angle_increment: float | None = None,
+        range_max: float = 80.0,
+        max_valid_range: float | None = 80.0,
+        invalid: InvalidPolicy = "error",
+        on_error: ErrorPolicy = "raise",
+        reorder_window: float | None = 2.0,
+        laser_offset: float | tuple[float, float, float] | None = None,
+        max_warnings: int = 5,
+    ) -> None:
+        if invalid not in ("error", "no_return"):
+            raise ValueError(f"invalid must be 'error' or 'no_return', got {invalid!r}")
+        if on_error not in ("raise", "skip"):
+            raise ValueError(f"on_error must be 'raise' or 'skip', got {on_error!r}")
+        if not (math.isfinite(fov) and 0 < fov <= 2 * math.pi):
+            raise ValueError(f"fov must be in (0, 2 pi], got {fov}")
+        if not (math.isfinite(range_max) and range_max > 0):
+            raise ValueError(f"range_max must be > 0, got {range_max}")
+        if max_valid_range is not None and not max_valid_range > 0:
+            raise ValueError(f"max_valid_range must be > 0 or None, got {max_valid_range}")
+        if angle_increment is not None and not angle_increment > 0:
+            raise ValueError(f"angle_increment must be > 0, got {angle_increment}")
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise LogError("no such file", self.path)
+        self.fov = float(fov)
+        self.angle_min = -self.fov / 2 if angle_min is None else float(angle_min)
+        self.angle_increment = angle_increment
+        self.range_max = float(range_max)
+        self.max_valid_range = None if max_valid_range is None else float(max_valid_range)
+        self.invalid = invalid
+        self.on_error = on_error
+        self.max_warnings = int(max_warnings)
+        self._offset_option = laser_offset
+        self._offset = self._offset_pose(laser_offset if laser_offset is not None else 0.0)
+        self._buffer: ReorderBuffer[LogRecord] = ReorderBuffer(reorder_window)
+        self.reorder_window = reorder_window
+        self.records = 0
+        self.counts: Counter[str] = Counter()
+        self.skipped = 0
+        self.skipped_lines: list[int] = []
+        self.invalid_readings = 0
+        self.no_returns = 0
+        self.params: dict[str, str] = {}
+        self._it: Iterator[LogRecord] | None = None
+
+    # -- iterator protocol ---------------------------------------------------------------------------
+
+    def __iter__(self) -> CarmenReader:
+        return self
+
+    def __next__(self) -> LogRecord:
+        if self._it is None:
+            self._it = self._records()
+        return next(self._it)
+
+    def close(self) -> None:
+        """Close the file (a partly read reader stops)."""
+        if self._it is not None:
+            self._it.close()  # type: ignore[attr-defined]
+
+    def __enter__(self) -> CarmenReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def unknown(self) -> Counter[str]:
+        """Messages of types this reader does not handle, by name (ignored)."""
+        return Counter({k: v for k, v in self.counts.items() if k not in HANDLED})
+
+    @property
+    def reordered(self) -> int:
+        return self._buffer.reordered
+
+    @property
+    def buffered(self) -> int:
+        """Records held in the reorder buffer right now (bounded by the window)."""
+        return len(self._buffer)
+
+    @property
+    def laser_offset(self) -> np.ndarray:
+        """Sensor pose in the robot frame used for FLASER (from PARAM or the option)."""
+        return self._offset.copy()
+
+    # -- parsing -------------------------------------------------------------------------------------
+
+    def _records(self) -> Iterator[LogRecord]:
+        with open_text(self.path) as fh:
+            for lineno, line in enumerate(fh, 1):
+                f = line.split()
+                if not f or f[0].startswith("#"):
+                    continue
+                name = f[0]
+                self.counts[name] += 1
+                try:
+                    if name == "FLASER":
+                        rec = self._flaser(f, lineno)
+                    elif name == "ROBOTLASER1":
+                        rec = self._robotlaser(f, lineno)
+                    else:
+                        if name == "PARAM":
+                            self._param(f, lineno)
+                        continue
+                    ready = self._buffer.push(rec.timestamp, rec, self.path, lineno)
+                except LogError as err:
+                    if self.on_error == "raise":
+                        raise
+                    self._skip(err, lineno)
+                    continue
+                for r in ready:
+                    self.records += 1
+                    yield r
+        for r in self._buffer.flush():
+            self.records += 1
+            yield r
+        if self.skipped > self.max_warnings:
+            warnings.warn(f"{self.path}: skipped {self.skipped} malformed lines (first at lines "
+                          f"{', '.join(map(str, self.skipped_lines))})", LogWarning, stacklevel=2)
+
+    def _skip(self, err: LogError, lineno: int) -> None:
+        self.skipped += 1
+        if len(self.skipped_lines) < SKIPPED_LINES_KEPT:
+            self.skipped_lines.append(lineno)
+        if self.skipped <= self.max_warnings:
+            warnings.warn(f"{err} (line skipped)", LogWarning, stacklevel=3)
+
+    def _param(self, f: list[str], lineno: int) -> None:
+        if len(f) < 3:
+            raise LogError(f"PARAM has {len(f)} fields, expected 'PARAM name value ...'", self.path, lineno)
+        self.params[f[1]] = f[2]
+        if f[1] == "robot_frontlaser_offset" and self._offset_option is None:
+            try:
+                self._offset = self._offset_pose(float(f[2]))
+            except ValueError:
+                raise LogError(f"PARAM robot_frontlaser_offset is {f[2]!r}, not a number", self.path,
+                               lineno) from None
+
+    @staticmethod
+    def _offset_pose(offset: float | tuple[float, float, float]) -> np.ndarray:
+        pose = np.zeros(3)
+        if np.ndim(offset) == 0:
+            pose[0] = float(offset)  # type: ignore[arg-type]
+        else:
+            pose[:] = np.asarray(offset, dtype=float).reshape(3)
+        if not np.isfinite(pose).all():
+            raise ValueError(f"laser offset must be finite, got {offset!r}")
+        return pose
+
+    def _flaser(self, f: list[str], lineno: int) -> LogRecord:
+        n = _count(f, 1, "num_readings", self.path, lineno)
+        if n < 1:
+            raise LogError("FLASER has num_readings 0", self.path, lineno)
+        _check_fields(f, n + 11, f"num_readings {n} + 11", self.path, lineno)
+        vals = _floats(f, 2, n + 9, self.path, lineno)  # ranges, x y theta, odom x y theta, ipc_ts
+        _floats(f, n + 10, n + 11, self.path, lineno)  # logger_timestamp
+        if self.angle_increment is not None:
+            inc = self.angle_increment
+        else:
+            inc = self.fov / n if n % 2 == 0 or n == 1 else self.fov / (n - 1)
+        odom = vals[n + 3: n + 6]
+        pose = compose(odom, self._offset) if self._offset.any() else odom
+        return self._record(f, vals[:n], self.angle_min, inc, self.range_max, pose, n + 8, lineno)
+
+    def _robotlaser(self, f: list[str], lineno: int) -> LogRecord:
+        n = _count(f, 8, "num_readings", self.path, lineno)
+        m = _count(f, 9 + n, "num_remissions", self.path, lineno)
+        if n < 1:
+            raise LogError("ROBOTLASER1 has num_readings 0", self.path, lineno)
+        _check_fields(f, n + m + 24, f"num_readings {n} + num_remissions {m} + 24", self.path, lineno)
+        cfg = _floats(f, 2, 6, self.path, lineno)  # start_angle fov angular_resolution max_range
+        ranges = _floats(f, 9, 9 + n, self.path, lineno)
+        tail = _floats(f, 10 + n + m, 22 + n + m, self.path, lineno)  # 2 poses, 5 values, ipc_timestamp
+        _floats(f, len(f) - 1, len(f), self.path, lineno)  # logger_timestamp
+        start, _fov, res, max_range = cfg
+        if not (math.isfinite(res) and res > 0):
+            raise LogError(f"ROBOTLASER1 angular_resolution is {res}, must be > 0", self.path, lineno)
+        if not (math.isfinite(max_range) and max_range > 0):
+            raise LogError(f"ROBOTLASER1 max_range is {max_range}, must be > 0", self.path, lineno)
+        return self._record(f, ranges, float(start), float(res), float(max_range), tail[:3], len(f) - 3,
+                            lineno)
+
+    def _record(self, f: list[str], r: np.ndarray, a0: float, inc: float, sensor_max: float,
+                pose: np.ndarray, ts_field: int, lineno: int) -> LogRecord:
+        stamp = f[ts_field]
+        ts = float(stamp)
+        if not math.isfinite(ts):
+            raise LogError(f"{f[0]} ipc_timestamp is {stamp!r}", self.path, lineno)
+        if not np.isfinite(pose).all():
+            raise LogError(f"{f[0]} pose {pose.tolist()} is not finite", self.path, lineno)
+        bad = ~(r > 0)  # zero, negative, NaN, -inf
+        if bad.any():
+            if self.invalid == "error":
+                k = int(np.flatnonzero(bad)[0])
+                raise LogError(f"{f[0]} reading {k} is {r[k]}: ranges must be > 0 (pass invalid='no_return' "
+                               "to read zero / negative / NaN readings as no return)", self.path, lineno)
+            self.invalid_readings += int(bad.sum())
+        limit = sensor_max if self.max_valid_range is None else min(sensor_max, self.max_valid_range)
+        none = bad | (r >= limit)
+        self.no_returns += int(none.sum())
+        ranges = np.where(none, np.inf, r)
+        try:
+            scan = Scan(ranges, a0, inc, limit, ts, source=f"{self.path}:{lineno}")
+        except ScanError as err:
+            raise LogError(str(err), self.path, lineno) from None
+        return LogRecord(ts, scan, pose, stamp)
+
+
+@dataclass(frozen=True)
+class CarmenOdometry:
+    """The ODOM stream of a CARMEN log, sorted by ``ipc_timestamp`` (stable).
+
+    Attributes:
+        timestamps: (n,) s. poses: (n, 3) robot odometry (x, y, theta). velocities: (n, 3) tv (m/s),
+        rv (rad/s), accel. stamp_text: timestamps as written. skipped_lines: malformed lines skipped.
+    """
+
+    timestamps: np.ndarray
+    poses: np.ndarray
+    velocities: np.ndarray
+    stamp_text: tuple[str, ...]
+    skipped_lines: tuple[int, ...] = ()
+
+
+def read_carmen_odometry(path: str | Path, on_error: ErrorPolicy = "raise") -> CarmenOdometry:
+    """All ``ODOM x y theta tv rv accel ipc_timestamp hostname logger_ts`` messages of a CARMEN log."""
+    if on_error not in ("raise", "skip"):
+        raise ValueError(f"on_error must be 'raise' or 'skip', got {on_error!r}")
+    path = Path(path)
+    if not path.is_file():
+        raise LogError("no such file", path)
+    rows: list[np.ndarray] = []
+    stamps: list[str] = []
+    skipped: list[int] = []
+    with open_text(path) as fh:
+        for lineno, line in enumerate(fh, 1):
+            if not line.startswith("ODOM"):
+                continue
+            f = line.split()
+            if f[0] != "ODOM":
+                continue
+            try:
+                _check_fields(f, 10, "ODOM x y theta tv rv accel ipc_timestamp hostname logger_timestamp",
+                              path, lineno)
+                v = _floats(f, 1, 8, path, lineno)
+                _floats(f, 9, 10, path, lineno)
+                if not np.isfinite(v).all():
+                    raise LogError(f"ODOM has a non-finite value in {f[1:8]}", path, lineno)
+            except LogError as err:
+                if on_error == "raise":
+                    raise
+                skipped.append(lineno)
+                if len(skipped) <= 5:
+                    warnings.warn(f"{err} (line skipped)", LogWarning, stacklevel=2)
+                continue
+            rows.append(v)
+            stamps.append(f[7])
+    a = np.array(rows).reshape(-1, 7)
+    order = np.argsort(a[:, 6], kind="stable")
+    a = a[order]
+    return CarmenOdometry(timestamps=a[:, 6].copy(), poses=a[:, :3].copy(), velocities=a[:, 3:6].copy(),
+                          stamp_text=tuple(stamps[i] for i in order), skipped_lines=tuple(skipped))

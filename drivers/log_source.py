@@ -1,0 +1,221 @@
+"""The common interface of the log readers: one loader per format, the same tiny interface.
+
+Like KISS-ICP's dataset loaders, every reader (CARMEN ``.clf`` in :mod:`drivers.carmen`, ROS 1 / ROS 2
+bags in :mod:`drivers.rosbag`, the live link in :mod:`drivers.tcp_link`) yields :class:`LogRecord` s: a
+:class:`~drivers.scan.Scan` in the sensor frame, the odometry pose of the SENSOR at the scan time, and
+the log's own timestamp. Readers stream (a file is never held in memory at once) and yield records
+sorted by timestamp, using the bounded :class:`ReorderBuffer` for logs whose messages are slightly out of
+order. Bad input raises :class:`LogError`, which names the file and the line.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Generic, Protocol, TypeVar, runtime_checkable
+
+import numpy as np
+
+from drivers.scan import Scan
+
+__all__ = [
+    "LogError",
+    "LogRecord",
+    "LogSource",
+    "LogWarning",
+    "ReorderBuffer",
+    "as_record",
+    "detect_format",
+    "open_log",
+]
+
+T = TypeVar("T")
+
+CARMEN_SUFFIXES = (".clf", ".log")
+COMPRESSED_SUFFIXES = (".gz", ".bz2")
+_CARMEN_NAMES = frozenset({"PARAM", "SYNC", "ODOM", "FLASER", "RLASER", "LASER1", "LASER2", "ROBOTLASER1",
+                           "ROBOTLASER2", "RAWLASER1", "RAWLASER2", "TRUEPOS", "NMEA-GGA", "NMEA-RMC"})
+
+
+class LogError(ValueError):
+    """A log that cannot be read as it claims to be; the message names the file and line.
+
+    Attributes:
+        what: the problem, without the location.
+        path: the file (as given), or None.
+        line: 1-based line number (text logs) or message index (bags), or None.
+    """
+
+    def __init__(self, what: str, path: str | Path | None = None, line: int | None = None) -> None:
+        super().__init__(what, None if path is None else str(path), line)
+        self.what = what
+        self.path = None if path is None else str(path)
+        self.line = line
+
+    def __str__(self) -> str:
+        if self.path is None:
+            return self.what
+        where = self.path if self.line is None else f"{self.path}:{self.line}"
+        return f"{where}: {self.what}"
+
+
+class LogWarning(UserWarning):
+    """A log problem that was tolerated (a malformed line skipped with ``on_error="skip"``)."""
+
+
+@dataclass(frozen=True, eq=False)
+class LogRecord:
+    """One scan of a log with the odometry pose of the sensor when it was taken.
+
+    Attributes:
+        timestamp: seconds, the log's own timestamp (CARMEN ``ipc_timestamp``, ROS ``header.stamp``).
+        scan: the sweep, in the sensor frame.
+        odom_pose: (3,) odometry pose (x, y, theta) of the SENSOR at the scan time (laser offset applied),
+            in the odometry frame.
+        stamp_text: the timestamp exactly as written in the log (``"976052857.337530"``), for output
+            without rounding; empty when the source has none.
+    """
+
+    timestamp: float
+    scan: Scan
+    odom_pose: np.ndarray
+    stamp_text: str = ""
+
+    def __post_init__(self) -> None:
+        pose = np.array(self.odom_pose, dtype=float).reshape(-1)
+        if pose.shape != (3,) or not np.isfinite(pose).all():
+            raise ValueError(f"odom_pose must be 3 finite numbers (x, y, theta), got {self.odom_pose!r}"
+                             + (f" ({self.scan.source})" if self.scan.source else ""))
+        pose.setflags(write=False)
+        object.__setattr__(self, "odom_pose", pose)
+        object.__setattr__(self, "timestamp", float(self.timestamp))
+
+
+@runtime_checkable
+class LogSource(Protocol):
+    """What every reader offers: an iterator of :class:`LogRecord` sorted by timestamp, and its path."""
+
+    path: Path
+
+    def __iter__(self) -> Iterator[LogRecord]: ...
+
+    def __next__(self) -> LogRecord: ...
+
+
+class ReorderBuffer(Generic[T]):
+    """Sort a stream whose keys go back by at most ``window``, holding only the items within the window.
+
+    Items are kept in a heap; an item is released once the newest key seen is at least ``window`` beyond
+    it, so the output is sorted (ties keep their input order) while memory stays bounded by the number
+    of items spanning ``window``. An item whose key is more than ``window`` older than the newest key
+    seen cannot be placed any more: :meth:`push` raises :class:`LogError`. ``window=None`` passes items
+    through unsorted.
+    """
+
+    def __init__(self, window: float | None) -> None:
+        if window is not None and not (np.isfinite(window) and window >= 0):
+            raise ValueError(f"reorder window must be >= 0 seconds or None, got {window}")
+        self.window = window
+        self.newest = -np.inf
+        self.reordered = 0  # items that arrived with a key smaller than the one before them
+        self._last_in = -np.inf
+        self._heap: list[tuple[float, int, T]] = []
+        self._seq = itertools.count()
+
+    def __len__(self) -> int:
+        return len(self._heap)
+
+    def push(self, key: float, item: T, path: str | Path | None = None, line: int | None = None) -> list[T]:
+        """Add an item; return the items that are now certain to be next, in order."""
+        if key < self._last_in:
+            self.reordered += 1
+        self._last_in = key
+        if self.window is None:
+            return [item]
+        if key < self.newest - self.window:
+            raise LogError(f"message at t={key:.6f} arrives {self.newest - key:.3f} s after a message at "
+                           f"t={self.newest:.6f}, later than the reorder window of {self.window} s allows "
+                           "(increase reorder_window)", path, line)
+        self.newest = max(self.newest, key)
+        heapq.heappush(self._heap, (key, next(self._seq), item))
+        out = []
+        limit = self.newest - self.window
+        while self._heap and self._heap[0][0] <= limit:
+            out.append(heapq.heappop(self._heap)[2])
+        return out
+
+    def flush(self) -> list[T]:
+        """Release everything still held, in order (at the end of the stream)."""
+        out = [heapq.heappop(self._heap)[2] for _ in range(len(self._heap))]
+        return out
+
+
+def as_record(item: Any) -> LogRecord:
+    """A :class:`LogRecord` from what a driver yields: a LogRecord, an object with ``scan`` and
+    ``odom_pose`` (the simulator's ``SensorReading``), or a ``(scan, odom_pose)`` pair."""
+    if isinstance(item, LogRecord):
+        return item
+    if hasattr(item, "scan") and hasattr(item, "odom_pose"):
+        scan, pose = item.scan, item.odom_pose
+    elif isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], Scan):
+        scan, pose = item
+    else:
+        raise TypeError(f"cannot make a LogRecord from {type(item).__name__}: expected a LogRecord, an "
+                        "object with .scan and .odom_pose, or a (Scan, pose) pair")
+    ts = float(getattr(item, "timestamp", scan.timestamp))
+    return LogRecord(timestamp=ts, scan=scan, odom_pose=pose, stamp_text=getattr(item, "stamp_text", ""))
+
+
+def detect_format(path: str | Path) -> str:
+    """``"carmen"``, ``"ros1"`` or ``"ros2"``, from the suffix, else from the first bytes of the file."""
+    p = Path(path)
+    if not p.exists():
+        raise LogError("no such file or directory", p)
+    if p.is_dir():
+        if (p / "metadata.yaml").is_file() or any(p.glob("*.db3")) or any(p.glob("*.mcap")):
+            return "ros2"
+        raise LogError("a directory but not a ROS 2 bag (no metadata.yaml, .db3 or .mcap)", p)
+    suffixes = [s.lower() for s in p.suffixes]
+    if suffixes and suffixes[-1] in COMPRESSED_SUFFIXES:
+        suffixes = suffixes[:-1]
+    last = suffixes[-1] if suffixes else ""
+    if last in CARMEN_SUFFIXES:
+        return "carmen"
+    if last == ".bag":
+        return "ros1"
+    if last in (".db3", ".mcap"):
+        return "ros2"
+    with open(p, "rb") as fh:
+        head = fh.read(4096)
+    if head.startswith(b"#ROSBAG V2.0"):
+        return "ros1"
+    if head.startswith((b"\x89MCAP", b"SQLite format 3\x00")):
+        return "ros2"
+    for raw in head.splitlines():
+        words = raw.split()
+        if words and not raw.startswith(b"#"):
+            if words[0].decode("ascii", "replace") in _CARMEN_NAMES:
+                return "carmen"
+            break
+    raise LogError("unknown log format (expected a CARMEN .clf/.log, a ROS 1 .bag or a ROS 2 bag)", p)
+
+
+def open_log(path: str | Path, **options: Any) -> Iterator[LogRecord]:
+    """Open a log for streaming, dispatching on its suffix or content.
+
+    ``.clf`` / ``.log`` (optionally ``.gz`` / ``.bz2``) -> :class:`drivers.carmen.CarmenReader`;
+    ``.bag`` or a ROS 2 bag (folder, ``.db3``, ``.mcap``) -> :class:`drivers.rosbag.RosbagReader`.
+    ``options`` go to the reader. The reader is an iterator of :class:`LogRecord` sorted by timestamp
+    and keeps its counters (``skipped``, ...) as attributes.
+    """
+    kind = detect_format(path)
+    if kind == "carmen":
+        from drivers.carmen import CarmenReader
+
+        return CarmenReader(path, **options)
+    from drivers.rosbag import RosbagReader
+
+    return RosbagReader(path, **options)

@@ -1,0 +1,383 @@
+"""ROS bags with ``sensor_msgs/LaserScan`` and ``nav_msgs/Odometry``: ROS 1 ``.bag``, ROS 2 sqlite3 / MCAP.
+
+Read with the ``rosbags`` library (the ``bags`` extra: ``pip install -e ".[bags]"``), which needs no ROS
+installation. Ranges follow REP 117:
+
+- ``+inf``: no object within ``range_max`` -> no return (+inf).
+- ``NaN``: an invalid / erroneous measurement -> no return (+inf), counted in ``nan_readings``.
+- ``-inf``: an object closer than ``range_min`` -> ``too_close`` policy (default: a return at
+  ``range_min``, the conservative reading for a mapper: something is there).
+- finite readings below ``range_min`` (zero and negative included) or above ``range_max`` are outside the
+  valid interval and discarded -> no return, counted in ``out_of_range``.
+
+A scan with a negative ``angle_increment`` (a clockwise scanner) is reversed so that angles increase, as
+:class:`~drivers.scan.Scan` requires. The odometry pose (``pose.pose`` of ``nav_msgs/Odometry``: x, y and
+the yaw of the quaternion) is interpolated at the scan's ``header.stamp`` (or the nearest one is taken),
+and composed with ``laser_offset`` (the sensor pose in the odometry child frame, default identity; TF is
+not read).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from drivers.log_source import LogError, LogRecord, ReorderBuffer
+from drivers.scan import Scan, ScanError
+from drivers.se2 import compose, wrap_angle
+
+__all__ = ["ODOM_TYPE", "SCAN_TYPE", "RosbagReader", "write_rosbag"]
+
+SCAN_TYPE = "sensor_msgs/msg/LaserScan"
+ODOM_TYPE = "nav_msgs/msg/Odometry"
+
+_DECIMAL = re.compile(r"\d+(\.\d{1,9})?")
+
+OdomMode = Literal["interpolate", "nearest"]
+TooClose = Literal["range_min", "no_return", "error"]
+
+
+def _rosbags() -> Any:
+    try:
+        import rosbags  # noqa: F401
+    except ImportError:  # pragma: no cover - depends on the environment
+        raise ImportError("reading ROS bags needs the 'rosbags' package: pip install -e '.[bags]'") from None
+    from rosbags import highlevel
+
+    return highlevel
+
+
+def _stamp(header: Any, bag_ns: int) -> tuple[float, str]:
+    """``header.stamp`` as seconds and as exact ``sec.nanosec`` text; the bag time if the stamp is zero."""
+    sec, nsec = int(header.stamp.sec), int(header.stamp.nanosec)
+    if sec == 0 and nsec == 0:
+        sec, nsec = divmod(int(bag_ns), 1_000_000_000)
+    text = f"{sec}.{nsec:09d}"
+    return float(text), text
+
+
+def stamp_ns(timestamp: float, text: str = "") -> int:
+    """Nanoseconds of a timestamp, exact from its decimal text when there is one (``"976052857.337530"``)."""
+    if _DECIMAL.fullmatch(text):
+        whole, _, frac = text.partition(".")
+        return int(whole) * 1_000_000_000 + int((frac + "000000000")[:9])
+    return round(timestamp * 1e9)
+
+
+def yaw_of(q: Any) -> float:
+    """Yaw (rad) of a quaternion with fields x, y, z, w (normalised first)."""
+    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if not norm > 0:
+        raise ValueError("zero quaternion")
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+class RosbagReader:
+    """Stream the ``LaserScan`` s of a ROS 1 / ROS 2 bag as :class:`LogRecord` s sorted by header stamp.
+
+    Args:
+        path: a ``.bag`` file, a ROS 2 bag folder (``metadata.yaml``), or a ``.db3`` / ``.mcap`` file.
+        scan_topic, odom_topic: topic names (``/scan``, ``/odom``). ``odom_topic=None``: no odometry,
+            every pose is the identity (``laser_offset``).
+        odom: ``"interpolate"`` (linear in x, y and in the wrapped yaw between the two odometry messages
+            around the scan stamp) or ``"nearest"``.
+        max_odom_gap: a scan whose nearest odometry message is more than this many seconds away has no
+            pose: it is skipped and counted in ``no_odometry`` (``missing_odom="skip"``) or raises LogError
+            (``"error"``). Scans before the first / after the last odometry are never extrapolated.
+        laser_offset: sensor pose (x, y, theta) in the odometry child frame (``base_link``).
+        too_close: what ``-inf`` becomes: ``"range_min"``, ``"no_return"`` or ``"error"``.
+        reorder_window: header stamps may run slightly out of bag order; records are sorted through a
+            bounded buffer of this many seconds (see :class:`~drivers.log_source.ReorderBuffer`).
+
+    Odometry (3 numbers a message) is read in a first pass and kept; scans are streamed in a second.
+    Counters: ``records``, ``nan_readings``, ``too_close_readings``, ``out_of_range``, ``no_odometry``,
+    ``reordered``.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        scan_topic: str = "/scan",
+        odom_topic: str | None = "/odom",
+        odom: OdomMode = "interpolate",
+        max_odom_gap: float = 0.5,
+        laser_offset: Any = (0.0, 0.0, 0.0),
+        too_close: TooClose = "range_min",
+        missing_odom: Literal["skip", "error"] = "skip",
+        reorder_window: float | None = 2.0,
+    ) -> None:
+        if odom not in ("interpolate", "nearest"):
+            raise ValueError(f"odom must be 'interpolate' or 'nearest', got {odom!r}")
+        if too_close not in ("range_min", "no_return", "error"):
+            raise ValueError(f"too_close must be 'range_min', 'no_return' or 'error', got {too_close!r}")
+        if missing_odom not in ("skip", "error"):
+            raise ValueError(f"missing_odom must be 'skip' or 'error', got {missing_odom!r}")
+        if not max_odom_gap >= 0:
+            raise ValueError(f"max_odom_gap must be >= 0, got {max_odom_gap}")
+        self.path = Path(path)
+        if not self.path.exists():
+            raise LogError("no such file or directory", self.path)
+        self.scan_topic = scan_topic
+        self.odom_topic = odom_topic
+        self.odom = odom
+        self.max_odom_gap = float(max_odom_gap)
+        self.laser_offset = np.asarray(laser_offset, dtype=float).reshape(3)
+        self.too_close = too_close
+        self.missing_odom = missing_odom
+        self._buffer: ReorderBuffer[LogRecord] = ReorderBuffer(reorder_window)
+        self.records = 0
+        self.nan_readings = 0
+        self.too_close_readings = 0
+        self.out_of_range = 0
+        self.no_odometry = 0
+        self.odom_times = np.empty(0)
+        self.odom_poses = np.empty((0, 3))
+        self._it: Iterator[LogRecord] | None = None
+
+    def __iter__(self) -> RosbagReader:
+        return self
+
+    def __next__(self) -> LogRecord:
+        if self._it is None:
+            self._it = self._records()
+        return next(self._it)
+
+    def close(self) -> None:
+        if self._it is not None:
+            self._it.close()  # type: ignore[attr-defined]
+
+    def __enter__(self) -> RosbagReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def reordered(self) -> int:
+        return self._buffer.reordered
+
+    # -- reading -------------------------------------------------------------------------------------
+
+    def _open(self) -> Any:
+        highlevel = _rosbags()
+        from rosbags.typesys import Stores, get_typestore
+
+        if self.path.is_file() and self.path.suffix not in (".bag", ".db3", ".mcap"):
+            raise LogError("rosbags recognises bags by their suffix: name the file .bag, .db3 or .mcap",
+                           self.path)
+        try:
+            reader = highlevel.AnyReader([self.path], default_typestore=get_typestore(Stores.LATEST))
+            reader.open()
+        except Exception as err:  # rosbags raises several unrelated types for unreadable bags
+            raise LogError(f"cannot open bag: {err}", self.path) from None
+        return reader
+
+    def _connections(self, reader: Any, topic: str, msgtype: str) -> list[Any]:
+        conns = [c for c in reader.connections if c.topic == topic]
+        if not conns:
+            have = ", ".join(sorted(f"{c.topic} ({c.msgtype})" for c in reader.connections)) or "none"
+            raise LogError(f"no topic {topic!r} in the bag (topics: {have})", self.path)
+        wrong = [c.msgtype for c in conns if c.msgtype != msgtype]
+        if wrong:
+            raise LogError(f"topic {topic!r} has type {wrong[0]}, expected {msgtype}", self.path)
+        return conns
+
+    def _records(self) -> Iterator[LogRecord]:
+        reader = self._open()
+        try:
+            scans = self._connections(reader, self.scan_topic, SCAN_TYPE)
+            if self.odom_topic is not None:
+                self._read_odometry(reader, self._connections(reader, self.odom_topic, ODOM_TYPE))
+            for k, (conn, bag_ns, raw) in enumerate(reader.messages(connections=scans)):
+                where = f"message {k} on {conn.topic}"
+                try:
+                    msg = reader.deserialize(raw, conn.msgtype)
+                except Exception as err:
+                    raise LogError(f"{where}: cannot deserialize: {err}", self.path) from None
+                rec = self._record(msg, bag_ns, where)
+                if rec is None:
+                    continue
+                for r in self._buffer.push(rec.timestamp, rec, self.path):
+                    self.records += 1
+                    yield r
+        finally:
+            reader.close()
+        for r in self._buffer.flush():
+            self.records += 1
+            yield r
+
+    def _read_odometry(self, reader: Any, conns: Iterable[Any]) -> None:
+        rows = []
+        for k, (conn, bag_ns, raw) in enumerate(reader.messages(connections=list(conns))):
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+            except Exception as err:
+                raise LogError(f"message {k} on {conn.topic}: cannot deserialize: {err}", self.path) from None
+            t, _ = _stamp(msg.header, bag_ns)
+            p = msg.pose.pose
+            try:
+                rows.append((t, float(p.position.x), float(p.position.y), yaw_of(p.orientation)))
+            except ValueError as err:
+                raise LogError(f"odometry at t={t:.9f} on {conn.topic}: {err}", self.path) from None
+        a = np.array(rows, dtype=float).reshape(-1, 4)
+        a = a[np.argsort(a[:, 0], kind="stable")]
+        if not np.isfinite(a).all():
+            raise LogError(f"non-finite odometry on {self.odom_topic}", self.path)
+        self.odom_times, self.odom_poses = a[:, 0].copy(), a[:, 1:].copy()
+
+    def pose_at(self, t: float) -> np.ndarray | None:
+        """Odometry (x, y, theta) of the child frame at time ``t``, or None when none is close enough."""
+        ts = self.odom_times
+        if ts.size == 0:
+            return None
+        i = int(np.searchsorted(ts, t))
+        lo, hi = max(i - 1, 0), min(i, ts.size - 1)
+        near = lo if abs(t - ts[lo]) <= abs(ts[hi] - t) else hi
+        if abs(ts[near] - t) > self.max_odom_gap:
+            return None
+        if self.odom == "nearest" or lo == hi or not (ts[lo] <= t <= ts[hi]) or ts[hi] == ts[lo]:
+            return self.odom_poses[near].copy()
+        a = (t - ts[lo]) / (ts[hi] - ts[lo])
+        p0, p1 = self.odom_poses[lo], self.odom_poses[hi]
+        xy = p0[:2] + a * (p1[:2] - p0[:2])
+        th = float(wrap_angle(p0[2] + a * float(wrap_angle(p1[2] - p0[2]))))
+        return np.array([xy[0], xy[1], th])
+
+    def _record(self, msg: Any, bag_ns: int, where: str) -> LogRecord | None:
+        t, text = _stamp(msg.header, bag_ns)
+        if self.odom_topic is None:
+            pose = self.laser_offset.copy()
+        else:
+            odom = self.pose_at(t)
+            if odom is None:
+                if self.missing_odom == "error":
+                    raise LogError(f"{where}: no odometry within {self.max_odom_gap} s of t={text}",
+                                   self.path)
+                self.no_odometry += 1
+                return None
+            pose = compose(odom, self.laser_offset) if self.laser_offset.any() else odom
+        scan = self._scan(msg, t, f"{self.path}:{where}")
+        return LogRecord(t, scan, pose, text)
+
+    def _scan(self, msg: Any, t: float, source: str) -> Scan:
+        r = np.asarray(msg.ranges, dtype=float).copy()
+        a0, inc = float(msg.angle_min), float(msg.angle_increment)
+        rmin, rmax = float(msg.range_min), float(msg.range_max)
+        if r.size == 0:
+            raise LogError(f"{source}: LaserScan with no ranges")
+        if not (math.isfinite(inc) and inc != 0) or not math.isfinite(a0):
+            raise LogError(f"{source}: angle_min {a0} / angle_increment {inc} unusable")
+        if not (math.isfinite(rmax) and rmax > 0) or not (math.isfinite(rmin) and 0 <= rmin < rmax):
+            raise LogError(f"{source}: range_min {rmin} / range_max {rmax} unusable")
+        nan = np.isnan(r)
+        close = r == -np.inf
+        finite = np.isfinite(r)
+        outside = finite & ((r < rmin) | (r <= 0) | (r > rmax))
+        self.nan_readings += int(nan.sum())
+        self.too_close_readings += int(close.sum())
+        self.out_of_range += int(outside.sum())
+        r[nan | outside] = np.inf
+        if close.any():
+            if self.too_close == "error":
+                raise LogError(f"{source}: -inf (object closer than range_min) at beam "
+                               f"{int(np.flatnonzero(close)[0])}")
+            if self.too_close == "range_min" and rmin > 0:
+                r[close] = rmin
+            elif self.too_close == "range_min":
+                raise LogError(f"{source}: -inf reading but range_min is 0; choose too_close='no_return'")
+            else:
+                r[close] = np.inf
+        if inc < 0:  # clockwise scanner: reverse so that angles increase
+            a0, inc, r = a0 + inc * (r.size - 1), -inc, r[::-1].copy()
+        try:
+            return Scan(r, a0, inc, rmax, t, source=source)
+        except ScanError as err:
+            raise LogError(str(err)) from None
+
+
+def write_rosbag(
+    path: str | Path,
+    records: Iterable[LogRecord],
+    *,
+    ros_version: Literal[1, 2] = 2,
+    storage: Literal["sqlite3", "mcap"] = "sqlite3",
+    scan_topic: str = "/scan",
+    odom_topic: str | None = "/odom",
+    frame_id: str = "laser",
+    odom_frame: str = "odom",
+    range_min: float = 0.0,
+) -> Path:
+    """Write records as ``LaserScan`` (+inf for no return) and ``Odometry`` (the sensor pose, child frame
+    ``frame_id``) messages, both stamped with the record timestamp, to a new ROS 1 ``.bag`` or ROS 2 bag
+    folder (sqlite3 or MCAP). Returns the path."""
+    _rosbags()
+    from rosbags.typesys import Stores, get_typestore
+
+    path = Path(path)
+    store = get_typestore(Stores.ROS1_NOETIC if ros_version == 1 else Stores.LATEST)
+    T = store.types
+    if ros_version == 1:
+        from rosbags.rosbag1 import Writer as Writer1
+
+        writer: Any = Writer1(path)
+
+        def serialize(msg: Any, typ: str) -> bytes:
+            return bytes(store.serialize_ros1(msg, typ))
+    else:
+        from rosbags.rosbag2 import StoragePlugin
+        from rosbags.rosbag2 import Writer as Writer2
+
+        plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+        writer = Writer2(path, version=9, storage_plugin=plugin)
+
+        def serialize(msg: Any, typ: str) -> bytes:
+            return bytes(store.serialize_cdr(msg, typ))
+
+    def header(ns: int, frame: str, seq: int) -> Any:
+        sec, nsec = divmod(ns, 1_000_000_000)
+        stamp = T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
+        if ros_version == 1:
+            return T["std_msgs/msg/Header"](seq=seq, stamp=stamp, frame_id=frame)
+        return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame)
+
+    with writer:
+        sconn = writer.add_connection(scan_topic, SCAN_TYPE, typestore=store)
+        oconn = writer.add_connection(odom_topic, ODOM_TYPE, typestore=store) if odom_topic else None
+        for seq, rec in enumerate(records):
+            s = rec.scan
+            ns = stamp_ns(rec.timestamp, rec.stamp_text)
+            scan = T[SCAN_TYPE](
+                header=header(ns, frame_id, seq), angle_min=s.angle_min,
+                angle_max=s.angle_min + s.angle_increment * (s.n - 1), angle_increment=s.angle_increment,
+                time_increment=0.0, scan_time=0.0, range_min=range_min, range_max=s.range_max,
+                ranges=s.ranges.astype(np.float32), intensities=np.empty(0, np.float32))
+            writer.write(sconn, ns, serialize(scan, SCAN_TYPE))
+            if oconn is not None:
+                writer.write(oconn, ns, serialize(_odometry(T, header(ns, odom_frame, seq),
+                                                            frame_id, rec.odom_pose), ODOM_TYPE))
+    return path
+
+
+def _odometry(T: Any, header: Any, child: str, pose: np.ndarray) -> Any:
+    x, y, th = (float(v) for v in pose)
+    cov = np.zeros(36)
+    return T[ODOM_TYPE](
+        header=header, child_frame_id=child,
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](
+            pose=T["geometry_msgs/msg/Pose"](
+                position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+                orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(th / 2),
+                                                              w=math.cos(th / 2))),
+            covariance=cov),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+            twist=T["geometry_msgs/msg/Twist"](linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                                               angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)),
+            covariance=cov.copy()))

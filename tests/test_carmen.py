@@ -1,0 +1,333 @@
+"""CARMEN log reader (drivers.carmen) and the common log interface (drivers.log_source).
+
+Uses tests/data/intel_head.clf (the first 600 lines of the Intel Research Lab log); one test reads the
+full log at /work/shared/data/real/intel.clf and is skipped when it is absent.
+"""
+
+from __future__ import annotations
+
+import bz2
+import gzip
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from drivers.carmen import CarmenReader, read_carmen_odometry
+from drivers.log_source import (
+    LogError,
+    LogRecord,
+    LogSource,
+    LogWarning,
+    ReorderBuffer,
+    as_record,
+    detect_format,
+    open_log,
+)
+from drivers.scan import Scan
+
+DATA = Path(__file__).parent / "data"
+HEAD = DATA / "intel_head.clf"
+FULL = Path("/work/shared/data/real/intel.clf")
+
+TRAILER = "nohost 0.0"
+
+
+def flaser_lines(path: Path) -> list[list[str]]:
+    """FLASER lines of a file, split (an independent, naive reading for comparison)."""
+    return [ln.split() for ln in path.read_text().splitlines() if ln.startswith("FLASER")]
+
+
+def flaser(ranges, odom=(0.0, 0.0, 0.0), t="100.000000", n=None) -> str:
+    n = len(ranges) if n is None else n
+    o = " ".join(f"{v:.6f}" for v in odom)
+    return f"FLASER {n} {' '.join(str(r) for r in ranges)} {o} {o} {t} {TRAILER}"
+
+
+def write_log(tmp_path: Path, *lines: str, name: str = "t.clf") -> Path:
+    p = tmp_path / name
+    p.write_text("# test log\n" + "\n".join(lines) + "\n")
+    return p
+
+
+# -- the Intel excerpt --------------------------------------------------------------------------------
+
+def test_excerpt_records_sorted_and_exact():
+    reader = CarmenReader(HEAD)
+    recs = list(reader)
+    lines = flaser_lines(HEAD)
+    assert len(recs) == len(lines) == 199
+    assert reader.records == 199 and reader.counts["ODOM"] == 390 and reader.counts["PARAM"] == 2
+    ts = np.array([r.timestamp for r in recs])
+    assert np.all(np.diff(ts) >= 0)
+    assert reader.reordered == 8  # the excerpt's out-of-order places (by at most 0.60 s)
+    # every FLASER line comes out once, values unchanged
+    by_stamp = {f[-3]: f for f in lines}
+    assert sorted(by_stamp) == sorted(r.stamp_text for r in recs)
+    for r in recs:
+        f = by_stamp[r.stamp_text]
+        raw = np.array(f[2:182], dtype=float)
+        assert r.timestamp == float(f[-3])
+        assert r.scan.timestamp == r.timestamp
+        np.testing.assert_array_equal(r.odom_pose, np.array(f[185:188], dtype=float))
+        expect = np.where(raw >= 80.0, np.inf, raw)
+        np.testing.assert_array_equal(r.scan.ranges, expect)
+    assert reader.no_returns == sum(int((np.array(f[2:182], dtype=float) == 81.83).sum()) for f in lines)
+
+
+def test_excerpt_beam_layout_and_no_return():
+    rec = next(iter(CarmenReader(HEAD)))
+    assert rec.scan.n == 180
+    np.testing.assert_allclose(rec.scan.angles, -np.pi / 2 + np.arange(180) * np.pi / 180)
+    assert rec.scan.range_max == 80.0
+    assert np.isinf(rec.scan.ranges).sum() >= 1  # the 81.83 no-return reading
+    assert rec.stamp_text == "976052857.337530"
+    assert rec.scan.source.endswith("intel_head.clf:15")  # file line of the first FLASER
+
+
+def test_reorder_buffer_bounded_while_streaming():
+    reader = CarmenReader(HEAD, reorder_window=2.0)
+    peak = 0
+    for _ in reader:
+        peak = max(peak, reader.buffered)
+    # ~11 scans a second: a 2 s window holds a few dozen scans, never the whole file
+    assert 0 < peak < 40
+    assert reader.buffered == 0
+
+
+def test_window_too_small_raises_with_line():
+    with pytest.raises(LogError, match=r"intel_head\.clf:\d+: .*reorder window of 0\.1 s") as info:
+        list(CarmenReader(HEAD, reorder_window=0.1))
+    assert info.value.line is not None and info.value.path.endswith("intel_head.clf")
+
+
+def test_window_too_small_skip_counts():
+    with pytest.warns(LogWarning):
+        reader = CarmenReader(HEAD, reorder_window=0.1, on_error="skip")
+        recs = list(reader)
+    assert reader.skipped > 0 and len(recs) == 199 - reader.skipped
+    assert np.all(np.diff([r.timestamp for r in recs]) >= 0)
+
+
+def test_file_order_without_window():
+    recs = list(CarmenReader(HEAD, reorder_window=None))
+    assert [r.stamp_text for r in recs] == [f[-3] for f in flaser_lines(HEAD)]
+
+
+def test_open_log_dispatch_and_compressed(tmp_path):
+    assert detect_format(HEAD) == "carmen"
+    assert isinstance(open_log(HEAD), LogSource) and isinstance(open_log(HEAD), CarmenReader)
+    plain = [r.stamp_text for r in open_log(HEAD)]
+    odd = tmp_path / "intel.txt"
+    shutil.copy(HEAD, odd)
+    assert detect_format(odd) == "carmen"
+    assert [r.stamp_text for r in open_log(odd)] == plain
+    gz = tmp_path / "intel.clf.gz"
+    gz.write_bytes(gzip.compress(HEAD.read_bytes()))
+    bz = tmp_path / "intel.clf.bz2"
+    bz.write_bytes(bz2.compress(HEAD.read_bytes()))
+    assert [r.stamp_text for r in open_log(gz)] == plain
+    assert [r.stamp_text for r in open_log(bz)] == plain
+    junk = tmp_path / "x.dat"
+    junk.write_text("hello world\n")
+    with pytest.raises(LogError, match="unknown log format"):
+        open_log(junk)
+
+
+# -- malformed input ------------------------------------------------------------------------------------
+
+def test_wrong_field_count_names_file_and_line(tmp_path):
+    good = flaser([1.0] * 180)
+    bad = " ".join(good.split()[:175])
+    p = write_log(tmp_path, good, bad, name="intel.clf")
+    with pytest.raises(LogError, match=r"intel\.clf:3: FLASER has 175 fields, expected 191"):
+        list(CarmenReader(p))
+
+
+def test_non_number_is_named(tmp_path):
+    f = flaser([1.0] * 10).split()
+    f[5] = "1.2x"
+    p = write_log(tmp_path, " ".join(f))
+    with pytest.raises(LogError, match=r"t\.clf:2: FLASER field 6 of 21 is '1\.2x', not a number"):
+        list(CarmenReader(p))
+    p2 = write_log(tmp_path, flaser([1.0] * 3, n=3).replace("FLASER 3", "FLASER three"), name="u.clf")
+    with pytest.raises(LogError, match="num_readings is 'three', not an integer"):
+        list(CarmenReader(p2))
+
+
+def test_skip_counts_and_never_shifts(tmp_path):
+    lines = [flaser([1.0 + k] * 10, t=f"{100 + k}.000000") for k in range(6)]
+    lines[1] = " ".join(lines[1].split()[:-4])  # truncated
+    lines[3] = lines[3].replace("FLASER 10", "FLASER 11")  # count disagrees with the fields
+    p = write_log(tmp_path, *lines)
+    reader = CarmenReader(p, on_error="skip")
+    with pytest.warns(LogWarning, match="line skipped"):
+        recs = list(reader)
+    assert reader.skipped == 2 and reader.skipped_lines == [3, 5]
+    assert [r.stamp_text for r in recs] == ["100.000000", "102.000000", "104.000000", "105.000000"]
+    for r in recs:  # each record keeps its own values: nothing was re-aligned
+        assert np.all(r.scan.ranges == 1.0 + (r.timestamp - 100))
+
+
+def test_skip_summary_warning(tmp_path):
+    lines = [flaser([1.0] * 4, t=f"{100 + k}.0")[:-12] for k in range(8)]  # all truncated
+    p = write_log(tmp_path, *lines)
+    reader = CarmenReader(p, on_error="skip", max_warnings=2)
+    with pytest.warns(LogWarning) as rec:
+        assert list(reader) == []
+    msgs = [str(w.message) for w in rec]
+    assert len(msgs) == 3 and "skipped 8 malformed lines" in msgs[-1]
+    assert reader.skipped_lines == list(range(2, 10))
+
+
+@pytest.mark.parametrize("value", ["0.0", "-0.5", "nan", "-inf"])
+def test_invalid_readings(tmp_path, value):
+    p = write_log(tmp_path, flaser(["1.0", value, "2.0"]))
+    with pytest.raises(LogError, match=r"t\.clf:2: FLASER reading 1 is .*ranges must be > 0"):
+        list(CarmenReader(p))
+    reader = CarmenReader(p, invalid="no_return")
+    (rec,) = list(reader)
+    assert reader.invalid_readings == 1
+    np.testing.assert_array_equal(rec.scan.ranges, [1.0, np.inf, 2.0])
+
+
+def test_max_valid_range_option(tmp_path):
+    p = write_log(tmp_path, flaser([1.0, 30.0, 79.99, 80.0, 81.83, "inf"]))
+    (rec,) = list(CarmenReader(p))
+    np.testing.assert_array_equal(rec.scan.ranges, [1.0, 30.0, 79.99, np.inf, np.inf, np.inf])
+    (rec,) = list(CarmenReader(p, max_valid_range=25.0))
+    np.testing.assert_array_equal(rec.scan.ranges, [1.0] + [np.inf] * 5)
+    assert rec.scan.range_max == 25.0
+    (rec,) = list(CarmenReader(p, max_valid_range=None, range_max=100.0))
+    assert rec.scan.ranges[4] == 81.83
+
+
+def test_fov_options(tmp_path):
+    p = write_log(tmp_path, flaser([1.0] * 181))
+    (rec,) = list(CarmenReader(p))  # odd count: both ends of the 180-degree sweep
+    np.testing.assert_allclose(rec.scan.angles[[0, 90, 180]], [-np.pi / 2, 0.0, np.pi / 2])
+    p = write_log(tmp_path, flaser([1.0] * 100), name="f.clf")
+    (rec,) = list(CarmenReader(p, fov=math.radians(100), angle_min=math.radians(-40)))
+    assert rec.scan.angle_min == pytest.approx(math.radians(-40))
+    assert rec.scan.angle_increment == pytest.approx(math.radians(1))
+
+
+def test_front_laser_offset_param_and_option(tmp_path):
+    lines = ["PARAM robot_frontlaser_offset 0.5 nohost 0", flaser([1.0] * 4, odom=(1.0, 2.0, np.pi / 2))]
+    p = write_log(tmp_path, *lines)
+    reader = CarmenReader(p)
+    (rec,) = list(reader)
+    np.testing.assert_allclose(rec.odom_pose, [1.0, 2.5, np.pi / 2], atol=1e-6)  # 6 decimals
+    assert reader.params["robot_frontlaser_offset"] == "0.5"
+    (rec,) = list(CarmenReader(p, laser_offset=(0.0, 0.0, 0.0)))
+    np.testing.assert_allclose(rec.odom_pose, [1.0, 2.0, np.pi / 2], atol=1e-6)
+    p2 = write_log(tmp_path, "PARAM robot_frontlaser_offset abc nohost 0", name="b.clf")
+    with pytest.raises(LogError, match=r"b\.clf:2: PARAM robot_frontlaser_offset is 'abc'"):
+        list(CarmenReader(p2))
+
+
+def robotlaser(ranges, rem=(), laser_pose=(1.0, 2.0, 0.5), robot_pose=(0.9, 2.0, 0.5), t="200.5") -> str:
+    head = f"ROBOTLASER1 0 -1.5 3.0 0.01 10.0 0.01 0 {len(ranges)} " + " ".join(map(str, ranges))
+    rems = f" {len(rem)} " + " ".join(map(str, rem))
+    poses = " ".join(map(str, (*laser_pose, *robot_pose)))
+    return f"{head}{rems} {poses} 0.0 0.0 0.5 0.3 0.0 {t} {TRAILER}"
+
+
+def test_robotlaser1(tmp_path):
+    p = write_log(tmp_path, robotlaser([1.0, 12.0, 10.0, 3.0], rem=(0.1, 0.2)),
+                  robotlaser([2.0, 2.0], t="199.0"))
+    recs = list(CarmenReader(p))
+    assert [r.stamp_text for r in recs] == ["199.0", "200.5"]
+    r = recs[1]
+    assert r.scan.angle_min == -1.5 and r.scan.angle_increment == 0.01 and r.scan.range_max == 10.0
+    np.testing.assert_array_equal(r.scan.ranges, [1.0, np.inf, np.inf, 3.0])  # >= max_range: no return
+    np.testing.assert_array_equal(r.odom_pose, [1.0, 2.0, 0.5])  # laser_pose, offset already applied
+    bad = robotlaser([1.0, 2.0], rem=(0.1,)).replace(" 1 0.1 ", " 2 0.1 ")
+    p2 = write_log(tmp_path, bad, name="r.clf")
+    with pytest.raises(LogError, match=r"r\.clf:2: ROBOTLASER1 has 27 fields, expected 28"):
+        list(CarmenReader(p2))
+
+
+def test_unknown_messages_counted(tmp_path):
+    p = write_log(tmp_path, "SYNC tag nohost 0", "TRUEPOS 1 2 3 1 2 3 5.0 nohost 0",
+                  "RLASER 2 1.0 1.0 0 0 0 0 0 0 6.0 nohost 0", flaser([1.0] * 3, t="7.0"))
+    reader = CarmenReader(p)
+    assert len(list(reader)) == 1
+    assert reader.unknown == {"SYNC": 1, "TRUEPOS": 1, "RLASER": 1}
+
+
+def test_odometry_stream():
+    odo = read_carmen_odometry(HEAD)
+    assert odo.timestamps.size == 390 and odo.poses.shape == (390, 3) and odo.velocities.shape == (390, 3)
+    assert np.all(np.diff(odo.timestamps) >= 0)
+    first = next(ln.split() for ln in HEAD.read_text().splitlines() if ln.startswith("ODOM"))
+    assert odo.stamp_text[0] == first[7]
+    np.testing.assert_array_equal(odo.poses[0], np.array(first[1:4], dtype=float))
+
+
+def test_odometry_errors(tmp_path):
+    p = write_log(tmp_path, "ODOM 0 0 0 0 0 0 1.0 nohost 0", "ODOM 0 0 0 0 0 1.0 nohost 0")
+    with pytest.raises(LogError, match=r"t\.clf:3: ODOM has 9 fields, expected 10"):
+        read_carmen_odometry(p)
+    with pytest.warns(LogWarning):
+        odo = read_carmen_odometry(p, on_error="skip")
+    assert odo.timestamps.size == 1 and odo.skipped_lines == (3,)
+
+
+def test_record_and_adapter_validation():
+    scan = Scan(np.ones(4), -1.0, 0.5, 5.0, 3.0)
+    with pytest.raises(ValueError, match="odom_pose"):
+        LogRecord(3.0, scan, np.array([0.0, np.nan, 0.0]))
+
+    class Reading:  # the simulator's SensorReading shape
+        def __init__(self) -> None:
+            self.scan, self.odom_pose = scan, (1.0, 2.0, 3.0)
+
+    rec = as_record(Reading())
+    assert rec.timestamp == 3.0 and rec.odom_pose.tolist() == [1.0, 2.0, 3.0]
+    assert as_record((scan, (0, 0, 0))).scan is scan
+    with pytest.raises(TypeError):
+        as_record(42)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(0, 100, allow_nan=False), min_size=1, max_size=60), st.floats(0, 3))
+def test_reorder_buffer_property(times, window):
+    """Sorted and complete output when no item is later than the window; a clear error otherwise."""
+    buf: ReorderBuffer[int] = ReorderBuffer(window)
+    out: list[int] = []
+    newest = -math.inf
+    for k, t in enumerate(times):
+        if t < newest - window:
+            with pytest.raises(LogError, match="reorder window"):
+                buf.push(t, k)
+            return
+        newest = max(newest, t)
+        out += buf.push(t, k)
+        assert len(buf) <= k + 1
+    out += buf.flush()
+    assert sorted(out) == list(range(len(times)))
+    keys = [(times[k], k) for k in out]
+    assert keys == sorted(keys)  # sorted by time, ties in input order
+
+
+@pytest.mark.skipif(not FULL.is_file(), reason="full Intel log not in /work/shared/data/real")
+def test_full_intel_log():
+    reader = CarmenReader(FULL)
+    n = 0
+    last = -math.inf
+    for rec in reader:
+        assert rec.timestamp >= last
+        last = rec.timestamp
+        n += 1
+    assert n == 13631 and reader.reordered == 631 and reader.no_returns == 68313
+    assert reader.counts == {"FLASER": 13631, "ODOM": 26915, "PARAM": 2}
+    assert reader.skipped == 0 and reader.unknown == {}
+    # the excerpt is the log's beginning, unchanged
+    head = HEAD.read_text().splitlines()[2:]
+    with open(FULL) as fh:
+        assert [next(fh).rstrip("\n") for _ in head] == head

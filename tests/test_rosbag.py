@@ -1,0 +1,219 @@
+"""ROS bag reader (drivers.rosbag): bags written here with rosbags' own writers, ROS 1 and ROS 2."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from rosbags.rosbag1 import Writer as Writer1
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Writer2
+from rosbags.typesys import Stores, get_typestore
+
+from drivers.carmen import CarmenReader
+from drivers.log_source import LogError, detect_format, open_log
+from drivers.rosbag import ODOM_TYPE, SCAN_TYPE, RosbagReader, write_rosbag
+
+HEAD = Path(__file__).parent / "data" / "intel_head.clf"
+KINDS = [(1, "sqlite3", "x.bag"), (2, "sqlite3", "x_sqlite"), (2, "mcap", "x_mcap")]
+
+
+def truth(t: float) -> np.ndarray:
+    """The synthetic odometry trajectory: linear in x, y and heading, so interpolation is exact."""
+    return np.array([0.5 * t, -0.25 * t, float((0.7 * t + np.pi) % (2 * np.pi) - np.pi)])
+
+
+class BagWriter:
+    """Synthetic LaserScan + Odometry messages through rosbags' writer (ROS 1 or ROS 2)."""
+
+    def __init__(self, path: Path, ros: int, storage: str = "sqlite3", scan_topic: str = "/scan",
+                 odom_topic: str = "/odom") -> None:
+        self.ros = ros
+        self.store = get_typestore(Stores.ROS1_NOETIC if ros == 1 else Stores.LATEST)
+        if ros == 1:
+            self.w = Writer1(path)
+        else:
+            plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
+            self.w = Writer2(path, version=9, storage_plugin=plugin)
+        self.w.open()
+        self.sc = self.w.add_connection(scan_topic, SCAN_TYPE, typestore=self.store)
+        self.oc = self.w.add_connection(odom_topic, ODOM_TYPE, typestore=self.store)
+
+    def _ser(self, msg, typ):
+        return self.store.serialize_ros1(msg, typ) if self.ros == 1 else self.store.serialize_cdr(msg, typ)
+
+    def _header(self, ns: int, frame: str):
+        T = self.store.types
+        sec, nsec = divmod(ns, 1_000_000_000)
+        stamp = T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
+        extra = {"seq": 0} if self.ros == 1 else {}
+        return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame, **extra)
+
+    def scan(self, stamp_ns: int, ranges, angle_min=-1.0, inc=0.5, rmin=0.1, rmax=10.0, bag_ns=None):
+        T = self.store.types
+        r = np.asarray(ranges, dtype=np.float32)
+        msg = T[SCAN_TYPE](header=self._header(stamp_ns, "laser"), angle_min=angle_min,
+                           angle_max=angle_min + inc * (r.size - 1), angle_increment=inc, time_increment=0.0,
+                           scan_time=0.1, range_min=rmin, range_max=rmax, ranges=r,
+                           intensities=np.empty(0, np.float32))
+        self.w.write(self.sc, stamp_ns if bag_ns is None else bag_ns, self._ser(msg, SCAN_TYPE))
+
+    def odom(self, stamp_ns: int, pose) -> None:
+        T = self.store.types
+        x, y, th = pose
+        v3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+        msg = T[ODOM_TYPE](
+            header=self._header(stamp_ns, "odom"), child_frame_id="base_link",
+            pose=T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=T["geometry_msgs/msg/Pose"](
+                    position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
+                    orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(th / 2),
+                                                                  w=math.cos(th / 2))),
+                covariance=np.zeros(36)),
+            twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                twist=T["geometry_msgs/msg/Twist"](linear=v3, angular=v3), covariance=np.zeros(36)))
+        self.w.write(self.oc, stamp_ns, self._ser(msg, ODOM_TYPE))
+
+    def close(self) -> None:
+        self.w.close()
+
+
+def synthetic(path: Path, ros: int, storage: str = "sqlite3", **topics) -> Path:
+    """Odometry at 50 Hz from t=1.00 to 3.00 s; scans at 10 Hz from 0.95 s to 3.05 s (offset 3 ms)."""
+    w = BagWriter(path, ros, storage, **topics)
+    for k in range(101):
+        ns = 1_000_000_000 + 20_000_000 * k
+        w.odom(ns, truth(ns * 1e-9))
+    for k in range(22):
+        ns = 950_000_000 + 100_000_000 * k + 3_000_000
+        w.scan(ns, [1.0 + 0.25 * k, 2.0, np.nan, np.inf, -np.inf, 0.05, 11.0, 0.0, 10.0])
+    w.close()
+    return path
+
+
+@pytest.mark.parametrize(("ros", "storage", "name"), KINDS)
+def test_synthetic_bag_values_rep117_and_interpolation(tmp_path, ros, storage, name):
+    path = synthetic(tmp_path / name, ros, storage)
+    reader = open_log(path)
+    assert isinstance(reader, RosbagReader)
+    recs = list(reader)
+    # scans at 0.953 s (before the first odometry, 47 ms away) and 3.053 s are within max_odom_gap 0.5 s
+    # of an end: nearest end pose, never extrapolated
+    assert len(recs) == 22 and reader.no_odometry == 0
+    for k, rec in enumerate(recs):
+        ns = 950_000_000 + 100_000_000 * k + 3_000_000
+        assert rec.stamp_text == f"{ns // 10**9}.{ns % 10**9:09d}"
+        assert rec.timestamp == float(rec.stamp_text)
+        t = ns * 1e-9
+        expect = truth(min(max(t, 1.0), 3.0))
+        np.testing.assert_allclose(rec.odom_pose, expect, atol=1e-9)
+        # REP 117: NaN -> no return, +inf no return, -inf too close -> range_min, outside [min, max] dropped
+        r = rec.scan.ranges
+        assert r[0] == np.float32(1.0 + 0.25 * k) and r[1] == 2.0
+        assert np.isinf(r[[2, 3]]).all() and r[4] == np.float32(0.1)
+        assert np.isinf(r[[5, 6, 7]]).all() and r[8] == 10.0
+        assert rec.scan.angle_min == -1.0 and rec.scan.angle_increment == 0.5 and rec.scan.range_max == 10.0
+    assert reader.nan_readings == 22 and reader.too_close_readings == 22 and reader.out_of_range == 66
+
+
+def test_nearest_mode_gap_and_missing_odometry(tmp_path):
+    path = synthetic(tmp_path / "b.bag", 1)
+    rec = list(RosbagReader(path, odom="nearest"))[5]  # scan at 1.453 s: nearest odometry at 1.46 s
+    np.testing.assert_allclose(rec.odom_pose, truth(1.46), atol=1e-9)
+    reader = RosbagReader(path, max_odom_gap=0.01)
+    recs = list(reader)
+    assert reader.no_odometry == 2 and len(recs) == 20  # the two scans outside the odometry span
+    with pytest.raises(LogError, match=r"b\.bag: message 0 on /scan: no odometry within 0\.01 s"):
+        list(RosbagReader(path, max_odom_gap=0.01, missing_odom="error"))
+
+
+def test_too_close_policies(tmp_path):
+    path = synthetic(tmp_path / "c.bag", 1)
+    assert np.isinf(next(RosbagReader(path, too_close="no_return")).scan.ranges[4])
+    with pytest.raises(LogError, match="closer than range_min"):
+        next(RosbagReader(path, too_close="error"))
+
+
+def test_topics_configurable_and_checked(tmp_path):
+    path = synthetic(tmp_path / "d", 2, scan_topic="/front/scan", odom_topic="/wheel/odom")
+    assert detect_format(path) == "ros2"
+    with pytest.raises(LogError, match=r"no topic '/scan' in the bag \(topics: /front/scan"):
+        next(RosbagReader(path))
+    recs = list(RosbagReader(path, scan_topic="/front/scan", odom_topic="/wheel/odom"))
+    assert len(recs) == 22
+    with pytest.raises(LogError, match="has type nav_msgs/msg/Odometry, expected sensor_msgs/msg/LaserScan"):
+        next(RosbagReader(path, scan_topic="/wheel/odom", odom_topic="/wheel/odom"))
+    # no odometry topic: the pose is the laser offset
+    rec = next(RosbagReader(path, scan_topic="/front/scan", odom_topic=None, laser_offset=(0.2, 0.0, 0.0)))
+    np.testing.assert_array_equal(rec.odom_pose, [0.2, 0.0, 0.0])
+
+
+def test_laser_offset_composed(tmp_path):
+    path = synthetic(tmp_path / "e.bag", 1)
+    rec = list(RosbagReader(path, laser_offset=(0.3, 0.1, np.pi)))[10]
+    base = truth(1.953)
+    c, s = math.cos(base[2]), math.sin(base[2])
+    shift = np.array([0.3 * c - 0.1 * s, 0.3 * s + 0.1 * c])
+    np.testing.assert_allclose(rec.odom_pose[:2], base[:2] + shift, atol=1e-9)
+    assert rec.odom_pose[2] == pytest.approx(float((base[2] + 2 * np.pi) % (2 * np.pi) - np.pi), abs=1e-9)
+
+
+def test_clockwise_scan_reversed_and_unordered_stamps(tmp_path):
+    w = BagWriter(tmp_path / "f.bag", 1)
+    for k in range(21):
+        w.odom(100_000_000 * k, (0.0, 0.0, 0.0))
+    # bag order 1.0, 1.2, 1.1 (s) by header stamp; a clockwise scanner (negative increment)
+    for k, stamp in enumerate((1_000_000_000, 1_200_000_000, 1_100_000_000)):
+        w.scan(stamp, [1.0, 2.0, 3.0], angle_min=0.5, inc=-0.25, bag_ns=1_500_000_000 + k)
+    w.close()
+    reader = RosbagReader(tmp_path / "f.bag")
+    recs = list(reader)
+    assert [r.stamp_text for r in recs] == ["1.000000000", "1.100000000", "1.200000000"]
+    assert reader.reordered == 1
+    s = recs[0].scan
+    assert s.angle_min == 0.0 and s.angle_increment == 0.25
+    np.testing.assert_array_equal(s.ranges, [3.0, 2.0, 1.0])  # beam at 0.5 rad (range 1.0) is last
+
+
+def test_zero_header_stamp_uses_bag_time(tmp_path):
+    w = BagWriter(tmp_path / "g.bag", 1)
+    w.scan(0, [1.0], bag_ns=5_250_000_000)
+    w.close()
+    rec = next(RosbagReader(tmp_path / "g.bag", odom_topic=None))
+    assert rec.stamp_text == "5.250000000" and rec.timestamp == 5.25
+
+
+@pytest.mark.parametrize(("ros", "storage", "name"), KINDS)
+def test_intel_round_trip(tmp_path, ros, storage, name):
+    """CARMEN records -> bag -> records: timestamps, poses and (float32) ranges come back."""
+    recs = list(itertools.islice(CarmenReader(HEAD), 60))
+    path = write_rosbag(tmp_path / name, recs, ros_version=ros, storage=storage)
+    back = list(open_log(path))
+    assert len(back) == 60
+    for a, b in zip(recs, back, strict=True):
+        assert b.timestamp == a.timestamp
+        assert b.stamp_text == a.stamp_text + "000"  # exact nanoseconds from the 6-decimal text
+        np.testing.assert_allclose(b.odom_pose, a.odom_pose, atol=1e-12)
+        np.testing.assert_array_equal(b.scan.ranges, a.scan.ranges.astype(np.float32))
+        assert b.scan.range_max == a.scan.range_max
+        # LaserScan's angle fields are float32
+        assert b.scan.angle_min == np.float32(a.scan.angle_min)
+        assert b.scan.angle_increment == np.float32(a.scan.angle_increment)
+
+
+def test_bare_mcap_file_and_bad_bag(tmp_path):
+    recs = list(itertools.islice(CarmenReader(HEAD), 5))
+    folder = write_rosbag(tmp_path / "h", recs, storage="mcap")
+    (mcap,) = folder.glob("*.mcap")
+    assert detect_format(mcap) == "ros2"
+    assert [r.stamp_text for r in open_log(mcap)] == [r.stamp_text + "000" for r in recs]
+    bad = tmp_path / "broken.bag"
+    bad.write_bytes(b"#ROSBAG V2.0\nnot really")
+    with pytest.raises(LogError, match=r"broken\.bag: cannot open bag"):
+        next(open_log(bad))

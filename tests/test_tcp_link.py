@@ -1,0 +1,314 @@
+"""Live scan link (drivers.tcp_link) over loopback: wire format, servers in other processes, reconnection,
+slow consumers. Every wait is bounded by a deadline; only 127.0.0.1 is used."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import select
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers.carmen import CarmenReader
+from drivers.log_source import LogRecord
+from drivers.robot import SimulatedRobot
+from drivers.scan import Scan
+from drivers.tcp_link import (
+    HEADER,
+    MAGIC,
+    SCAN,
+    SUBSCRIBE,
+    LinkError,
+    ProtocolMismatch,
+    ScanClient,
+    ScanServer,
+    decode_scan,
+    encode_frame,
+    encode_scan,
+    read_frame,
+)
+from drivers.world import bundled_world
+
+HEAD = Path(__file__).parent / "data" / "intel_head.clf"
+REPO = Path(__file__).resolve().parents[1]
+HOST = "127.0.0.1"
+
+
+def wait_until(cond, timeout: float, step: float = 0.01) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(step)
+    return bool(cond())
+
+
+def same(a: LogRecord, b: LogRecord) -> bool:
+    """Equal as sent: float32 ranges, everything else exact."""
+    return (a.timestamp == b.timestamp and a.stamp_text == b.stamp_text
+            and np.array_equal(a.odom_pose, b.odom_pose)
+            and np.array_equal(a.scan.ranges.astype(np.float32).astype(float), b.scan.ranges)
+            and (a.scan.angle_min, a.scan.angle_increment, a.scan.range_max)
+            == (b.scan.angle_min, b.scan.angle_increment, b.scan.range_max))
+
+
+def receive(client: ScanClient, n: int, timeout: float) -> list[LogRecord]:
+    out: list[LogRecord] = []
+    deadline = time.monotonic() + timeout
+    while len(out) < n and time.monotonic() < deadline:
+        rec = client.get(timeout=0.2)
+        if rec is not None:
+            out.append(rec)
+        elif client.finished and len(client) == 0:
+            break
+    return out
+
+
+# -- servers in other processes -------------------------------------------------------------------------
+
+class CliServer:
+    """``python -m drivers.tcp_link serve LOG`` in a subprocess; the port is read from its first line."""
+
+    def __init__(self, log: Path, port: int = 0, rate: str = "none") -> None:
+        cmd = [sys.executable, "-m", "drivers.tcp_link", "serve", str(log), "--port", str(port),
+               "--rate", rate]
+        self.proc = subprocess.Popen(
+            cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        ready, _, _ = select.select([self.proc.stdout], [], [], 20.0)
+        line = self.proc.stdout.readline() if ready else ""
+        if not line.startswith("listening on"):
+            self.kill()
+            raise RuntimeError(f"server did not start: {line!r} {self.proc.stderr.read()[-2000:]}")
+        self.port = int(line.rsplit(":", 1)[1])
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait(10)
+        for fh in (self.proc.stdout, self.proc.stderr):
+            fh.close()
+
+
+@pytest.fixture
+def servers():
+    started: list[CliServer] = []
+
+    def start(*args, **kw) -> CliServer:
+        s = CliServer(*args, **kw)
+        started.append(s)
+        return s
+
+    yield start
+    for s in started:
+        s.kill()
+
+
+def sim_readings(n: int, seed: int = 3) -> Iterator:
+    """The simulator as a driver: a robot turning in place in the bundled 'house', one scan per step."""
+    world = bundled_world("house")
+    robot = SimulatedRobot(world, world.auto_start_pose(seed), seed=seed)
+    for _ in range(n):
+        yield robot.sense()[0]
+        robot.turn(0.05)
+
+
+def _sim_server(conn, n: int, seed: int) -> None:  # runs in a spawned process
+    server = ScanServer(sim_readings(n, seed), HOST, 0, None, stream_id=f"sim-{seed}")
+    conn.send(server.port)
+    server.serve_forever()
+
+
+# -- wire format ----------------------------------------------------------------------------------------
+
+def make_record(k: int, n: int = 8, dt: float = 0.001) -> LogRecord:
+    r = np.linspace(0.5, 4.0, n)
+    r[k % n] = np.inf
+    t = 10.0 + dt * k
+    scan = Scan(r, -1.0, 2.0 / n, 5.0, t)
+    return LogRecord(t, scan, np.array([k, -2.0 * k, 0.1]), f"{t:.6f}")
+
+
+def test_frame_layout_and_round_trip():
+    rec = make_record(3)
+    frame = encode_scan(7, rec)
+    magic, version, kind, length, _crc = HEADER.unpack_from(frame)
+    assert (magic, version, kind) == (MAGIC, 1, SCAN) and magic == b"HMLS"
+    assert length == len(frame) - 16 == 70 + len(rec.stamp_text) + 4 * 8
+    assert struct.unpack_from("<Qd", frame, 16) == (7, rec.timestamp)  # little-endian seq, timestamp
+    seq, back = decode_scan(frame[16:], "test")
+    assert seq == 7 and same(rec, back) and np.isinf(back.scan.ranges[3])
+
+
+def test_corrupt_frames_are_refused():
+    import io
+
+    frame = bytearray(encode_scan(1, make_record(1)))
+    frame[-1] ^= 0xFF
+    with pytest.raises(LinkError, match="CRC"):
+        read_frame(io.BytesIO(bytes(frame)))
+    with pytest.raises(ProtocolMismatch, match="bad magic"):
+        read_frame(io.BytesIO(b"GET / HTTP/1.1\r\n\r\n"))
+    with pytest.raises(LinkError, match="expected"):
+        decode_scan(encode_frame(SCAN, b"\0" * 80)[16:])
+    assert read_frame(io.BytesIO(b"")) is None
+
+
+# -- streaming ------------------------------------------------------------------------------------------
+
+def test_intel_from_another_process_in_order_and_exact(servers):
+    expected = list(CarmenReader(HEAD))
+    server = servers(HEAD)
+    with ScanClient(HOST, server.port, maxlen=1000) as client:
+        got = receive(client, len(expected) + 1, timeout=30)
+        assert client.finished and client.get(timeout=0.0) is None
+        assert client.hello["stream_id"].startswith("CarmenReader:")
+    assert len(got) == len(expected) == 199
+    assert all(same(a, b) for a, b in zip(expected, got, strict=True))
+    assert client.dropped == client.duplicates == client.gaps == 0
+
+
+def test_simulator_from_another_process():
+    n = 250
+    expected = list(sim_readings(n))
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=_sim_server, args=(child, n, 3), daemon=True)
+    proc.start()
+    try:
+        assert parent.poll(60), "simulator server did not start"
+        port = parent.recv()
+        with ScanClient(HOST, port, maxlen=1000) as client:
+            got = receive(client, n + 1, timeout=60)
+            assert client.finished
+        assert len(got) == n
+        for reading, rec in zip(expected, got, strict=True):
+            assert rec.timestamp == reading.scan.timestamp
+            np.testing.assert_array_equal(rec.odom_pose, reading.odom_pose)
+            np.testing.assert_array_equal(rec.scan.ranges, reading.scan.ranges.astype(np.float32))
+            assert rec.scan.n == 360 and rec.scan.range_max == reading.scan.range_max
+    finally:
+        proc.kill()
+        proc.join(10)
+
+
+def test_server_killed_and_restarted_client_continues(servers):
+    expected = list(CarmenReader(HEAD))
+    first = servers(HEAD, rate="20")  # ~2 s for the whole excerpt
+    port = first.port
+    got: list[LogRecord] = []
+    with ScanClient(HOST, port, maxlen=1000, backoff=(0.05, 0.4)) as client:
+        got += receive(client, 40, timeout=20)
+        assert len(got) == 40
+        first.kill()  # mid-stream: SIGKILL, no END
+        assert wait_until(lambda: not client.connected, 5)
+        assert not client.finished
+        servers(HEAD, port=port, rate="20")  # same log, same port
+        got += receive(client, len(expected) + 1, timeout=30)
+        assert client.finished and client.reconnects >= 1
+        assert client.duplicates == 0 and client.gaps == 0
+    assert len(got) == len(expected)
+    assert all(same(a, b) for a, b in zip(expected, got, strict=True))
+
+
+def test_slow_consumer_does_not_block_server(servers):
+    expected = list(CarmenReader(HEAD))
+    server = servers(HEAD)
+    t0 = time.monotonic()
+    with ScanClient(HOST, server.port, maxlen=10) as client:
+        assert wait_until(lambda: client.finished, 30), "the server did not finish streaming"
+        elapsed = time.monotonic() - t0
+        assert client.received == 199 and client.dropped == 189 and len(client) == 10
+        tail = list(client.records(idle_timeout=1.0))
+    assert [r.stamp_text for r in tail] == [r.stamp_text for r in expected[-10:]]
+    assert elapsed < 30
+
+
+def test_stalled_peer_loses_frames_not_the_others():
+    """A peer that never reads fills its own bounded queue; the healthy client gets every record."""
+    n = 1000
+    # 2 ms apart (2 s at the recorded rate), 16 kB frames: 16 MB, more than the socket buffers (4 MB on
+    # Linux loopback) and the stalled peer's queue (512 frames, 8 MB) hold; 1 s of slack for the healthy one
+    records = [make_record(k, n=4000, dt=0.002) for k in range(n)]
+    subscribe = encode_frame(SUBSCRIBE, b'{"stream_id": null, "resume_after": -1}')
+    with ScanServer(records, HOST, 0, "recorded", queue_size=512, stream_id="synthetic") as server, \
+            ScanClient(HOST, server.port, maxlen=n + 10) as client, socket.socket() as stalled:
+        assert wait_until(lambda: client.connected, 5)  # the stream starts with the first subscriber
+        stalled.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        stalled.connect((HOST, server.port))
+        stalled.sendall(subscribe)  # and then never reads
+        got = receive(client, n + 1, timeout=30)
+        assert client.finished
+        assert len(got) == n, (client.reconnects, client.gaps, client.error)
+        assert all(same(a, b) for a, b in zip(records, got, strict=True))
+        assert wait_until(lambda: server.finished, 5) and server.produced == n
+        assert server.dropped > 0  # the stalled peer's oldest frames (the healthy one has left after END)
+
+
+def test_get_never_blocks_longer_than_asked():
+    probe = socket.socket()
+    probe.bind((HOST, 0))
+    port = probe.getsockname()[1]
+    probe.close()  # nothing listens there
+    client = ScanClient(HOST, port, backoff=(0.02, 0.1))
+    try:
+        t0 = time.monotonic()
+        assert client.get(timeout=0.3) is None
+        assert 0.25 <= time.monotonic() - t0 < 1.0
+        t0 = time.monotonic()
+        assert client.get(timeout=0) is None and time.monotonic() - t0 < 0.1
+        assert isinstance(client.error, OSError) and not client.connected
+    finally:
+        t0 = time.monotonic()
+        client.close()
+        assert time.monotonic() - t0 < 1.0
+
+
+def test_recorded_rate_paces_the_stream():
+    records = [make_record(k) for k in range(11)]
+    records = [LogRecord(r.timestamp * 50 - 500, r.scan, r.odom_pose) for r in records]  # 50 ms apart
+    with ScanServer(records, HOST, 0, 2.0) as server, ScanClient(HOST, server.port) as client:
+        first = client.get(timeout=5)
+        t0 = time.monotonic()
+        got = receive(client, 11, timeout=5)
+        elapsed = time.monotonic() - t0
+    assert first is not None and len(got) == 10
+    assert 0.2 <= elapsed < 1.5  # 10 gaps of 50 ms at twice the recorded speed: 0.25 s
+
+
+def test_client_gives_up_on_a_foreign_server():
+    listener = socket.socket()
+    listener.bind((HOST, 0))
+    listener.listen(1)
+
+    def talk() -> None:
+        conn, _ = listener.accept()
+        conn.sendall(b"SSH-2.0-OpenSSH_9.0\r\n" + b"\0" * 32)
+        time.sleep(0.5)
+        conn.close()
+
+    t = threading.Thread(target=talk, daemon=True)
+    t.start()
+    client = ScanClient(HOST, listener.getsockname()[1])
+    try:
+        assert wait_until(lambda: client.fatal is not None, 5)
+        with pytest.raises(ProtocolMismatch, match="bad magic"):
+            client.get(timeout=1)
+    finally:
+        client.close()
+        listener.close()
+        t.join(2)
+
+
+def test_server_options_validated():
+    with pytest.raises(ValueError, match="rate"):
+        ScanServer([], HOST, 0, rate="fast")
+    with pytest.raises(ValueError, match="rate"):
+        ScanServer([], HOST, 0, rate=-1.0)
