@@ -38,6 +38,12 @@ def _parser() -> argparse.ArgumentParser:
         help="override a config value (TOML syntax for the value); repeatable",
     )
     run.add_argument("--quiet", action="store_true", help="no progress bar and no log lines")
+    ev = sub.add_parser("eval", help="evaluate a trajectory")
+    evsub = ev.add_subparsers(dest="metric", required=True)
+    rel = evsub.add_parser("relations", help="Kummerle et al. 2009 relations metric (e.g. intel.relations)")
+    rel.add_argument("relations", type=Path, help="relations file: t1 t2 x y z roll pitch yaw per line")
+    rel.add_argument("trajectory", type=Path, help="TUM trajectory (timestamp x y z qx qy qz qw)")
+    rel.add_argument("--json", action="store_true", help="print the figures as JSON")
     return ap
 
 
@@ -91,18 +97,16 @@ def _run(cfg, out: Path, quiet: bool):
     from .explore import explore
     from .run_outputs import SnapshotWriter, write_run
 
-    if cfg.run.mode not in ("explore", "route"):
+    if cfg.run.mode == "tcp":
         from .config import ConfigError
 
-        raise ConfigError(
-            f"{cfg.source}: [run] mode = '{cfg.run.mode}' is not available yet (only 'explore' and 'route')"
-        )
+        raise ConfigError(f"{cfg.source}: [run] mode = 'tcp' is not available yet in 'hybridmap run'")
     out.mkdir(parents=True, exist_ok=True)
     snap = None
     if cfg.run.snapshots:
         from .explore import load_config_world
 
-        snap = SnapshotWriter(out, load_config_world(cfg))
+        snap = SnapshotWriter(out, None if cfg.run.mode == "log" else load_config_world(cfg))
     bar = None
     if not quiet and sys.stderr.isatty():
         from tqdm import tqdm
@@ -124,7 +128,12 @@ def _run(cfg, out: Path, quiet: bool):
             )
 
     try:
-        result = explore(cfg, on_step)
+        if cfg.run.mode == "log":
+            from .replay import replay_log
+
+            result = replay_log(cfg, on_step)
+        else:
+            result = explore(cfg, on_step)
     finally:
         if bar is not None:
             bar.close()
@@ -134,10 +143,28 @@ def _run(cfg, out: Path, quiet: bool):
     return result
 
 
+def cmd_eval_relations(args: argparse.Namespace) -> int:
+    import json
+
+    from .relations import evaluate_relations, read_relations, read_trajectory
+
+    try:
+        rel = read_relations(args.relations)
+        t, poses = read_trajectory(args.trajectory)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"hybridmap: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    res = evaluate_relations(rel, t, poses)
+    print(json.dumps(res.as_dict(), indent=2) if args.json else res.summary())
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     if args.command == "run":
         return cmd_run(args)
+    if args.command == "eval" and args.metric == "relations":
+        return cmd_eval_relations(args)
     return EXIT_INPUT
 
 

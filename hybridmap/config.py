@@ -107,8 +107,9 @@ class OutputConfig:
 
 @dataclass
 class LogConfig:
-    path: str = ""  # a CARMEN log or a ROS bag (mode = "log")
-    format: str = "auto"
+    path: str = ""  # a CARMEN log or a ROS bag (mode = "log"), relative to the config file
+    keyframe_distance: float = 0.5  # m travelled (odometry) between keyframes
+    keyframe_turn_deg: float = 20.0  # or this much turning
 
 
 @dataclass
@@ -247,6 +248,8 @@ def _validate(cfg: Config) -> None:
         raise ConfigError(f"{src}: [route] waypoints: at least two [x, y] points needed for mode 'route'")
     if any(len(w) != 2 for w in cfg.route.waypoints):
         raise ConfigError(f"{src}: [route] waypoints: every waypoint is [x, y]")
+    if cfg.run.mode in ("explore", "route") and cfg.log.path:
+        raise ConfigError(f"{src}: [log] path: given, but [run] mode = '{cfg.run.mode}' (use mode = 'log')")
     if cfg.run.mode == "log" and not cfg.log.path:
         raise ConfigError(f"{src}: [log] path: required when [run] mode = 'log'")
 

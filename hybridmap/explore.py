@@ -139,10 +139,15 @@ def _planner_config(cfg: Config) -> nbv.PlannerConfig:
 
 
 def build_mapper(cfg: Config, laser: LaserModel) -> Mapper:
-    noise = laser.noise_bound()
+    """The mapper for a simulated laser."""
+    return build_mapper_for(cfg, laser.sensor_model(), laser.noise_bound())
+
+
+def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -> Mapper:
+    """The mapper of the config for a sensor with the given noise bound (simulated or real)."""
     local = LocalModelParams(
-        eps=max(cfg.mapping.eps, noise),
-        noise_bound=noise,
+        eps=max(cfg.mapping.eps, noise_bound),
+        noise_bound=noise_bound,
         small_obstacle_size=cfg.mapping.small_obstacle_size,
         small_obstacle_jump=cfg.mapping.small_obstacle_jump,
     )
@@ -156,7 +161,7 @@ def build_mapper(cfg: Config, laser: LaserModel) -> Mapper:
     )
     odo = cfg.odometry
     return Mapper(
-        laser.sensor_model(),
+        sensor,
         local,
         settings,
         OdometryModel(odo.alpha1, odo.alpha2, odo.alpha3, odo.alpha4),
@@ -287,9 +292,7 @@ def explore(
             break
         t0 = time.perf_counter()
         try:
-            result = planner.plan(
-                snapshot_of(model), step.pose, sensor, plan_radius, blacklist=blacklist
-            )
+            result = planner.plan(snapshot_of(model), step.pose, sensor, plan_radius, blacklist=blacklist)
         except ValueError as e:
             run.stop(step, f"planner refused the map: {e}")
             break

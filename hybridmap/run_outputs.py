@@ -54,9 +54,11 @@ def write_run(result, out: Path, datum: list[float] | None = None, config: dict 
         write_svg(out / "map.svg", result.layers),
         *write_ros_map(out / "occupancy", result.layers.occupancy),
         render_png(out / "map.png", result.layers, title=f"hybridmap: {result.report.get('world', '')}"),
-        write_tum(out / "trajectory.tum", result.timestamps, result.trajectory),
+        write_tum(
+            out / "trajectory.tum", result.timestamps, result.trajectory, getattr(result, "stamp_text", None)
+        ),
     ]
-    if result.ground_truth is not None and len(result.ground_truth):
+    if result.ground_truth is not None and len(result.ground_truth) == len(result.timestamps):
         written.append(write_tum(out / "ground_truth.tum", result.timestamps, result.ground_truth))
     report = dict(result.report)
     if config is not None:

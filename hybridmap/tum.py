@@ -9,16 +9,22 @@ import numpy as np
 __all__ = ["read_tum", "write_tum"]
 
 
-def write_tum(path: str | Path, timestamps, poses) -> Path:
-    """Write planar poses (x, y, theta) with their timestamps (seconds, 6 decimals)."""
+def write_tum(path: str | Path, timestamps, poses, stamp_text=None) -> Path:
+    """Write planar poses (x, y, theta) with their timestamps (seconds, 6 decimals); ``stamp_text``, when
+    given, are the timestamps exactly as a log wrote them and are copied unchanged."""
     t = np.asarray(timestamps, dtype=float).reshape(-1)
     p = np.asarray(poses, dtype=float).reshape(-1, 3)
     if len(t) != len(p):
         raise ValueError(f"{len(t)} timestamps for {len(p)} poses")
     half = 0.5 * p[:, 2]
+    texts = (
+        [f"{ti:.6f}" for ti in t]
+        if stamp_text is None
+        else [s or f"{ti:.6f}" for s, ti in zip(stamp_text, t, strict=True)]
+    )
     lines = [
-        f"{ti:.6f} {x:.6f} {y:.6f} 0.000000 0.000000 0.000000 {qz:.9f} {qw:.9f}"
-        for ti, x, y, qz, qw in zip(t, p[:, 0], p[:, 1], np.sin(half), np.cos(half), strict=True)
+        f"{ts} {x:.6f} {y:.6f} 0.000000 0.000000 0.000000 {qz:.9f} {qw:.9f}"
+        for ts, x, y, qz, qw in zip(texts, p[:, 0], p[:, 1], np.sin(half), np.cos(half), strict=True)
     ]
     path = Path(path)
     path.write_text("\n".join(lines) + ("\n" if lines else ""), encoding="utf-8")

@@ -1,0 +1,63 @@
+"""Mapping from a recorded log (issue: real sensors): keyframes, the run contract, one trajectory line per
+scan with the log's own timestamps, and the relations metric from the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from drivers.carmen import CarmenReader
+from hybridmap.cli import main
+from hybridmap.tum import read_tum
+
+ROOT = Path(__file__).resolve().parents[1]
+EXCERPT = ROOT / "tests" / "data" / "intel_head.clf"
+
+
+def test_log_replay_writes_the_contract_with_every_scan(tmp_path):
+    out = tmp_path / "intel"
+    assert main(["run", str(ROOT / "configs" / "intel_log.toml"), "--out", str(out), "--quiet"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] == "ok" and report["mode"] == "log"
+    for name in ("map.geojson", "map.svg", "occupancy.pgm", "occupancy.yaml", "map.png", "trajectory.tum"):
+        assert (out / name).stat().st_size > 0, name
+    records = list(CarmenReader(EXCERPT))
+    lines = (out / "trajectory.tum").read_text().splitlines()
+    assert len(lines) == len(records) == report["scans"]
+    # the timestamps are the log's ipc_timestamps, exactly as written
+    assert [ln.split()[0] for ln in lines] == [r.stamp_text for r in records]
+    t, poses = read_tum(out / "trajectory.tum")
+    assert np.all(np.diff(t) >= 0)
+    # the robot barely moves in the excerpt: the estimate stays within a few cm of odometry's path length
+    odo = np.array([r.odom_pose for r in records])
+    assert (
+        abs(np.hypot(*np.diff(poses[:, :2], axis=0).T).sum() - np.hypot(*np.diff(odo[:, :2], axis=0).T).sum())
+        < 0.5
+    )
+    assert 2 <= report["keyframes"] < len(records)
+
+
+def test_eval_relations_on_a_perturbed_trajectory(tmp_path, capsys):
+    # three poses and two relations between them; the trajectory has a 10 cm error on the last pose
+    rel = tmp_path / "r.relations"
+    rel.write_text("1.000000 2.000000 1.0 0.0 0 0 0 0.0\n2.000000 3.000000 1.0 0.0 0 0 0 0.0\n")
+    traj = tmp_path / "t.tum"
+    traj.write_text("1.000000 0 0 0 0 0 0 1\n2.000000 1 0 0 0 0 0 1\n3.000000 2.1 0 0 0 0 0 1\n")
+    assert main(["eval", "relations", str(rel), str(traj), "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["matched"] == 2 and res["unmatched"] == 0
+    # errors 0 and 0.1 m: mean 0.05, sample std 0.0707; squared: mean 0.005
+    assert abs(res["abs_translational_mean_m"] - 0.05) < 1e-9
+    assert abs(res["abs_translational_std_m"] - 0.1 / np.sqrt(2)) < 1e-9
+    assert abs(res["sqr_translational_mean_m2"] - 0.005) < 1e-9
+    assert res["abs_rotational_mean_deg"] == 0.0
+
+
+def test_eval_relations_bad_file_is_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.relations"
+    bad.write_text("1 2 x\n")
+    assert main(["eval", "relations", str(bad), str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.relations" in err[0]
