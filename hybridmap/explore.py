@@ -235,16 +235,7 @@ class _Session:
         mapper = self.mapper
         est = mapper.poses
         model = mapper.global_map()
-        occ = mapper.occupancy()
-        layers = MapLayers(
-            safe_region=model.region,
-            walls=model.solid_edges(),
-            frontiers=model.free_edges(),
-            small_obstacles=list(model.small_obstacles),
-            path=est[:, :2],
-            views=est,
-            occupancy=occ,
-        )
+        layers = mapper.layers()
         truth = np.asarray(self.truth)
         report = _report(
             self.cfg,

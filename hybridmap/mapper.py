@@ -31,6 +31,7 @@ from nbv.sensor import SensorModel
 
 from .global_map import GlobalMap, merge_local_models
 from .local_model import LocalModel, LocalModelParams, build_local_model
+from .map_layers import MapLayers
 from .occupancy import OccupancyGrid, OccupancyParams, build_occupancy
 from .small_obstacles import fuse_small_obstacles
 
@@ -136,6 +137,19 @@ class Mapper:
             with self.timings.stage("merge"):
                 self._map = self._merge()
         return self._map
+
+    def layers(self, with_occupancy: bool = True) -> MapLayers:
+        """The current map as export layers: safe region, walls, frontiers, small obstacles, path, views."""
+        model = self.global_map()
+        return MapLayers(
+            safe_region=model.region,
+            walls=model.solid_edges(),
+            frontiers=model.free_edges(),
+            small_obstacles=list(model.small_obstacles),
+            path=self._poses[:, :2],
+            views=self._poses,
+            occupancy=self.occupancy() if with_occupancy else None,
+        )
 
     def occupancy(self) -> OccupancyGrid:
         if self._occ is None:

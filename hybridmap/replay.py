@@ -21,7 +21,6 @@ from nbv.sensor import SensorModel
 
 from .config import Config, ConfigError
 from .explore import ExplorationResult, ExplorationStep, build_mapper_for
-from .map_layers import MapLayers
 
 __all__ = ["ReplayResult", "replay_log"]
 
@@ -85,15 +84,7 @@ def replay_log(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
         ]
     )
     model = mapper.global_map()
-    layers = MapLayers(
-        safe_region=model.region,
-        walls=model.solid_edges(),
-        frontiers=model.free_edges(),
-        small_obstacles=list(model.small_obstacles),
-        path=poses[:, :2],
-        views=poses,
-        occupancy=mapper.occupancy(),
-    )
+    layers = mapper.layers()
     counts = mapper.graph.factor_counts() if mapper.graph is not None else {}
     report = {
         "status": "ok",

@@ -84,18 +84,8 @@ class SnapshotWriter:
         import matplotlib.pyplot as plt
 
         from .export.render import plot_layers
-        from .map_layers import MapLayers
 
-        model = mapper.global_map()
-        poses = mapper.poses
-        layers = MapLayers(
-            safe_region=model.region,
-            walls=model.solid_edges(),
-            frontiers=model.free_edges(),
-            small_obstacles=list(model.small_obstacles),
-            path=poses[:, :2],
-            views=poses,
-        )
+        layers = mapper.layers(with_occupancy=False)
         fig, ax = plt.subplots(figsize=(7, 7), dpi=100)
         if self.world is not None:
             for g in getattr(self.world.free, "geoms", [self.world.free]):
