@@ -35,12 +35,15 @@ class GlobalMap:
         rings: boundary rings (k, 2), not closed; exteriors counter-clockwise, holes clockwise.
         solid: per ring, (k,) bool labels of the edges ``ring[i] -> ring[i+1]``.
         small_obstacles: apex polylines of small obstacles (Section 5.5), map frame.
+        sources: the solid edges of all the local models it was merged from (map frame), which decide the
+            labels when the model is extended.
     """
 
     region: shapely.Polygon | shapely.MultiPolygon
     rings: tuple[np.ndarray, ...]
     solid: tuple[np.ndarray, ...]
     small_obstacles: tuple[np.ndarray, ...] = field(default=())
+    sources: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)), repr=False)
 
     @property
     def edges(self) -> np.ndarray:
@@ -199,6 +202,7 @@ def merge_local_models(
     resolution: float = 0.01,
     small_obstacles: Sequence[np.ndarray] = (),
     label_tol: float | None = None,
+    base: GlobalMap | None = None,
 ) -> GlobalMap:
     """Rebuild ``M_g`` from local models at their poses (Section 5.4).
 
@@ -209,6 +213,8 @@ def merge_local_models(
         label_tol: a boundary edge within this distance of a local model's solid edge is solid (default:
             ``resolution``). Give it the polyline tolerance ``eps``: where two views of the same wall are
             a few millimetres apart, the sliver between them is wall, not a frontier.
+        base: a model to extend (the paper's ``S_g(q_k) = s_l(q_k) U S_g(q_k-1)``): ``items`` are then only
+            the new local models, which saves re-uniting the old ones when no pose has moved.
     """
     polys = []
     solid_segs = []
@@ -219,6 +225,9 @@ def merge_local_models(
         polys.append(shapely.Polygon(ring))
         edges = np.stack((ring, np.roll(ring, -1, axis=0)), axis=1)
         solid_segs.append(edges[local.solid])
+    if base is not None and not base.region.is_empty:
+        polys.append(base.region)
+        solid_segs.append(base.sources)
     if not polys:
         return GlobalMap(shapely.Polygon(), (), (), tuple(small_obstacles))
     polys = [p if p.is_valid else shapely.make_valid(p) for p in polys]
@@ -239,7 +248,7 @@ def merge_local_models(
     if not region_f.is_valid:  # fused rings crossing one another: fall back to the exact union
         rings_f, labels_f = tuple(rings), tuple(labels)
         region_f = _polygon_from_rings(rings_f)
-    return GlobalMap(region_f, rings_f, labels_f, tuple(small_obstacles))
+    return GlobalMap(region_f, rings_f, labels_f, tuple(small_obstacles), solid_all)
 
 
 def _polygonal(geom):

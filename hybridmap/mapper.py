@@ -49,6 +49,7 @@ class MapperSettings:
     loop_exclude_recent: int = 5
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
+    rebuild_tol: float = 0.005  # m: poses that moved less keep their old place in the map (rad: /5)
     align_floor: np.ndarray = field(
         default_factory=lambda: np.diag([0.01**2, 0.01**2, np.deg2rad(0.5) ** 2])
     )  # added to ALIGN's covariance (m^2, m^2, rad^2)
@@ -113,6 +114,8 @@ class Mapper:
         self.keyframes: list[Keyframe] = []
         self._poses = np.zeros((0, 3))
         self._map: GlobalMap | None = None
+        self._layout: GlobalMap | None = None  # the last merged layout and the poses it used
+        self._merged_poses = np.zeros((0, 3))
         self._occ: OccupancyGrid | None = None
         self.timings = _Timings()
         self.loop_closures: list[tuple[int, int]] = []
@@ -219,13 +222,31 @@ class Mapper:
         self._occ = None
 
     def _merge(self) -> GlobalMap:
-        items = [(p, k.local.region) for p, k in zip(self._poses, self.keyframes, strict=True)]
+        """Extend the last model with the new local models when no pose it used has moved (by more than
+        ``settings.rebuild_tol``); otherwise re-unite everything at the current poses."""
+        n_old = len(self._merged_poses)
+        reuse = self._layout is not None and n_old > 0 and n_old <= len(self._poses)
+        if reuse:
+            d = self._poses[:n_old] - self._merged_poses
+            moved = (np.hypot(d[:, 0], d[:, 1]) > self.settings.rebuild_tol) | (
+                np.abs((d[:, 2] + np.pi) % (2 * np.pi) - np.pi) > self.settings.rebuild_tol / 5.0
+            )
+            reuse = not moved.any()
+        eps = self.local_params.eps
+        if reuse:
+            new = [(self._poses[m], self.keyframes[m].local.region) for m in range(n_old, len(self._poses))]
+            layout = merge_local_models(new, self.settings.resolution, label_tol=eps, base=self._layout)
+            self._merged_poses = np.vstack((self._merged_poses, self._poses[n_old:]))
+        else:
+            items = [(p, k.local.region) for p, k in zip(self._poses, self.keyframes, strict=True)]
+            layout = merge_local_models(items, self.settings.resolution, label_tol=eps)
+            self._merged_poses = self._poses.copy()
+        self._layout = layout
         apexes = [
             transform_points(p, a)
             for p, k in zip(self._poses, self.keyframes, strict=True)
             for a in k.local.apexes()
         ]
-        layout = merge_local_models(items, self.settings.resolution, label_tol=self.local_params.eps)
         return replace(layout, small_obstacles=tuple(_free_standing(fuse_small_obstacles(apexes), layout)))
 
     def _map_segments_near(self, xy, radius: float, exclude_from: int | None = None) -> np.ndarray:
