@@ -280,6 +280,7 @@ class Mapper:
             self.graph.relative_position_covariance,
             s.loop_search_radius,
             s.loop_exclude_recent,
+            max_distance=3 * s.loop_search_radius,
         )
         for cand in cands[:1]:
             i = cand.node

@@ -36,6 +36,7 @@ def loop_closure_candidates(
     search_radius: float,
     exclude_recent: int = 10,
     n_sigma: float = 3.0,
+    max_distance: float | None = None,
 ) -> list[LoopCandidate]:
     """Earlier nodes whose estimated position may lie within ``search_radius`` of node ``current``.
 
@@ -44,7 +45,9 @@ def loop_closure_candidates(
     (n, 3, 3) in GTSAM's body-frame convention -- then cov(p_j - p_i) is taken as the sum of the two
     map-frame position blocks, ignoring their correlation (conservative along a chain) -- or a callable
     ``(i, j) -> 2x2`` map-frame covariance of p_j - p_i, such as ``PoseGraph.relative_position_covariance``.
-    The ``exclude_recent`` nodes before ``current`` (already tied to it by odometry and ALIGN) are skipped.
+    The ``exclude_recent`` nodes before ``current`` (already tied to it by odometry and ALIGN) are skipped,
+    and so are nodes farther than ``max_distance`` (when given), whose covariance is then never queried:
+    on a long graph the joint marginals are the expensive part.
     Candidates are sorted by estimated distance.
     """
     estimate = np.asarray(estimate, dtype=float).reshape(-1, 3)
@@ -54,6 +57,8 @@ def loop_closure_candidates(
     candidates = []
     for i in range(max(0, current - exclude_recent)):
         distance = float(np.hypot(*(estimate[current, :2] - estimate[i, :2])))
+        if max_distance is not None and distance > max_distance:
+            continue
         spread = float(np.sqrt(max(np.linalg.eigvalsh(relative_cov(i, current)).max(), 0.0)))
         radius = search_radius + n_sigma * spread
         if distance <= radius:
