@@ -1,0 +1,458 @@
+"""ALIGN (Section 5.3) on real and simulated geometry.
+
+* real: scans of the Intel Research Lab log (``tests/data/intel_sample.clf``, an unchanged excerpt of
+  ``intel.clf``), and the hand-checked relative poses of ``intel.relations`` (Kuemmerle et al. 2009) between
+  scans of that excerpt;
+* simulated: the bundled worlds with the simulated laser (``drivers``), and a corridor world;
+* invariants with hypothesis: rigid change of the map frame, partial maps never give a confident wrong pose.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from drivers.laser import LaserModel
+from drivers.scan import Scan
+from drivers.se2 import between, compose, transform_points
+from drivers.world import World, bundled_world
+from hybridmap.polylines import extract_polylines
+from slam.align import AlignParams, AlignResult, align, segments_of_polylines
+from slam.icp import se2_exp
+
+DATA = Path(__file__).parent / "data" / "intel_sample.clf"
+SETTINGS = settings(max_examples=25, deadline=None, derandomize=True,
+                    suppress_health_check=[HealthCheck.too_slow])
+
+# intel.relations lines whose two scans are both in the excerpt: (scan index i, scan index j, x, y, yaw),
+# the pose of scan j in the frame of scan i (timestamps 976055421.70 ... 976055451.35).
+RELATIONS = [
+    (87, 93, 0.348230, -0.002850, -0.020490), (139, 146, 0.267260, 0.028360, 0.018780),
+    (146, 152, 0.343840, 0.000590, 0.029470), (69, 75, 0.336380, -0.016290, -0.042310),
+    (21, 27, 0.327810, -0.011880, -0.007320), (119, 126, -0.005360, 0.048520, 0.453160),
+    (75, 81, 0.349750, -0.001180, -0.010710), (15, 21, 0.331360, 0.002880, 0.013770),
+    (93, 99, 0.337610, -0.000070, -0.019580), (105, 111, 0.339850, 0.009220, 0.010200),
+    (133, 139, -0.022230, 0.044780, 0.523010), (111, 119, 0.171020, 0.002980, -0.013210),
+    (51, 57, 0.341820, -0.004290, -0.044890), (126, 133, 0.025090, 0.041460, 0.539920),
+    (3, 9, 0.322880, -0.005240, 0.011000), (63, 69, 0.348100, -0.007210, -0.000460),
+    (27, 33, 0.344240, -0.020070, -0.045760), (152, 158, 0.331050, 0.013710, 0.043550),
+    (39, 45, 0.330580, 0.008540, -0.007470), (45, 51, 0.351900, -0.008950, -0.041510),
+    (158, 164, 0.341920, 0.004690, 0.039180), (9, 15, 0.304660, 0.006960, 0.005880),
+    (33, 39, 0.336330, 0.001250, 0.001510), (81, 87, 0.334040, 0.006740, 0.016200),
+    (57, 63, 0.349410, 0.001910, -0.006530), (99, 105, 0.334520, -0.011300, 0.015550),
+]
+INTEL_EPS = 0.01  # polyline tolerance: the log's ranges have 1 cm resolution
+INTEL_TAU = np.deg2rad(80.0)
+INTEL_ROOMS = range(50, 169)  # scans of the excerpt taken in rooms; 0-49 are in a corridor
+
+
+def _assert_spd(cov: np.ndarray) -> None:
+    assert cov.shape == (3, 3)
+    assert np.all(np.isfinite(cov))
+    assert np.allclose(cov, cov.T, atol=0.0, rtol=0.0) or np.allclose(cov, cov.T, rtol=1e-12, atol=1e-18)
+    assert np.linalg.eigvalsh(cov).min() > 0
+
+
+def _error(truth: np.ndarray, r: AlignResult) -> tuple[float, float]:
+    e = between(truth, r.pose)
+    return float(np.hypot(e[0], e[1])), float(np.rad2deg(abs(e[2])))
+
+
+# ----------------------------------------------------------------------------------------------------
+# data
+# ----------------------------------------------------------------------------------------------------
+
+
+@lru_cache(maxsize=1)
+def _intel() -> tuple[list[Scan], np.ndarray]:
+    """FLASER lines of the excerpt: 180 readings over 180 deg from the right; 81.83 (>= 80) = no return."""
+    scans, odom = [], []
+    for lineno, line in enumerate(DATA.read_text().splitlines(), 1):
+        f = line.split()
+        if not f or f[0] != "FLASER":
+            continue
+        n = int(f[1])
+        r = np.array(f[2 : 2 + n], dtype=float)
+        r[r >= 80.0] = np.inf
+        scans.append(Scan(r, -np.pi / 2, np.pi / 180, 50.0, float(f[-3]), f"{DATA.name}:{lineno}"))
+        odom.append(np.array(f[2 + n : 5 + n], dtype=float))
+    return scans, np.array(odom)
+
+
+def _intel_segments(scan: Scan) -> np.ndarray:
+    return segments_of_polylines(extract_polylines(scan, INTEL_EPS, 0.03, INTEL_TAU))
+
+
+def _with_noise(scan: Scan, sigma: float, seed: int) -> Scan:
+    rng = np.random.default_rng(seed)
+    r = np.where(scan.valid, np.maximum(scan.ranges + rng.normal(0.0, sigma, scan.n), 0.05), np.inf)
+    return Scan(r, scan.angle_min, scan.angle_increment, scan.range_max)
+
+
+LASER = LaserModel(r_max=8.0, n_beams=720, range_sigma=0.01)  # 0.5 deg spacing, as the paper's SICK
+
+
+def _sim_segments(scan: Scan) -> np.ndarray:
+    return segments_of_polylines(extract_polylines(scan, 0.02, LASER.noise_bound(), LASER.tau))
+
+
+def _sim_map(world: World, pose: np.ndarray, seed: int) -> np.ndarray:
+    """Map = segments of the scan taken at ``pose``, in the world frame."""
+    return transform_points(pose, _sim_segments(LASER.scan(world, pose, seed)))
+
+
+poses_small = st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-10.0, 10.0)).map(
+    lambda t: np.array([t[0], t[1], np.deg2rad(t[2])]))
+
+
+def test_excerpt_is_the_real_log() -> None:
+    scans, _ = _intel()
+    assert len(scans) == 169 and all(s.n == 180 for s in scans)
+    assert DATA.stat().st_size < 300_000
+    # straight walls with the -90..+89 deg convention: the room scans give long polylines
+    assert np.median([np.hypot(*(g[:, 1] - g[:, 0]).T).sum() for g in map(_intel_segments, scans)]) > 8.0
+
+
+# ----------------------------------------------------------------------------------------------------
+# recovering known transforms
+# ----------------------------------------------------------------------------------------------------
+
+
+@SETTINGS
+@given(k=st.sampled_from(list(INTEL_ROOMS)), frame=st.tuples(st.floats(-20, 20), st.floats(-20, 20),
+       st.floats(-np.pi, np.pi)), err=poses_small, seed=st.integers(0, 2**16))
+def test_recovers_transform_intel_scan(k, frame, err, seed) -> None:
+    """A real scan against the map made of its own segments: the map frame puts the sensor at ``truth``,
+    the prior is off by up to 0.5 m and 10 deg, the scan gets 1 cm of extra range noise."""
+    scans, _ = _intel()
+    truth = np.array(frame)
+    map_segments = transform_points(truth, _intel_segments(scans[k]))
+    scan = _with_noise(scans[k], 0.01, seed)
+    r = align(_intel_segments(scan), map_segments, compose(truth, err), scan_points=scan.points())
+    _assert_spd(r.covariance)
+    assert r.ok, r.reason
+    assert not r.degenerate
+    dt, dr = _error(truth, r)
+    assert dt < 0.01 and dr < 0.2, (dt, dr)
+    assert r.matched_length >= AlignParams().min_overlap and r.residual < 0.02
+
+
+def test_recovers_intel_relations() -> None:
+    """Real, independent scans 0.35 m apart, odometry as the prior, against the reference relations."""
+    scans, odom = _intel()
+    errs, odo_rot = [], []
+    for i, j, x, y, yaw in RELATIONS:
+        truth = np.array([x, y, yaw])
+        prior = between(odom[i], odom[j])
+        r = align(_intel_segments(scans[j]), _intel_segments(scans[i]), prior, scan_points=scans[j].points())
+        _assert_spd(r.covariance)
+        assert r.ok, (i, j, r.reason)
+        errs.append(_error(truth, r))
+        odo_rot.append(np.rad2deg(abs(between(truth, prior)[2])))
+    errs = np.array(errs)
+    assert np.median(errs[:, 0]) < 0.015 and np.median(errs[:, 1]) < 0.25
+    assert errs[:, 0].max() < 0.05 and errs[:, 1].max() < 0.6
+    assert np.median(errs[:, 1]) < np.median(odo_rot) / 3  # much better heading than odometry
+
+
+@SETTINGS
+@given(name=st.sampled_from(["apartment", "house"]), seed=st.integers(0, 2**20), motion=poses_small,
+       err=poses_small)
+def test_recovers_transform_simulated(name, seed, motion, err) -> None:
+    """Simulated laser (0.5 deg beams, 1 cm noise): map from the scan at A, new scan at B = A * motion,
+    prior off by up to 0.5 m and 10 deg."""
+    world = bundled_world(name)
+    a = world.auto_start_pose(seed, min_clearance=0.6)
+    b = compose(a, motion)
+    assume(bool(world.contains(b[:2])) and float(world.clearance(b[:2])) > 0.2)
+    scan = LASER.scan(world, b, seed + 1)
+    r = align(_sim_segments(scan), _sim_map(world, a, seed), compose(b, err), scan_points=scan.points())
+    _assert_spd(r.covariance)
+    assert r.ok, r.reason
+    dt, dr = _error(b, r)
+    assert dt < 0.01 and dr < 0.2, (dt, dr)
+
+
+def test_map_orientation_is_optional() -> None:
+    """Undirected map edges (``oriented=False``) give the same pose as directed ones."""
+    world = bundled_world("house")
+    a = world.auto_start_pose(3, min_clearance=0.6)
+    b = compose(a, [0.3, -0.2, 0.1])
+    scan = LASER.scan(world, b, 9)
+    map_segments = _sim_map(world, a, 8)
+    flipped = map_segments[:, ::-1].copy()
+    flipped[::2] = map_segments[::2]
+    prior = compose(b, [0.2, 0.2, -0.05])
+    r1 = align(_sim_segments(scan), map_segments, prior, scan_points=scan.points())
+    r2 = align(_sim_segments(scan), flipped, prior, scan_points=scan.points(),
+               params=AlignParams(oriented=False))
+    assert r1.ok and r2.ok
+    assert _error(b, r2)[0] < 0.01 and _error(b, r2)[1] < 0.2
+    # directed matching refuses edges that face the wrong way: half of the map is gone
+    r3 = align(_sim_segments(scan), flipped, prior, scan_points=scan.points())
+    assert r3.matched_length < 0.8 * r1.matched_length
+
+
+# ----------------------------------------------------------------------------------------------------
+# the parallel case: a corridor
+# ----------------------------------------------------------------------------------------------------
+
+CORRIDOR = World.from_geometry("corridor", shapely.box(-30.0, -1.0, 30.0, 1.0))
+CORRIDOR_LASER = LaserModel(r_max=5.5, n_beams=720, range_sigma=0.01)
+
+
+def _corridor_case(seed: int, motion: np.ndarray, err: np.ndarray, prior_cov=None):
+    rng = np.random.default_rng(seed)
+    a = np.array([0.0, rng.uniform(-0.4, 0.4), rng.uniform(-0.5, 0.5)])
+    b = compose(a, [motion[0], 0.4 * motion[1], motion[2]])
+    if abs(b[1]) >= 0.7:  # too close to a wall for the simulated laser's free-space check
+        assume(False)
+    pls = lambda s: segments_of_polylines(  # noqa: E731
+        extract_polylines(s, 0.02, CORRIDOR_LASER.noise_bound(), CORRIDOR_LASER.tau))
+    map_segments = transform_points(a, pls(CORRIDOR_LASER.scan(CORRIDOR, a, rng)))
+    scan = CORRIDOR_LASER.scan(CORRIDOR, b, rng)
+    prior = compose(b, err)
+    r = align(pls(scan), map_segments, prior, prior_cov=prior_cov, scan_points=scan.points())
+    return r, b, prior
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**20), motion=poses_small, err=poses_small)
+def test_corridor_is_degenerate_along_the_walls(seed, motion, err) -> None:
+    """Two long parallel walls, no cross feature: the position along them comes from the prior, the
+    covariance is large along them and tiny across; the offset across and the heading are recovered."""
+    r, truth, prior = _corridor_case(seed, motion, err)
+    _assert_spd(r.covariance)
+    assert r.ok, r.reason
+    assert r.degenerate
+    assert abs(r.pose[1] - truth[1]) < 0.01
+    assert np.rad2deg(abs(r.pose[2] - truth[2])) < 0.2
+    assert abs(r.pose[0] - prior[0]) < 0.005  # along the corridor: the prior's value
+    lam, vec = np.linalg.eigh(r.covariance)
+    along_body = np.array([np.cos(r.pose[2]), -np.sin(r.pose[2]), 0.0])  # map x axis in the body frame
+    assert abs(vec[:, -1] @ along_body) > 0.99
+    assert lam[-1] > 100 * lam[-2]
+    across_body = np.array([np.sin(r.pose[2]), np.cos(r.pose[2]), 0.0])
+    assert across_body @ r.covariance @ across_body < 1e-4  # < 1 cm standard deviation across
+
+
+def test_corridor_variance_along_is_the_priors() -> None:
+    prior_cov = np.diag([0.2**2, 0.1**2, np.deg2rad(3.0) ** 2])
+    r, _, prior = _corridor_case(7, np.array([0.3, 0.2, 0.05]), np.array([0.1, 0.05, 0.02]), prior_cov)
+    _assert_spd(r.covariance)
+    assert r.ok and r.degenerate
+    along_body = np.array([np.cos(r.pose[2]), -np.sin(r.pose[2]), 0.0])
+    along_prior = np.array([np.cos(prior[2]), -np.sin(prior[2]), 0.0])
+    expected = along_prior @ prior_cov @ along_prior
+    assert along_body @ r.covariance @ along_body == pytest.approx(expected, rel=0.1)
+
+
+@pytest.mark.parametrize("k", [1, 10, 20, 30, 40])
+def test_real_corridor_scans_are_consistent(k) -> None:
+    """Intel corridor scans: when ALIGN declares the parallel case, the error along the walls stays within
+    the (large) reported uncertainty and the heading is still right."""
+    scans, _ = _intel()
+    truth = np.array([2.0, -1.0, 0.4])
+    map_segments = transform_points(truth, _intel_segments(scans[k]))
+    for seed in range(4):
+        scan = _with_noise(scans[k], 0.01, seed)
+        err = np.array([0.3, -0.3, 0.1]) * (1 if seed % 2 else -1)
+        r = align(_intel_segments(scan), map_segments, compose(truth, err), scan_points=scan.points())
+        _assert_spd(r.covariance)
+        assert r.ok, r.reason
+        e = between(truth, r.pose)
+        assert np.rad2deg(abs(e[2])) < 1.0
+        if r.degenerate:
+            lam, vec = np.linalg.eigh(r.covariance)
+            assert lam[-1] > 100 * lam[-2]
+            assert abs(e @ vec[:, -1]) < 3 * np.sqrt(lam[-1])
+        else:
+            assert np.hypot(e[0], e[1]) < 0.02
+
+
+# ----------------------------------------------------------------------------------------------------
+# too little overlap: never a confident wrong pose
+# ----------------------------------------------------------------------------------------------------
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**20), dx=st.floats(-3, 3), dy=st.floats(-3, 3), th=st.floats(-np.pi, np.pi))
+def test_map_of_another_place_is_rejected(seed, dx, dy, th) -> None:
+    """The scan sees the house, the map is a room of the apartment: ok is False, the prior comes back."""
+    house, apartment = bundled_world("house"), bundled_world("apartment")
+    scan = LASER.scan(house, house.auto_start_pose(seed, 0.6), seed)
+    a = apartment.auto_start_pose(seed + 1, 0.6)
+    prior = compose(a, [dx / 3, dy / 3, th])
+    r = align(_sim_segments(scan), _sim_map(apartment, a, seed), prior, scan_points=scan.points())
+    _assert_spd(r.covariance)
+    if r.ok:  # only acceptable if the two places really look alike there: then the fit is tight
+        assert r.matched_length >= AlignParams().min_overlap and r.residual < 0.02
+    else:
+        assert r.reason
+        assert np.array_equal(r.pose, prior)
+
+
+def _crop(segments: np.ndarray, fraction: float, start: float) -> np.ndarray:
+    """A contiguous part (in scan order) of the segments holding ``fraction`` of their length."""
+    length = np.hypot(*(segments[:, 1] - segments[:, 0]).T)
+    total = length.sum()
+    c1 = np.cumsum(length)
+    c0 = c1 - length
+    lo_all, out = start * total, []
+    for shift in (0.0, total):
+        lo = np.maximum(c0 + shift, lo_all)
+        hi = np.minimum(c1 + shift, lo_all + fraction * total)
+        keep = hi > lo
+        t0 = ((lo - c0 - shift) / length)[keep, None]
+        t1 = ((hi - c0 - shift) / length)[keep, None]
+        a, d = segments[keep, 0], segments[keep, 1] - segments[keep, 0]
+        out.append(np.stack((a + t0 * d, a + t1 * d), axis=1))
+    return np.concatenate(out)
+
+
+def test_small_overlap_is_rejected_with_reason() -> None:
+    scans, _ = _intel()
+    truth = np.array([1.0, 2.0, 0.3])
+    full = _intel_segments(scans[100])
+    small = _crop(full, 1.2 / np.hypot(*(full[:, 1] - full[:, 0]).T).sum(), 0.3)  # 1.2 m of the scan's walls
+    scan = _with_noise(scans[100], 0.01, 0)
+    prior = compose(truth, [0.1, -0.1, 0.05])
+    r = align(_intel_segments(scan), transform_points(truth, small), prior, scan_points=scan.points())
+    _assert_spd(r.covariance)
+    assert not r.ok
+    assert "overlap too small" in r.reason or "no candidate" in r.reason
+    assert np.array_equal(r.pose, prior)
+
+
+@SETTINGS
+@given(k=st.integers(0, 168), fraction=st.floats(0.05, 1.0), start=st.floats(0.0, 1.0),
+       err=poses_small, seed=st.integers(0, 2**16))
+def test_partial_map_never_gives_a_confident_wrong_pose(k, fraction, start, err, seed) -> None:
+    """Any contiguous part of the map, from 5% to all of it: when ALIGN says ok, the pose is right or its
+    error is explained by the reported covariance (no gross error hidden behind a tight covariance)."""
+    scans, _ = _intel()
+    truth = np.array([-3.0, 4.0, 2.0])
+    map_segments = transform_points(truth, _crop(_intel_segments(scans[k]), fraction, start))
+    scan = _with_noise(scans[k], 0.01, seed)
+    r = align(_intel_segments(scan), map_segments, compose(truth, err), scan_points=scan.points())
+    _assert_spd(r.covariance)
+    if not r.ok:
+        assert r.reason
+        return
+    e = between(truth, r.pose)
+    dt, dr = np.hypot(e[0], e[1]), np.rad2deg(abs(e[2]))
+    nees = float(e @ np.linalg.solve(r.covariance, e))
+    assert (dt < 0.02 and dr < 0.5) or nees < 100.0, (dt, dr, nees)
+    assert dt < 0.6 and dr < 2.0
+
+
+# ----------------------------------------------------------------------------------------------------
+# conventions and invariants
+# ----------------------------------------------------------------------------------------------------
+
+
+@SETTINGS
+@given(g=st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(-np.pi, np.pi)),
+       k=st.sampled_from(list(INTEL_ROOMS)), err=poses_small)
+def test_changing_the_map_frame_moves_the_pose_not_the_covariance(g, k, err) -> None:
+    """align(G map, G prior) = G align(map, prior), and the body-frame covariance does not change."""
+    scans, _ = _intel()
+    g = np.array(g)
+    segs = _intel_segments(scans[k])
+    scan = _with_noise(scans[k], 0.01, k)
+    prior = np.array([0.0, 0.0, 0.0]) + err
+    r1 = align(_intel_segments(scan), segs, prior, scan_points=scan.points())
+    r2 = align(_intel_segments(scan), transform_points(g, segs), compose(g, prior), scan_points=scan.points())
+    assert r1.ok and r2.ok
+    d = between(compose(g, r1.pose), r2.pose)
+    assert np.hypot(d[0], d[1]) < 1e-4 and abs(d[2]) < 1e-5
+    assert np.allclose(r1.covariance, r2.covariance, rtol=0.05, atol=1e-9)  # ICP stops within 1e-7
+
+
+def test_covariance_is_body_frame_and_calibrated() -> None:
+    """Monte Carlo against the true walls (an exact map): the spread of ``between(truth, estimate)`` over
+    fresh scans matches the reported covariance, in the body frame (GTSAM's convention) and not in map
+    axes. The room is long and narrow and the robot faces 60 deg, so the two frames differ."""
+    world = World.from_geometry("hall", shapely.box(0.0, 0.0, 9.0, 2.4))
+    laser = LaserModel(r_max=8.0, n_beams=360, range_sigma=0.01)
+    truth = np.array([4.0, 1.1, np.deg2rad(60.0)])
+    errs, covs = [], []
+    for seed in range(60):
+        scan = laser.scan(world, truth, seed)
+        pls = segments_of_polylines(extract_polylines(scan, 0.03, laser.noise_bound(), laser.tau))
+        r = align(pls, world.walls, compose(truth, [0.1, -0.1, 0.03]), scan_points=scan.points())
+        assert r.ok and not r.degenerate
+        _assert_spd(r.covariance)
+        errs.append(between(truth, r.pose))
+        covs.append(r.covariance)
+    emp = np.cov(np.array(errs).T)
+    pred = np.mean(covs, axis=0)
+    ratio = np.sqrt(np.diag(emp) / np.diag(pred))
+    assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
+    # the weak axis of the hall (map x) is body (cos 60, -sin 60): the reported major axis points there
+    major = np.linalg.eigh(pred[:2, :2])[1][:, -1]
+    assert abs(major @ np.array([np.cos(truth[2]), -np.sin(truth[2])])) > 0.95
+    emp_major = np.linalg.eigh(emp[:2, :2])[1][:, -1]
+    assert abs(emp_major @ major) > 0.9
+
+
+def test_covariance_is_a_valid_gtsam_noise_model() -> None:
+    gtsam = pytest.importorskip("gtsam")
+    scans, _ = _intel()
+    r = align(_intel_segments(scans[120]), _intel_segments(scans[120]), [0.1, 0.1, 0.05],
+              scan_points=scans[120].points())
+    assert r.ok
+    noise = gtsam.noiseModel.Gaussian.Covariance(r.covariance)
+    factor = gtsam.PriorFactorPose2(0, gtsam.Pose2(*r.pose), noise)
+    values = gtsam.Values()
+    values.insert(0, gtsam.Pose2(*r.pose).compose(gtsam.Pose2(0.001, 0.0, 0.0)))
+    # a 1 mm body-frame offset costs 0.5 * (1 mm)^2 / var_x in the whitened error
+    assert factor.error(values) == pytest.approx(0.5 * 1e-6 * np.linalg.inv(r.covariance)[0, 0], rel=1e-6)
+
+
+def test_se2_exp_is_gtsam_expmap() -> None:
+    gtsam = pytest.importorskip("gtsam")
+    for xi in ([0.3, -0.2, 0.7], [1.0, 0.0, 0.0], [0.0, 0.5, -2.0], [0.1, 0.1, 1e-12]):
+        p = gtsam.Pose2.Expmap(np.array(xi))
+        assert np.allclose(se2_exp(np.array(xi)), [p.x(), p.y(), p.theta()], atol=1e-12)
+
+
+def test_no_scan_or_no_map_segments_is_not_ok() -> None:
+    seg = np.array([[[0.0, 0.0], [3.0, 0.0]]])
+    for s, m, why in ((np.zeros((0, 2, 2)), seg, "no scan segments"), (seg, np.zeros((0, 2, 2)), "no map")):
+        r = align(s, m, [1.0, 2.0, 0.5])
+        assert not r.ok and why in r.reason
+        assert np.array_equal(r.pose, [1.0, 2.0, 0.5])
+        _assert_spd(r.covariance)
+
+
+def test_prior_covariance_is_returned_when_not_ok() -> None:
+    cov = np.diag([0.04, 0.09, 0.01])
+    r = align(np.zeros((0, 2, 2)), np.array([[[0.0, 0.0], [3.0, 0.0]]]), [0.0, 0.0, 0.0], prior_cov=cov)
+    assert not r.ok and np.allclose(r.covariance, cov)
+
+
+def test_malformed_input_raises() -> None:
+    seg = np.array([[[0.0, 0.0], [3.0, 0.0]]])
+    with pytest.raises(ValueError, match="prior_pose"):
+        align(seg, seg, [0.0, 0.0])
+    with pytest.raises(ValueError, match="finite"):
+        align(np.array([[[0.0, np.nan], [3.0, 0.0]]]), seg, [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="rotation_window"):
+        AlignParams(rotation_window=2.0)
+
+
+def test_prior_window_is_respected() -> None:
+    """A prior 2 m off with a tight covariance: the true pose lies outside the window, so no alignment."""
+    scans, _ = _intel()
+    segs = _intel_segments(scans[120])
+    r = align(segs, segs, [2.0, 0.0, 0.0], prior_cov=np.diag([0.1**2, 0.1**2, 0.02**2]),
+              scan_points=scans[120].points())
+    _assert_spd(r.covariance)
+    assert not r.ok, r
