@@ -292,6 +292,6 @@ class Mapper:
             if not res.ok or res.matched_length < 2 * s.min_align_length or res.degenerate:
                 continue
             delta = between(self._poses[i], res.pose)
-            self.graph.add_loop_closure(i, j, delta, res.covariance)
+            self.graph.add_loop_closure(i, j, delta, res.covariance + s.align_floor)
             self._poses = self.graph.update()
             self.loop_closures.append((i, j))

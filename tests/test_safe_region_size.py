@@ -34,6 +34,7 @@ def area_ratios(name: str, n_poses: int, seed: int = 0) -> np.ndarray:
 
 
 def test_safe_region_covers_most_of_the_visibility_region():
-    ratios = np.concatenate([area_ratios(n, 15, seed=i) for i, n in enumerate(["apartment", "house", "freiburg52"])])
+    worlds = ["apartment", "house", "freiburg52"]
+    ratios = np.concatenate([area_ratios(n, 15, seed=i) for i, n in enumerate(worlds)])
     assert ratios.mean() >= 0.6, f"mean area ratio {ratios.mean():.3f}"
     assert (ratios <= 1.0 + 1e-6).all()
