@@ -108,8 +108,13 @@ def intel_trials(scans: list[Scan], fraction: float, n: int, rng: np.random.Gene
         r_noisy = np.where(s.valid, np.maximum(s.ranges + rng.normal(0, 0.01, s.n), 0.05), np.inf)
         noisy = Scan(r_noisy, s.angle_min, s.angle_increment, s.range_max)
         scan_segs = segments_of_polylines(extract_polylines(noisy, 0.01, 0.03, tau))
-        r = timed_align(times, scan_segs, map_segments, compose(truth, random_pose(rng, 0.3, 8.0)),
-                        scan_points=noisy.points())
+        r = timed_align(
+            times,
+            scan_segs,
+            map_segments,
+            compose(truth, random_pose(rng, 0.3, 8.0)),
+            scan_points=noisy.points(),
+        )
         out.append(outcome(truth, r))
         if fraction == 1.0 and r.ok:
             errors.append(between(truth, r.pose))
@@ -131,8 +136,9 @@ def sim_trials(fraction: float, n: int, rng: np.random.Generator, times, errors)
             continue
         map_segments = transform_points(a, crop(segs(laser.scan(world, a, rng)), fraction, rng.uniform()))
         scan = laser.scan(world, b, rng)
-        r = timed_align(times, segs(scan), map_segments, compose(b, random_pose(rng, 0.3, 8.0)),
-                        scan_points=scan.points())
+        r = timed_align(
+            times, segs(scan), map_segments, compose(b, random_pose(rng, 0.3, 8.0)), scan_points=scan.points()
+        )
         out.append(outcome(b, r))
         if fraction == 1.0 and r.ok:
             errors.append(between(b, r.pose))
@@ -147,8 +153,10 @@ def main() -> None:
     args = ap.parse_args()
     log = args.log or (FULL_LOG if FULL_LOG.is_file() else EXCERPT)
     scans = read_flaser(log)
-    print(f"ALIGN benchmark: {args.trials} trials per row and source; intel scans from {log} ({len(scans)}"
-          f" scans); sim worlds {', '.join(WORLDS)}")
+    print(
+        f"ALIGN benchmark: {args.trials} trials per row and source; intel scans from {log} ({len(scans)}"
+        f" scans); sim worlds {', '.join(WORLDS)}"
+    )
     cols = ("correct", "consistent", "WRONG", "rejected")
     sources = ("intel (real scan, own map)", "sim (new scan, map of another)")
     head = " | ".join(f"{src:^35}" for src in sources)
@@ -158,23 +166,29 @@ def main() -> None:
     errs = {"intel": [], "sim": []}
     for i, f in enumerate(FRACTIONS):
         rng = np.random.default_rng([args.seed, i])
-        rows = {"intel": intel_trials(scans, f, args.trials, rng, times, errs["intel"]),
-                "sim": sim_trials(f, args.trials, rng, times, errs["sim"])}
+        rows = {
+            "intel": intel_trials(scans, f, args.trials, rng, times, errs["intel"]),
+            "sim": sim_trials(f, args.trials, rng, times, errs["sim"]),
+        }
         cells = []
         for src in ("intel", "sim"):
             o = rows[src]
             cells.append(" ".join(f"{100 * o.count(c) / max(len(o), 1):7.0f}%" for c in cols))
         print(f"{100 * f:6.0f}% | " + " | ".join(cells))
-    print(f"median time per alignment: {1000 * np.median(times):.1f} ms (95th percentile "
-          f"{1000 * np.percentile(times, 95):.1f} ms, {len(times)} alignments)")
+    print(
+        f"median time per alignment: {1000 * np.median(times):.1f} ms (95th percentile "
+        f"{1000 * np.percentile(times, 95):.1f} ms, {len(times)} alignments)"
+    )
     for src, e in errs.items():
         if e:
             e = np.array(e)
             dt, dr = np.hypot(e[:, 0], e[:, 1]), np.rad2deg(np.abs(e[:, 2]))
-            print(f"{src} at 100% overlap, ok results: translation error median"
-                  f" {1000 * np.median(dt):.1f} mm, max {1000 * dt.max():.1f} mm;"
-                  f" rotation error median {np.median(dr):.3f} deg,"
-                  f" max {dr.max():.3f} deg")
+            print(
+                f"{src} at 100% overlap, ok results: translation error median"
+                f" {1000 * np.median(dt):.1f} mm, max {1000 * dt.max():.1f} mm;"
+                f" rotation error median {np.median(dr):.3f} deg,"
+                f" max {dr.max():.3f} deg"
+            )
 
 
 if __name__ == "__main__":

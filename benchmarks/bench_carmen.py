@@ -21,8 +21,10 @@ from pathlib import Path
 from drivers.carmen import CarmenReader, read_carmen_odometry
 
 REPO = Path(__file__).resolve().parents[1]
-CANDIDATES = [Path("/work/shared/data/real/intel.clf"),
-              REPO.parent / "shared" / "data" / "real" / "intel.clf"]
+CANDIDATES = [
+    Path("/work/shared/data/real/intel.clf"),
+    REPO.parent / "shared" / "data" / "real" / "intel.clf",
+]
 EXCERPT = REPO / "tests" / "data" / "intel_head.clf"
 
 
@@ -53,20 +55,26 @@ def main(argv: list[str]) -> int:
         print(f"no log at {path}; nothing to time")
         return 0
     if not full:
-        print("the shared Intel log (/work/shared/data/real/intel.clf) is absent: timing the excerpt "
-              f"{path.relative_to(REPO)} instead")
+        print(
+            "the shared Intel log (/work/shared/data/real/intel.clf) is absent: timing the excerpt "
+            f"{path.relative_to(REPO)} instead"
+        )
     mb = path.stat().st_size / 1e6
     print(f"log: {path} ({mb:.1f} MB)")
 
-    for label, opts in (("sorted (2 s reorder window)", {}), ("file order (no reorder buffer)",
-                                                               {"reorder_window": None})):
+    for label, opts in (
+        ("sorted (2 s reorder window)", {}),
+        ("file order (no reorder buffer)", {"reorder_window": None}),
+    ):
         times = []
         for _ in range(args.repeat):
             dt, n, reader = stream(path, **opts)
             times.append(dt)
         med = statistics.median(times)
-        print(f"{label:32s} {n} scans in {med:.3f} s (median of {args.repeat}): {n / med:,.0f} scans/s, "
-              f"{mb / med:.1f} MB/s; reordered {reader.reordered}, no-return readings {reader.no_returns}")
+        print(
+            f"{label:32s} {n} scans in {med:.3f} s (median of {args.repeat}): {n / med:,.0f} scans/s, "
+            f"{mb / med:.1f} MB/s; reordered {reader.reordered}, no-return readings {reader.no_returns}"
+        )
 
     t0 = time.perf_counter()
     odo = read_carmen_odometry(path)
@@ -80,8 +88,10 @@ def main(argv: list[str]) -> int:
         peak_buffer = max(peak_buffer, reader.buffered)
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    print(f"{'streaming memory':32s} peak {peak / 1e6:.2f} MB traced, at most {peak_buffer} scans in the "
-          f"reorder buffer (the file is {mb:.1f} MB)")
+    print(
+        f"{'streaming memory':32s} peak {peak / 1e6:.2f} MB traced, at most {peak_buffer} scans in the "
+        f"reorder buffer (the file is {mb:.1f} MB)"
+    )
     return 0
 
 

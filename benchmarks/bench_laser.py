@@ -43,8 +43,10 @@ def time_scans(world: World, n_beams: int, repeat: int) -> tuple[float, float, i
         t0 = time.perf_counter()
         laser.scan(world, poses[i % len(poses)], rng)
         times.append(1e3 * (time.perf_counter() - t0))
-    cand = [world.wall_tree.query(shapely.points(p[:2]), predicate="dwithin", distance=laser.r_max).size
-            for p in poses]
+    cand = [
+        world.wall_tree.query(shapely.points(p[:2]), predicate="dwithin", distance=laser.r_max).size
+        for p in poses
+    ]
     return statistics.median(times), float(np.percentile(times, 90)), round(float(np.mean(cand)))
 
 
@@ -54,8 +56,10 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--map", default=None, help="a large ipa PNG (0.05 m/pixel)")
     args = ap.parse_args(argv)
 
-    worlds: list[tuple[str, World]] = [("house (bundled)", bundled_world("house")),
-                                       ("freiburg52 (bundled)", bundled_world("freiburg52"))]
+    worlds: list[tuple[str, World]] = [
+        ("house (bundled)", bundled_world("house")),
+        ("freiburg52 (bundled)", bundled_world("freiburg52")),
+    ]
     big = find_large_map(args.map)
     if big is not None:
         t0 = time.perf_counter()

@@ -55,7 +55,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scans", type=int, default=400)
     args = ap.parse_args()
-    print(f"{'beams':>6} {'polylines ms':>13} {'(p90)':>7} {'safe region ms':>15} {'(p90)':>7} {'ring verts':>11}")
+    print(
+        f"{'beams':>6} {'polylines ms':>13} {'(p90)':>7} {'safe region ms':>15} {'(p90)':>7} {'ring verts':>11}"
+    )
     for n in (360, 720):
         bench(n, 10)  # warm-up
         r = bench(n, args.scans)

@@ -28,8 +28,16 @@ from shapely.geometry import box
 import nbv
 
 
-def office_map(n_rooms: int, seed: int = 0, room: float = 4.0, wall: float = 0.2, corridor: float = 2.0,
-               door: float = 1.0, explored: float = 0.8, pillars: float = 0.3) -> nbv.MapSnapshot:
+def office_map(
+    n_rooms: int,
+    seed: int = 0,
+    room: float = 4.0,
+    wall: float = 0.2,
+    corridor: float = 2.0,
+    door: float = 1.0,
+    explored: float = 0.8,
+    pillars: float = 0.3,
+) -> nbv.MapSnapshot:
     """An office-like snapshot with about ``n_rooms`` rooms (about 8-12 boundary edges per room)."""
     rng = np.random.default_rng(seed)
     per_wing = max(2, int(np.ceil(np.sqrt(n_rooms / 2.0) * 1.5)))
@@ -66,8 +74,12 @@ def office_map(n_rooms: int, seed: int = 0, room: float = 4.0, wall: float = 0.2
                         parts.append(shapely.Polygon(r.exterior, [box(px, py, px + 0.4, py + 0.4).exterior]))
                 else:
                     # doorway explored, room not: the doorway's far end is a frontier
-                    dd = box(cx - door / 2, max(dy0, y0 - wall) if side < 0 else dy0,
-                             cx + door / 2, min(dy1, y0 + corridor + wall) if side > 0 else dy1)
+                    dd = box(
+                        cx - door / 2,
+                        max(dy0, y0 - wall) if side < 0 else dy0,
+                        cx + door / 2,
+                        min(dy1, y0 + corridor + wall) if side > 0 else dy1,
+                    )
                     parts.append(dd)
                     free_geoms.append(r.boundary)
     region = shapely.union_all(parts)
@@ -111,13 +123,19 @@ def main() -> None:
     sensor = nbv.SensorModel.from_degrees(args.r_max, args.tau_deg)
     cfg = nbv.PlannerConfig(max_candidates=args.candidates, n_rays=args.n_rays, rho=50.0, sigma=1.0, seed=0)
     steps = ["termination", "free_space", "candidates", "raycast", "overlap", "paths", "gain", "score"]
-    print(f"# {len(os.sched_getaffinity(0))} cores, load average {os.getloadavg()[0]:.2f} at start; "
-          f"r_max {args.r_max} m, tau {args.tau_deg} deg, R {args.radius} m, {args.n_rays} rays, "
-          f"up to {args.candidates} candidates; medians of {args.runs} runs; wall and CPU (process) time")
-    print("# snap: MapSnapshot construction; cold: plan on a new snapshot (road map built); "
-          "warm: same snapshot again; then the cold plan's wall time per step (ms)")
-    head = (f"{'rooms':>5} {'edges':>6} {'reflex':>6} {'cands':>5} {'snap':>6} {'cold':>7} {'cold cpu':>8} "
-            f"{'warm':>7} {'warm cpu':>8} | ")
+    print(
+        f"# {len(os.sched_getaffinity(0))} cores, load average {os.getloadavg()[0]:.2f} at start; "
+        f"r_max {args.r_max} m, tau {args.tau_deg} deg, R {args.radius} m, {args.n_rays} rays, "
+        f"up to {args.candidates} candidates; medians of {args.runs} runs; wall and CPU (process) time"
+    )
+    print(
+        "# snap: MapSnapshot construction; cold: plan on a new snapshot (road map built); "
+        "warm: same snapshot again; then the cold plan's wall time per step (ms)"
+    )
+    head = (
+        f"{'rooms':>5} {'edges':>6} {'reflex':>6} {'cands':>5} {'snap':>6} {'cold':>7} {'cold cpu':>8} "
+        f"{'warm':>7} {'warm cpu':>8} | "
+    )
     print(head + " ".join(f"{s[:7]:>7}" for s in steps))
     pose = (-1.2, 1.0, 0.0)
     for rooms in args.rooms:
@@ -142,9 +160,11 @@ def main() -> None:
         def ms(v: list[float]) -> float:
             return 1e3 * statistics.median(v)
 
-        row = (f"{rooms:>5} {n_edges(base):>6} {reflex:>6} {res.counts.get('evaluated', 0):>5} "
-               f"{ms(snap_t):>6.1f} {ms(cold):>7.1f} {ms(cold_cpu):>8.1f} {ms(warm):>7.1f} "
-               f"{ms(warm_cpu):>8.1f} | ")
+        row = (
+            f"{rooms:>5} {n_edges(base):>6} {reflex:>6} {res.counts.get('evaluated', 0):>5} "
+            f"{ms(snap_t):>6.1f} {ms(cold):>7.1f} {ms(cold_cpu):>8.1f} {ms(warm):>7.1f} "
+            f"{ms(warm_cpu):>8.1f} | "
+        )
         print(row + " ".join(f"{ms(split[s]):>7.1f}" for s in steps), flush=True)
 
 

@@ -64,8 +64,9 @@ def _floats(f: list[str], start: int, stop: int, path: Path, lineno: int) -> np.
             try:
                 float(f[k])
             except ValueError:
-                raise LogError(f"{f[0]} field {k + 1} of {len(f)} is {f[k]!r}, not a number", path,
-                               lineno) from None
+                raise LogError(
+                    f"{f[0]} field {k + 1} of {len(f)} is {f[k]!r}, not a number", path, lineno
+                ) from None
         raise  # pragma: no cover - numpy refused what float() accepts
 
 
@@ -242,8 +243,12 @@ class CarmenReader:
             self.records += 1
             yield r
         if self.skipped > self.max_warnings:
-            warnings.warn(f"{self.path}: skipped {self.skipped} malformed lines (first at lines "
-                          f"{', '.join(map(str, self.skipped_lines))})", LogWarning, stacklevel=2)
+            warnings.warn(
+                f"{self.path}: skipped {self.skipped} malformed lines (first at lines "
+                f"{', '.join(map(str, self.skipped_lines))})",
+                LogWarning,
+                stacklevel=2,
+            )
 
     def _skip(self, err: LogError, lineno: int) -> None:
         self.skipped += 1
@@ -260,8 +265,9 @@ class CarmenReader:
             try:
                 self._offset = self._offset_pose(float(f[2]))
             except ValueError:
-                raise LogError(f"PARAM robot_frontlaser_offset is {f[2]!r}, not a number", self.path,
-                               lineno) from None
+                raise LogError(
+                    f"PARAM robot_frontlaser_offset is {f[2]!r}, not a number", self.path, lineno
+                ) from None
 
     @staticmethod
     def _offset_pose(offset: float | tuple[float, float, float]) -> np.ndarray:
@@ -285,7 +291,7 @@ class CarmenReader:
             inc = self.angle_increment
         else:
             inc = self.fov / n if n % 2 == 0 or n == 1 else self.fov / (n - 1)
-        odom = vals[n + 3: n + 6]
+        odom = vals[n + 3 : n + 6]
         pose = compose(odom, self._offset) if self._offset.any() else odom
         return self._record(f, vals[:n], self.angle_min, inc, self.range_max, pose, n + 8, lineno)
 
@@ -304,11 +310,21 @@ class CarmenReader:
             raise LogError(f"ROBOTLASER1 angular_resolution is {res}, must be > 0", self.path, lineno)
         if not (math.isfinite(max_range) and max_range > 0):
             raise LogError(f"ROBOTLASER1 max_range is {max_range}, must be > 0", self.path, lineno)
-        return self._record(f, ranges, float(start), float(res), float(max_range), tail[:3], len(f) - 3,
-                            lineno)
+        return self._record(
+            f, ranges, float(start), float(res), float(max_range), tail[:3], len(f) - 3, lineno
+        )
 
-    def _record(self, f: list[str], r: np.ndarray, a0: float, inc: float, sensor_max: float,
-                pose: np.ndarray, ts_field: int, lineno: int) -> LogRecord:
+    def _record(
+        self,
+        f: list[str],
+        r: np.ndarray,
+        a0: float,
+        inc: float,
+        sensor_max: float,
+        pose: np.ndarray,
+        ts_field: int,
+        lineno: int,
+    ) -> LogRecord:
         stamp = f[ts_field]
         ts = float(stamp)
         if not math.isfinite(ts):
@@ -319,8 +335,12 @@ class CarmenReader:
         if bad.any():
             if self.invalid == "error":
                 k = int(np.flatnonzero(bad)[0])
-                raise LogError(f"{f[0]} reading {k} is {r[k]}: ranges must be > 0 (pass invalid='no_return' "
-                               "to read zero / negative / NaN readings as no return)", self.path, lineno)
+                raise LogError(
+                    f"{f[0]} reading {k} is {r[k]}: ranges must be > 0 (pass invalid='no_return' "
+                    "to read zero / negative / NaN readings as no return)",
+                    self.path,
+                    lineno,
+                )
             self.invalid_readings += int(bad.sum())
         limit = sensor_max if self.max_valid_range is None else min(sensor_max, self.max_valid_range)
         none = bad | (r >= limit)
@@ -367,8 +387,9 @@ def read_carmen_odometry(path: str | Path, on_error: ErrorPolicy = "raise") -> C
             if f[0] != "ODOM":
                 continue
             try:
-                _check_fields(f, 10, "ODOM x y theta tv rv accel ipc_timestamp hostname logger_timestamp",
-                              path, lineno)
+                _check_fields(
+                    f, 10, "ODOM x y theta tv rv accel ipc_timestamp hostname logger_timestamp", path, lineno
+                )
                 v = _floats(f, 1, 8, path, lineno)
                 _floats(f, 9, 10, path, lineno)
                 if not np.isfinite(v).all():
@@ -385,5 +406,10 @@ def read_carmen_odometry(path: str | Path, on_error: ErrorPolicy = "raise") -> C
     a = np.array(rows).reshape(-1, 7)
     order = np.argsort(a[:, 6], kind="stable")
     a = a[order]
-    return CarmenOdometry(timestamps=a[:, 6].copy(), poses=a[:, :3].copy(), velocities=a[:, 3:6].copy(),
-                          stamp_text=tuple(stamps[i] for i in order), skipped_lines=tuple(skipped))
+    return CarmenOdometry(
+        timestamps=a[:, 6].copy(),
+        poses=a[:, :3].copy(),
+        velocities=a[:, 3:6].copy(),
+        stamp_text=tuple(stamps[i] for i in order),
+        skipped_lines=tuple(skipped),
+    )

@@ -185,8 +185,14 @@ class LaserModel:
         r[r > self.r_max] = np.inf
         r = np.maximum(r, 1e-6)  # a wall closer than the noise bound still reads as a positive range
         a0, inc = self.beam_layout()
-        return Scan(ranges=r, angle_min=a0, angle_increment=inc, range_max=self.r_max,
-                    timestamp=float(timestamp), source=f"simulator:{world.name}")
+        return Scan(
+            ranges=r,
+            angle_min=a0,
+            angle_increment=inc,
+            range_max=self.r_max,
+            timestamp=float(timestamp),
+            source=f"simulator:{world.name}",
+        )
 
     def scan_quarters(
         self,

@@ -36,8 +36,24 @@ T = TypeVar("T")
 
 CARMEN_SUFFIXES = (".clf", ".log")
 COMPRESSED_SUFFIXES = (".gz", ".bz2")
-_CARMEN_NAMES = frozenset({"PARAM", "SYNC", "ODOM", "FLASER", "RLASER", "LASER1", "LASER2", "ROBOTLASER1",
-                           "ROBOTLASER2", "RAWLASER1", "RAWLASER2", "TRUEPOS", "NMEA-GGA", "NMEA-RMC"})
+_CARMEN_NAMES = frozenset(
+    {
+        "PARAM",
+        "SYNC",
+        "ODOM",
+        "FLASER",
+        "RLASER",
+        "LASER1",
+        "LASER2",
+        "ROBOTLASER1",
+        "ROBOTLASER2",
+        "RAWLASER1",
+        "RAWLASER2",
+        "TRUEPOS",
+        "NMEA-GGA",
+        "NMEA-RMC",
+    }
+)
 
 
 class LogError(ValueError):
@@ -87,8 +103,10 @@ class LogRecord:
     def __post_init__(self) -> None:
         pose = np.array(self.odom_pose, dtype=float).reshape(-1)
         if pose.shape != (3,) or not np.isfinite(pose).all():
-            raise ValueError(f"odom_pose must be 3 finite numbers (x, y, theta), got {self.odom_pose!r}"
-                             + (f" ({self.scan.source})" if self.scan.source else ""))
+            raise ValueError(
+                f"odom_pose must be 3 finite numbers (x, y, theta), got {self.odom_pose!r}"
+                + (f" ({self.scan.source})" if self.scan.source else "")
+            )
         pose.setflags(write=False)
         object.__setattr__(self, "odom_pose", pose)
         object.__setattr__(self, "timestamp", float(self.timestamp))
@@ -136,9 +154,13 @@ class ReorderBuffer(Generic[T]):
         if self.window is None:
             return [item]
         if key < self.newest - self.window:
-            raise LogError(f"message at t={key:.6f} arrives {self.newest - key:.3f} s after a message at "
-                           f"t={self.newest:.6f}, later than the reorder window of {self.window} s allows "
-                           "(increase reorder_window)", path, line)
+            raise LogError(
+                f"message at t={key:.6f} arrives {self.newest - key:.3f} s after a message at "
+                f"t={self.newest:.6f}, later than the reorder window of {self.window} s allows "
+                "(increase reorder_window)",
+                path,
+                line,
+            )
         self.newest = max(self.newest, key)
         heapq.heappush(self._heap, (key, next(self._seq), item))
         out = []
@@ -163,8 +185,10 @@ def as_record(item: Any) -> LogRecord:
     elif isinstance(item, tuple) and len(item) == 2 and isinstance(item[0], Scan):
         scan, pose = item
     else:
-        raise TypeError(f"cannot make a LogRecord from {type(item).__name__}: expected a LogRecord, an "
-                        "object with .scan and .odom_pose, or a (Scan, pose) pair")
+        raise TypeError(
+            f"cannot make a LogRecord from {type(item).__name__}: expected a LogRecord, an "
+            "object with .scan and .odom_pose, or a (Scan, pose) pair"
+        )
     ts = float(getattr(item, "timestamp", scan.timestamp))
     return LogRecord(timestamp=ts, scan=scan, odom_pose=pose, stamp_text=getattr(item, "stamp_text", ""))
 

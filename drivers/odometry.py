@@ -76,11 +76,13 @@ class OdometryModel:
 
     def variances(self, rot1: float, trans: float, rot2: float) -> np.ndarray:
         """Variances of (rot1, trans, rot2) (rad^2, m^2, rad^2)."""
-        return np.array([
-            self.alpha1 * rot1**2 + self.alpha2 * trans**2,
-            self.alpha3 * trans**2 + self.alpha4 * (rot1**2 + rot2**2),
-            self.alpha1 * rot2**2 + self.alpha2 * trans**2,
-        ])
+        return np.array(
+            [
+                self.alpha1 * rot1**2 + self.alpha2 * trans**2,
+                self.alpha3 * trans**2 + self.alpha4 * (rot1**2 + rot2**2),
+                self.alpha1 * rot2**2 + self.alpha2 * trans**2,
+            ]
+        )
 
     # -- sampling and covariance ------------------------------------------------------------------------
 
@@ -104,11 +106,13 @@ class OdometryModel:
         (``measured = delta``, the odometry; the truth is ``measured * Exp(xi)``).
         ``frame="start"``: of ``(dx, dy, dtheta)`` themselves, in the robot frame at the start."""
         rot1, trans, rot2 = self.decompose(delta)
-        J = np.array([
-            [-trans * np.sin(rot1), np.cos(rot1), 0.0],
-            [trans * np.cos(rot1), np.sin(rot1), 0.0],
-            [1.0, 0.0, 1.0],
-        ])
+        J = np.array(
+            [
+                [-trans * np.sin(rot1), np.cos(rot1), 0.0],
+                [trans * np.cos(rot1), np.sin(rot1), 0.0],
+                [1.0, 0.0, 1.0],
+            ]
+        )
         cov = J @ np.diag(self.variances(rot1, trans, rot2)) @ J.T
         if frame == "end":
             th = rot1 + rot2

@@ -106,8 +106,10 @@ class SimulatedRobot:
         if radius < 0:
             raise ValueError(f"radius must be >= 0, got {radius}")
         if not bool(world.contains(pose[:2])) or float(world.clearance(pose[:2])) <= radius:
-            raise ValueError(f"start pose {pose.tolist()} puts the robot (radius {radius} m) in collision "
-                             f"or outside the free space of world '{world.name}'")
+            raise ValueError(
+                f"start pose {pose.tolist()} puts the robot (radius {radius} m) in collision "
+                f"or outside the free space of world '{world.name}'"
+            )
         if sensing not in ("full", "quarters"):
             raise ValueError(f"sensing must be 'full' or 'quarters', got {sensing!r}")
         self.world = world
@@ -216,13 +218,28 @@ class SimulatedRobot:
         self.time += float(abs(rot1) / self.angular_speed + odo_frac * trans / self.linear_speed)
         return moved, collided
 
-    def _result(self, o0: np.ndarray, t0: np.ndarray, time0: float, dist: float, rot: float, collided: bool,
-                reached: int) -> MotionResult:
+    def _result(
+        self,
+        o0: np.ndarray,
+        t0: np.ndarray,
+        time0: float,
+        dist: float,
+        rot: float,
+        collided: bool,
+        reached: int,
+    ) -> MotionResult:
         return MotionResult(
-            odom_start=o0, odom_end=self._odom.copy(), odom_delta=between(o0, self._odom),
+            odom_start=o0,
+            odom_end=self._odom.copy(),
+            odom_delta=between(o0, self._odom),
             odom_covariance=self._cov + np.diag(np.square(self.odometry_model.min_std)),
-            true_start=t0, true_end=self._true.copy(), distance=float(dist), rotation=float(rot),
-            collided=collided, waypoints_reached=reached, duration=float(self.time - time0),
+            true_start=t0,
+            true_end=self._true.copy(),
+            distance=float(dist),
+            rotation=float(rot),
+            collided=collided,
+            waypoints_reached=reached,
+            duration=float(self.time - time0),
         )
 
     # -- sensing -------------------------------------------------------------------------------------

@@ -171,8 +171,9 @@ class RosbagReader:
         from rosbags.typesys import Stores, get_typestore
 
         if self.path.is_file() and self.path.suffix not in (".bag", ".db3", ".mcap"):
-            raise LogError("rosbags recognises bags by their suffix: name the file .bag, .db3 or .mcap",
-                           self.path)
+            raise LogError(
+                "rosbags recognises bags by their suffix: name the file .bag, .db3 or .mcap", self.path
+            )
         try:
             reader = highlevel.AnyReader([self.path], default_typestore=get_typestore(Stores.LATEST))
             reader.open()
@@ -259,8 +260,9 @@ class RosbagReader:
             odom = self.pose_at(t)
             if odom is None:
                 if self.missing_odom == "error":
-                    raise LogError(f"{where}: no odometry within {self.max_odom_gap} s of t={text}",
-                                   self.path)
+                    raise LogError(
+                        f"{where}: no odometry within {self.max_odom_gap} s of t={text}", self.path
+                    )
                 self.no_odometry += 1
                 return None
             pose = compose(odom, self.laser_offset) if self.laser_offset.any() else odom
@@ -287,8 +289,9 @@ class RosbagReader:
         r[nan | outside] = np.inf
         if close.any():
             if self.too_close == "error":
-                raise LogError(f"{source}: -inf (object closer than range_min) at beam "
-                               f"{int(np.flatnonzero(close)[0])}")
+                raise LogError(
+                    f"{source}: -inf (object closer than range_min) at beam {int(np.flatnonzero(close)[0])}"
+                )
             if self.too_close == "range_min" and rmin > 0:
                 r[close] = rmin
             elif self.too_close == "range_min":
@@ -355,14 +358,24 @@ def write_rosbag(
             s = rec.scan
             ns = stamp_ns(rec.timestamp, rec.stamp_text)
             scan = T[SCAN_TYPE](
-                header=header(ns, frame_id, seq), angle_min=s.angle_min,
-                angle_max=s.angle_min + s.angle_increment * (s.n - 1), angle_increment=s.angle_increment,
-                time_increment=0.0, scan_time=0.0, range_min=range_min, range_max=s.range_max,
-                ranges=s.ranges.astype(np.float32), intensities=np.empty(0, np.float32))
+                header=header(ns, frame_id, seq),
+                angle_min=s.angle_min,
+                angle_max=s.angle_min + s.angle_increment * (s.n - 1),
+                angle_increment=s.angle_increment,
+                time_increment=0.0,
+                scan_time=0.0,
+                range_min=range_min,
+                range_max=s.range_max,
+                ranges=s.ranges.astype(np.float32),
+                intensities=np.empty(0, np.float32),
+            )
             writer.write(sconn, ns, serialize(scan, SCAN_TYPE))
             if oconn is not None:
-                writer.write(oconn, ns, serialize(_odometry(T, header(ns, odom_frame, seq),
-                                                            frame_id, rec.odom_pose), ODOM_TYPE))
+                writer.write(
+                    oconn,
+                    ns,
+                    serialize(_odometry(T, header(ns, odom_frame, seq), frame_id, rec.odom_pose), ODOM_TYPE),
+                )
     return path
 
 
@@ -370,14 +383,22 @@ def _odometry(T: Any, header: Any, child: str, pose: np.ndarray) -> Any:
     x, y, th = (float(v) for v in pose)
     cov = np.zeros(36)
     return T[ODOM_TYPE](
-        header=header, child_frame_id=child,
+        header=header,
+        child_frame_id=child,
         pose=T["geometry_msgs/msg/PoseWithCovariance"](
             pose=T["geometry_msgs/msg/Pose"](
                 position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
-                orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(th / 2),
-                                                              w=math.cos(th / 2))),
-            covariance=cov),
+                orientation=T["geometry_msgs/msg/Quaternion"](
+                    x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2)
+                ),
+            ),
+            covariance=cov,
+        ),
         twist=T["geometry_msgs/msg/TwistWithCovariance"](
-            twist=T["geometry_msgs/msg/Twist"](linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
-                                               angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)),
-            covariance=cov.copy()))
+            twist=T["geometry_msgs/msg/Twist"](
+                linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+            ),
+            covariance=cov.copy(),
+        ),
+    )

@@ -35,8 +35,16 @@ import numpy as np
 from drivers.log_source import LogRecord, as_record
 from drivers.scan import Scan, ScanError
 
-__all__ = ["LinkError", "ProtocolMismatch", "ScanClient", "ScanServer", "decode_scan", "encode_frame",
-           "encode_scan", "read_frame"]
+__all__ = [
+    "LinkError",
+    "ProtocolMismatch",
+    "ScanClient",
+    "ScanServer",
+    "decode_scan",
+    "encode_frame",
+    "encode_scan",
+    "read_frame",
+]
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +67,7 @@ class ProtocolMismatch(LinkError):
 
 # -- wire format ----------------------------------------------------------------------------------------
 
+
 def encode_frame(kind: int, payload: bytes = b"") -> bytes:
     """One frame: 16-byte header (magic, version, type, length, CRC-32) + payload."""
     return HEADER.pack(MAGIC, VERSION, kind, len(payload), zlib.crc32(payload)) + payload
@@ -73,21 +82,25 @@ def encode_scan(seq: int, rec: LogRecord) -> bytes:
     s = rec.scan
     stamp = rec.stamp_text.encode("ascii")
     x, y, th = (float(v) for v in rec.odom_pose)
-    fixed = SCAN_FIXED.pack(seq, rec.timestamp, x, y, th, s.angle_min, s.angle_increment, s.range_max,
-                            s.n, len(stamp))
+    fixed = SCAN_FIXED.pack(
+        seq, rec.timestamp, x, y, th, s.angle_min, s.angle_increment, s.range_max, s.n, len(stamp)
+    )
     return encode_frame(SCAN, fixed + stamp + s.ranges.astype("<f4").tobytes())
 
 
 def decode_scan(payload: bytes, source: str = "") -> tuple[int, LogRecord]:
     """``(seq, record)`` from a SCAN payload; LinkError if it is inconsistent."""
     if len(payload) < SCAN_FIXED.size:
-        raise LinkError(f"SCAN payload of {len(payload)} bytes, shorter than its fixed part "
-                        f"({SCAN_FIXED.size} bytes)")
+        raise LinkError(
+            f"SCAN payload of {len(payload)} bytes, shorter than its fixed part ({SCAN_FIXED.size} bytes)"
+        )
     seq, t, x, y, th, a0, inc, rmax, n, k = SCAN_FIXED.unpack_from(payload)
     if len(payload) != SCAN_FIXED.size + k + 4 * n:
-        raise LinkError(f"SCAN payload of {len(payload)} bytes, expected {SCAN_FIXED.size + k + 4 * n} "
-                        f"for {n} ranges and a {k}-byte stamp")
-    stamp = payload[SCAN_FIXED.size: SCAN_FIXED.size + k].decode("ascii", "replace")
+        raise LinkError(
+            f"SCAN payload of {len(payload)} bytes, expected {SCAN_FIXED.size + k + 4 * n} "
+            f"for {n} ranges and a {k}-byte stamp"
+        )
+    stamp = payload[SCAN_FIXED.size : SCAN_FIXED.size + k].decode("ascii", "replace")
     ranges = np.frombuffer(payload, dtype="<f4", count=n, offset=SCAN_FIXED.size + k).astype(float)
     try:
         scan = Scan(ranges, a0, inc, rmax, t, source=f"{source}#{seq}")
@@ -129,6 +142,7 @@ def _json(payload: bytes, what: str) -> dict[str, Any]:
 
 
 # -- server ---------------------------------------------------------------------------------------------
+
 
 def _speed(rate: Any) -> float | None:
     if rate is None:
@@ -292,8 +306,9 @@ class ScanServer:
                 except OSError:
                     break
                 self.connections += 1
-                t = threading.Thread(target=self._serve_peer, args=(sock, addr), daemon=True,
-                                     name=f"ScanServer-peer-{addr}")
+                t = threading.Thread(
+                    target=self._serve_peer, args=(sock, addr), daemon=True, name=f"ScanServer-peer-{addr}"
+                )
                 t.start()
                 self._threads = [x for x in self._threads if x.is_alive()] + [t]
         finally:
@@ -354,9 +369,17 @@ class ScanServer:
     # -- one client ----------------------------------------------------------------------------------
 
     def _hello(self) -> bytes:
-        return _json_frame(HELLO, {"protocol": PROTOCOL, "version": VERSION, "stream_id": self.stream_id,
-                                   "source": str(getattr(self.source, "path", type(self.source).__name__)),
-                                   "rate": self.rate, "heartbeat": self.heartbeat})
+        return _json_frame(
+            HELLO,
+            {
+                "protocol": PROTOCOL,
+                "version": VERSION,
+                "stream_id": self.stream_id,
+                "source": str(getattr(self.source, "path", type(self.source).__name__)),
+                "rate": self.rate,
+                "heartbeat": self.heartbeat,
+            },
+        )
 
     def _serve_peer(self, sock: socket.socket, addr: Any) -> None:
         peer = _Peer(sock, addr, self.queue_size)
@@ -418,6 +441,7 @@ class ScanServer:
 
 
 # -- client ---------------------------------------------------------------------------------------------
+
 
 class ScanClient:
     """Receive scans from a :class:`ScanServer` in a background thread.
@@ -612,6 +636,7 @@ class ScanClient:
 
 # -- command line ---------------------------------------------------------------------------------------
 
+
 def _rate_arg(text: str) -> float | str | None:
     if text == "none":
         return None
@@ -641,9 +666,14 @@ def main(argv: list[str] | None = None) -> int:
 
         reader = open_log(args.log)
         source = reader if args.limit is None else islice(reader, args.limit)
-        server = ScanServer(source, args.host, args.port, args.rate, wait_for_client=not args.no_wait,
-                            stream_id=default_stream_id(reader) + ("" if args.limit is None else
-                                                                   f":first{args.limit}"))
+        server = ScanServer(
+            source,
+            args.host,
+            args.port,
+            args.rate,
+            wait_for_client=not args.no_wait,
+            stream_id=default_stream_id(reader) + ("" if args.limit is None else f":first{args.limit}"),
+        )
         print(f"listening on {args.host}:{server.port}", flush=True)
         try:
             server.serve_forever()
@@ -652,8 +682,10 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     with ScanClient(args.host, args.port) as client:
         for k, rec in enumerate(client.records(idle_timeout=args.timeout)):
-            print(f"{client.last_seq} t={rec.stamp_text or rec.timestamp} pose={np.round(rec.odom_pose, 4)} "
-                  f"n={rec.scan.n} returns={int(rec.scan.valid.sum())}")
+            print(
+                f"{client.last_seq} t={rec.stamp_text or rec.timestamp} pose={np.round(rec.odom_pose, 4)} "
+                f"n={rec.scan.n} returns={int(rec.scan.valid.sum())}"
+            )
             if k + 1 >= args.n:
                 break
     return 0

@@ -229,8 +229,13 @@ class World:
         seg = self.barriers[idx]
         return float(min(1.0, _first_contact(a, d, seg, radius)))
 
-    def sample_free_points(self, rng: Any, n: int, min_clearance: float = 0.0, largest_only: bool = True,
-                           ) -> np.ndarray:
+    def sample_free_points(
+        self,
+        rng: Any,
+        n: int,
+        min_clearance: float = 0.0,
+        largest_only: bool = True,
+    ) -> np.ndarray:
         """``n`` points drawn uniformly in the free space (the largest component by default) whose clearance
         is at least ``min_clearance``; rejection sampling in batches, reproducible from ``rng``."""
         rng = np.random.default_rng(rng)
@@ -247,8 +252,9 @@ class World:
             have += cand.shape[0]
             if have >= n:
                 return np.concatenate(out)[:n]
-        raise WorldError(self.source or self.name,
-                         f"could not sample {n} free points with clearance >= {min_clearance} m")
+        raise WorldError(
+            self.source or self.name, f"could not sample {n} free points with clearance >= {min_clearance} m"
+        )
 
     def auto_start_pose(self, rng_or_seed: Any = 0, min_clearance: float = 0.5) -> np.ndarray:
         """A start pose ``(x, y, theta)`` in the largest free component, at least ``min_clearance`` from any
@@ -380,7 +386,8 @@ def _repair_ring_polygon(poly: Polygon, where: str, what: str) -> Geometry:
     if repaired.is_empty or repaired.area <= 1e-12:
         raise WorldError(where, f"{what} encloses zero area ({reason})")
     signed = abs(_shoelace(np.asarray(poly.exterior.coords))) - sum(
-        abs(_shoelace(np.asarray(r.coords))) for r in poly.interiors)
+        abs(_shoelace(np.asarray(r.coords))) for r in poly.interiors
+    )
     if abs(repaired.area - signed) > 1e-6 * max(signed, 1.0):
         raise WorldError(where, f"{what} is self-intersecting beyond repair ({reason})")
     return repaired
@@ -397,8 +404,11 @@ def _parse_points(value: Any, where: str, key: str, min_points: int) -> np.ndarr
         raise WorldError(where, f"'{key}' must be a list of [x, y] points, got {type(value).__name__}")
     pts = np.empty((len(value), 2))
     for i, v in enumerate(value):
-        if not (isinstance(v, list | tuple) and len(v) >= 2
-                and all(isinstance(c, int | float) and not isinstance(c, bool) for c in v[:2])):
+        if not (
+            isinstance(v, list | tuple)
+            and len(v) >= 2
+            and all(isinstance(c, int | float) and not isinstance(c, bool) for c in v[:2])
+        ):
             raise WorldError(where, f"'{key}'[{i}] is not an [x, y] pair of numbers: {v!r}")
         pts[i] = v[0], v[1]
     if not np.isfinite(pts).all():
@@ -412,8 +422,9 @@ def _parse_points(value: Any, where: str, key: str, min_points: int) -> np.ndarr
         if pts.shape[0] > 1 and np.all(pts[0] == pts[-1]):
             pts = pts[:-1]
     if pts.shape[0] < min_points:
-        raise WorldError(where, f"'{key}' has {pts.shape[0]} distinct vertices, "
-                                f"a polygon needs at least {min_points}")
+        raise WorldError(
+            where, f"'{key}' has {pts.shape[0]} distinct vertices, a polygon needs at least {min_points}"
+        )
     return pts
 
 
@@ -475,8 +486,9 @@ def bundled_world(name: str) -> World:
         f = WORLDS_DIR / f"{name}{suffix}"
         if f.is_file():
             return load_world(f, name=name)
-    raise WorldError(WORLDS_DIR / name,
-                     f"no bundled world named '{name}'; available: {bundled_world_names()}")
+    raise WorldError(
+        WORLDS_DIR / name, f"no bundled world named '{name}'; available: {bundled_world_names()}"
+    )
 
 
 def _read_json(p: Path) -> Any:
@@ -557,8 +569,14 @@ def _load_geojson(p: Path, name: str) -> World:
         gtype = f["geometry"].get("type")
         try:
             geom = shapely.geometry.shape(f["geometry"])
-        except (ValueError, TypeError, KeyError, IndexError, AttributeError,
-                shapely.errors.ShapelyError) as e:
+        except (
+            ValueError,
+            TypeError,
+            KeyError,
+            IndexError,
+            AttributeError,
+            shapely.errors.ShapelyError,
+        ) as e:
             raise WorldError(p, f"{where}: invalid {gtype} geometry: {e}") from None
         if role in ("free", "obstacle"):
             if gtype not in _POLYGON_TYPES:
@@ -571,8 +589,9 @@ def _load_geojson(p: Path, name: str) -> World:
             (free if role == "free" else holes).append(geom)
         elif role == "glass":
             if gtype not in _LINE_TYPES:
-                raise WorldError(p, f"{where}: role 'glass' needs a LineString or MultiLineString, "
-                                    f"got {gtype}")
+                raise WorldError(
+                    p, f"{where}: role 'glass' needs a LineString or MultiLineString, got {gtype}"
+                )
             for line in shapely.get_parts(geom):
                 c = np.asarray(line.coords, dtype=float)[:, :2]
                 if c.shape[0] >= 2:
@@ -596,21 +615,30 @@ def _load_geojson(p: Path, name: str) -> World:
 # -- occupancy images ----------------------------------------------------------------------------------
 
 
-def _load_image_world(p: Path, name: str, resolution: float | None, min_area: float | None,
-                      simplify: bool) -> World:
+def _load_image_world(
+    p: Path, name: str, resolution: float | None, min_area: float | None, simplify: bool
+) -> World:
     if resolution is None:
         for yml in (p.with_suffix(".yaml"), p.with_suffix(".yml")):
             if yml.is_file():
                 return _load_map_yaml(yml, name, min_area, simplify)
-        raise WorldError(p, "no resolution: pass resolution= (0.05 for the ipa maps) or put a ROS map_server "
-                            "YAML with the same stem beside the image")
+        raise WorldError(
+            p,
+            "no resolution: pass resolution= (0.05 for the ipa maps) or put a ROS map_server "
+            "YAML with the same stem beside the image",
+        )
     if not (isinstance(resolution, int | float) and math.isfinite(resolution) and resolution > 0):
         raise WorldError(p, f"resolution must be a positive number of metres per pixel, got {resolution!r}")
     grey = _read_image(p, grey=True)
     mask = grey >= 250  # the ipa rule (ipa_room_segmentation client): grey >= 250 free, else occupied
     free = occupancy_to_free_space(mask, float(resolution), (0.0, 0.0, 0.0), str(p), min_area, simplify)
-    info = {"format": "image", "resolution": float(resolution), "origin": (0.0, 0.0, 0.0),
-            "free_pixels": int(mask.sum()), "image_shape": mask.shape}
+    info = {
+        "format": "image",
+        "resolution": float(resolution),
+        "origin": (0.0, 0.0, 0.0),
+        "free_pixels": int(mask.sum()),
+        "image_shape": mask.shape,
+    }
     return World.from_geometry(name, free, source=str(p), info=info)
 
 
@@ -636,14 +664,18 @@ def _load_map_yaml(y: Path, name: str, min_area: float | None, simplify: bool) -
     meta = parse_map_yaml(y)
     for key in ("image", "resolution", "origin"):
         if key not in meta:
-            raise WorldError(y, f"missing key '{key}' (a ROS map_server YAML needs image, resolution and "
-                                "origin)")
+            raise WorldError(
+                y, f"missing key '{key}' (a ROS map_server YAML needs image, resolution and origin)"
+            )
     res = meta["resolution"]
     if not (isinstance(res, int | float) and not isinstance(res, bool) and math.isfinite(res) and res > 0):
         raise WorldError(y, f"'resolution' must be a positive number (m/pixel), got {res!r}")
     origin = meta["origin"]
-    if not (isinstance(origin, list) and len(origin) in (2, 3)
-            and all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)):
+    if not (
+        isinstance(origin, list)
+        and len(origin) in (2, 3)
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)
+    ):
         raise WorldError(y, f"'origin' must be [x, y, yaw], got {origin!r}")
     ox, oy, yaw = (float(v) for v in (*origin, 0.0)[:3])
     negate = meta.get("negate", 0)
@@ -673,10 +705,17 @@ def _load_map_yaml(y: Path, name: str, min_area: float | None, simplify: bool) -
         value = 255.0 - value
     # raw: the value is the occupancy itself (0 free); trinary/scale: free iff occupancy < free_thresh
     mask = np.rint(value) == 0 if mode == "raw" else (255.0 - value) / 255.0 < float(free_th)
-    free = occupancy_to_free_space(mask, float(res), (ox, oy, yaw), f"{y} (image {img_path.name})", min_area,
-                                   simplify)
-    info = {"format": "ros_map", "resolution": float(res), "origin": (ox, oy, yaw), "image": str(img_path),
-            "free_pixels": int(mask.sum()), "image_shape": mask.shape}
+    free = occupancy_to_free_space(
+        mask, float(res), (ox, oy, yaw), f"{y} (image {img_path.name})", min_area, simplify
+    )
+    info = {
+        "format": "ros_map",
+        "resolution": float(res),
+        "origin": (ox, oy, yaw),
+        "image": str(img_path),
+        "free_pixels": int(mask.sum()),
+        "image_shape": mask.shape,
+    }
     return World.from_geometry(name, free, source=str(y), info=info)
 
 
@@ -695,8 +734,9 @@ def parse_map_yaml(y: Path) -> dict[str, Any]:
         if not line.strip() or line.strip() in ("---", "..."):
             continue
         if line[0].isspace() or ":" not in line:
-            raise WorldError(y, f"line {lineno}: expected 'key: value' (flat map_server YAML), "
-                                f"got {raw.strip()!r}")
+            raise WorldError(
+                y, f"line {lineno}: expected 'key: value' (flat map_server YAML), got {raw.strip()!r}"
+            )
         key, _, val = line.partition(":")
         key = key.strip().strip("'\"")
         out[key] = _yaml_scalar_or_list(val.strip(), y, lineno)

@@ -63,8 +63,10 @@ def main() -> None:
         print("path: " + " -> ".join(f"({x:.2f}, {y:.2f})" for x, y in result.path))
         print(f"{'rank':>4} {'x':>6} {'y':>6} {'A m2':>7} {'zeta m':>7} {'L m':>6} {'g':>8}")
         for rank, c in enumerate(result.candidates[:5]):
-            print(f"{rank:>4} {c.position[0]:>6.2f} {c.position[1]:>6.2f} {c.A:>7.2f} {c.zeta:>7.2f} "
-                  f"{c.L:>6.2f} {c.g:>8.3f}")
+            print(
+                f"{rank:>4} {c.position[0]:>6.2f} {c.position[1]:>6.2f} {c.A:>7.2f} {c.zeta:>7.2f} "
+                f"{c.L:>6.2f} {c.g:>8.3f}"
+            )
         steps = ", ".join(f"{k} {1e3 * v:.1f}" for k, v in result.timings.items())
         print(f"{len(result.candidates)} feasible candidates; ms: {steps}")
 

@@ -54,8 +54,9 @@ class NearestFrontierPlanner:
 
     name = "nearest_frontier"
 
-    def __init__(self, config: PlannerConfig | None = None, *, spacing: float = 0.25,
-                 max_pull: float | None = None) -> None:
+    def __init__(
+        self, config: PlannerConfig | None = None, *, spacing: float = 0.25, max_pull: float | None = None
+    ) -> None:
         if not spacing > 0:
             raise ValueError(f"spacing must be > 0, got {spacing}")
         self.config = config or PlannerConfig()
@@ -100,8 +101,9 @@ class NearestFrontierPlanner:
                 pts = pts[~blacklist.blocked(pts)]
             counts["not_blacklisted"] = len(pts)
         if len(pts) == 0:
-            return PlanResult(None, None, [], StopReason.NO_CANDIDATE, self.name, timer.done(), counts,
-                              ctx.start, ctx.notes)
+            return PlanResult(
+                None, None, [], StopReason.NO_CANDIDATE, self.name, timer.done(), counts, ctx.start, ctx.notes
+            )
         with timer.step("raycast"):
             rows = np.flatnonzero(shapely.contains_xy(region, pts[:, 0], pts[:, 1]))
             hits = cast_from(snapshot, pts[rows], sensor, cfg.n_rays)
@@ -117,8 +119,9 @@ class NearestFrontierPlanner:
             ok = ok[np.argsort(L[ok], kind="stable")][: cfg.max_candidates]
             counts["reachable"] = len(ok)
         if len(ok) == 0:
-            return PlanResult(None, None, [], StopReason.NO_CANDIDATE, self.name, timer.done(), counts,
-                              ctx.start, ctx.notes)
+            return PlanResult(
+                None, None, [], StopReason.NO_CANDIDATE, self.name, timer.done(), counts, ctx.start, ctx.notes
+            )
         with timer.step("overlap"):
             zeta = np.full(len(pts), np.nan)
             zeta[rows] = overlap_of(snapshot, sight, sensor, cfg.overlap_step)

@@ -49,8 +49,15 @@ def _runs(first_piece: Array, solid: Array) -> tuple[Array, Array, Array, Array]
 
 
 def _sample_range(
-    snapshot: MapSnapshot, q: Array, piece: Array, k_from: Array, k_to: Array, n_rays: int, r_max: float,
-    tau: float, step: float,
+    snapshot: MapSnapshot,
+    q: Array,
+    piece: Array,
+    k_from: Array,
+    k_to: Array,
+    n_rays: int,
+    r_max: float,
+    tau: float,
+    step: float,
 ) -> tuple[Array, Array, Array]:
     """The samples of ``piece`` seen between rays ``k_from`` and ``k_to`` (counter-clockwise) from ``q``
     that satisfy the range and incidence constraints.

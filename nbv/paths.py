@@ -163,9 +163,19 @@ def _build_free_space(snapshot: MapSnapshot, radius: float, chunk: int) -> FreeS
     tests = [_prepared(p.buffer(SLACK, join_style="mitre")) for p in parts]
     inside = [_prepared(p) for p in parts]
     space = FreeSpace(
-        radius=float(radius), shrunk=shrunk, parts=parts, nodes=nodes_a, node_part=part_a,
-        node_prev=prev_a, node_next=next_a, edges=np.zeros((0, 2), np.int64), edge_length=np.zeros(0),
-        _e1=_unit(prev_a - nodes_a), _e2=_unit(next_a - nodes_a), _inside=inside, _tests=tests,
+        radius=float(radius),
+        shrunk=shrunk,
+        parts=parts,
+        nodes=nodes_a,
+        node_part=part_a,
+        node_prev=prev_a,
+        node_next=next_a,
+        edges=np.zeros((0, 2), np.int64),
+        edge_length=np.zeros(0),
+        _e1=_unit(prev_a - nodes_a),
+        _e2=_unit(next_a - nodes_a),
+        _inside=inside,
+        _tests=tests,
     )
     # a coarse ray cast from every node finds the walls around it: a node pair whose segment crosses one
     # of them is certainly not an edge, which spares most exact tests

@@ -114,17 +114,33 @@ def prepare(
         curves = cached_free_curves(snapshot, config.fuse_angle)
         qualifying = curves.longer_than(config.free_edge_threshold)
     if qualifying.size == 0:
-        return PlanResult(None, None, [], StopReason.NO_FREE_EDGE, strategy, timer.done(),
-                          {"free_curves": len(curves), "qualifying_curves": 0})
+        return PlanResult(
+            None,
+            None,
+            [],
+            StopReason.NO_FREE_EDGE,
+            strategy,
+            timer.done(),
+            {"free_curves": len(curves), "qualifying_curves": 0},
+        )
     with timer.step("free_space"):
         space = free_space(snapshot, robot_radius)
         max_offset = robot_radius if config.max_start_offset is None else config.max_start_offset
         start = locate_start(space, robot, max_offset)
     if start is None:
-        return PlanResult(None, None, [], StopReason.ROBOT_OUTSIDE, strategy, timer.done(),
-                          {"free_curves": len(curves), "qualifying_curves": int(qualifying.size)},
-                          notes=[f"robot at ({robot[0]:.3f}, {robot[1]:.3f}) is farther than "
-                                 f"{max_offset:.3g} m from the shrunk safe region"])
+        return PlanResult(
+            None,
+            None,
+            [],
+            StopReason.ROBOT_OUTSIDE,
+            strategy,
+            timer.done(),
+            {"free_curves": len(curves), "qualifying_curves": int(qualifying.size)},
+            notes=[
+                f"robot at ({robot[0]:.3f}, {robot[1]:.3f}) is farther than "
+                f"{max_offset:.3g} m from the shrunk safe region"
+            ],
+        )
     notes = []
     if start.snapped:
         notes.append(
@@ -167,15 +183,22 @@ def finish(
             notes.append(f"dropped candidate ({x:.3f}, {y:.3f}): its path failed the final check")
         order = order[keep]
         cands = [
-            Candidate((float(points[i, 0]), float(points[i, 1])), float(A[i]), float(zeta[i]), float(L[i]),
-                      float(g[i]))
+            Candidate(
+                (float(points[i, 0]), float(points[i, 1])),
+                float(A[i]),
+                float(zeta[i]),
+                float(L[i]),
+                float(g[i]),
+            )
             for i in order
         ]
     if goal is None:
-        return PlanResult(None, None, [], StopReason.NO_CANDIDATE, strategy, timer.done(), counts, ctx.start,
-                          notes)
-    return PlanResult(goal, path, cands, None, strategy, timer.done(), counts, ctx.start, notes,
-                      _tree=tree, _via=via[order])
+        return PlanResult(
+            None, None, [], StopReason.NO_CANDIDATE, strategy, timer.done(), counts, ctx.start, notes
+        )
+    return PlanResult(
+        goal, path, cands, None, strategy, timer.done(), counts, ctx.start, notes, _tree=tree, _via=via[order]
+    )
 
 
 class NBVPlanner:
@@ -216,8 +239,17 @@ class NBVPlanner:
             return PlanResult(None, None, [], reason, self.name, timer.done(), counts, ctx.start, ctx.notes)
 
         with timer.step("candidates"):
-            samples = generate_candidates(snapshot, ctx.curves, ctx.qualifying, sensor.r_max, cfg.sigma,
-                                          cfg.rho, cfg.n_rays, self.rng, max_draws=4 * cfg.max_candidates)
+            samples = generate_candidates(
+                snapshot,
+                ctx.curves,
+                ctx.qualifying,
+                sensor.r_max,
+                cfg.sigma,
+                cfg.rho,
+                cfg.n_rays,
+                self.rng,
+                max_draws=4 * cfg.max_candidates,
+            )
             pts = samples.points
             counts["free_curve_points"] = len(samples.base)
             counts["sampled"] = len(pts)

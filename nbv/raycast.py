@@ -72,8 +72,13 @@ class RayHits:
         new[origins] = np.arange(origins.size)
         m = new[self.origin] >= 0
         return RayHits(
-            origins.size, self.n_rays, self.r_max, new[self.origin[m]] * self.n_rays + self.ray[m], self.t[m],
-            self.segment[m], self.leaving[m],
+            origins.size,
+            self.n_rays,
+            self.r_max,
+            new[self.origin[m]] * self.n_rays + self.ray[m],
+            self.t[m],
+            self.segment[m],
+            self.leaving[m],
         )
 
     def first(self, mask: Array | None = None) -> tuple[Array, Array]:
@@ -115,8 +120,15 @@ def cast_rays(
     """
     origins = np.asarray(origins, dtype=float).reshape(-1, 2)
     segments = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
-    empty = RayHits(len(origins), n_rays, float(r_max), np.zeros(0, np.int64), np.zeros(0),
-                    np.zeros(0, np.int64), np.zeros(0, bool))
+    empty = RayHits(
+        len(origins),
+        n_rays,
+        float(r_max),
+        np.zeros(0, np.int64),
+        np.zeros(0),
+        np.zeros(0, np.int64),
+        np.zeros(0, bool),
+    )
     if len(origins) == 0 or len(segments) == 0:
         return empty
     if tree is None:

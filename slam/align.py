@@ -37,8 +37,14 @@ from drivers.se2 import between, rotation, transform_points, wrap_angle
 from .icp import IcpResult, point_to_line_icp
 from .segment_match import Lines, Window, best_transform, cross_constraint, lines_of, score_poses
 
-__all__ = ["AlignParams", "AlignResult", "align", "body_to_map_covariance", "see_through_fraction",
-           "segments_of_polylines"]
+__all__ = [
+    "AlignParams",
+    "AlignResult",
+    "align",
+    "body_to_map_covariance",
+    "see_through_fraction",
+    "segments_of_polylines",
+]
 
 
 @dataclass(frozen=True)
@@ -139,9 +145,18 @@ class AlignParams:
             raise ValueError("rotation_window must be in (0, pi/2): lines are matched modulo pi")
         if not self.prior_gate_sigmas > 0:
             raise ValueError(f"prior_gate_sigmas must be > 0, got {self.prior_gate_sigmas}")
-        for name in ("pair_angle_tol", "min_pair_angle", "match_angle_tol", "match_dist_tol",
-                     "translation_window", "icp_max_dist", "robust_scale", "sample_spacing", "sigma_min",
-                     "covariance_scale"):
+        for name in (
+            "pair_angle_tol",
+            "min_pair_angle",
+            "match_angle_tol",
+            "match_dist_tol",
+            "translation_window",
+            "icp_max_dist",
+            "robust_scale",
+            "sample_spacing",
+            "sigma_min",
+            "covariance_scale",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
@@ -231,8 +246,9 @@ def _on_segments(points: np.ndarray, scan: Lines, support: float) -> tuple[np.nd
     return points[keep], scan.d[j[keep]]
 
 
-def see_through_fraction(pose: np.ndarray, points: np.ndarray, map_segments: np.ndarray,
-                         margin: float) -> float:
+def see_through_fraction(
+    pose: np.ndarray, points: np.ndarray, map_segments: np.ndarray, margin: float
+) -> float:
     """Fraction of the scan's beams that pass through a map wall: the ray from the sensor to the point
     crosses a map segment and the point lies more than ``margin`` metres behind that segment's line.
     Solid edges are walls the laser saw, so a right alignment leaves (almost) no beam crossing them
@@ -256,8 +272,9 @@ def see_through_fraction(pose: np.ndarray, points: np.ndarray, map_segments: np.
     return float(hit.any(axis=1).mean())
 
 
-def _covariance(icp: IcpResult, prior_at_pose: np.ndarray, coupling: np.ndarray,
-                p: AlignParams) -> np.ndarray:
+def _covariance(
+    icp: IcpResult, prior_at_pose: np.ndarray, coupling: np.ndarray, p: AlignParams
+) -> np.ndarray:
     """The covariance of the result, always SPD (scale-free coordinates inside, then (x, y, theta)).
 
     * constrained directions: ``sigma^2 (J^T W J)^-1`` of the final point-to-line least squares;
@@ -270,7 +287,7 @@ def _covariance(icp: IcpResult, prior_at_pose: np.ndarray, coupling: np.ndarray,
     sigma2 = p.covariance_scale * max(icp.sigma, p.sigma_min) ** 2
     S = np.diag([1.0, 1.0, 1.0 / icp.length])
     D = np.diag([1.0, 1.0, icp.length])
-    B, W = icp.strong, icp.weak[:, icp.n_fixed:]
+    B, W = icp.strong, icp.weak[:, icp.n_fixed :]
     cov_n = np.zeros((3, 3))
     if B.shape[1]:
         Hb = B.T @ (S @ icp.information @ S) @ B / sigma2
@@ -337,10 +354,25 @@ def align(
     win = Window(prior, _window_cov(prior_cov, p), p.prior_gate_sigmas)
     fallback = win.cov if prior_cov is None else _spd(np.asarray(prior_cov, dtype=float).reshape(3, 3))
 
-    def fail(reason: str, matched: float = 0.0, residual: float = np.inf, n_pairs: int = 0,
-             degenerate: bool = False, n_hyp: int = 0) -> AlignResult:
-        return AlignResult(False, prior.copy(), fallback.copy(), float(matched), float(residual),
-                           int(n_pairs), bool(degenerate), reason, n_hyp)
+    def fail(
+        reason: str,
+        matched: float = 0.0,
+        residual: float = np.inf,
+        n_pairs: int = 0,
+        degenerate: bool = False,
+        n_hyp: int = 0,
+    ) -> AlignResult:
+        return AlignResult(
+            False,
+            prior.copy(),
+            fallback.copy(),
+            float(matched),
+            float(residual),
+            int(n_pairs),
+            bool(degenerate),
+            reason,
+            n_hyp,
+        )
 
     scan = lines_of(scan_seg)
     mp = lines_of(map_seg)
@@ -349,8 +381,10 @@ def align(
     if mp.size == 0:
         return fail("no map segments")
     if scan.length.sum() < p.min_overlap:
-        return fail(f"overlap too small: the scan has only {scan.length.sum():.2f} m of segments "
-                    f"< {p.min_overlap:.2f} m")
+        return fail(
+            f"overlap too small: the scan has only {scan.length.sum():.2f} m of segments "
+            f"< {p.min_overlap:.2f} m"
+        )
     seg = best_transform(scan, mp, win, p)
     if seg is None:
         return fail("no candidate transform within the prior's window")
@@ -363,11 +397,20 @@ def align(
     fixed = along[None, :] if (seg.degenerate or cross < p.min_cross_length) else np.zeros((0, 2))
 
     def icp_at(start: np.ndarray):
-        return point_to_line_icp(pts, map_seg, start, directions=dirs, angle_tol=p.icp_angle_tol,
-                                 oriented=p.oriented, fixed_directions=fixed, parallel_tol=p.min_pair_angle,
-                                 iterations=p.icp_iterations,
-                                 max_dist=p.icp_max_dist, robust_scale=p.robust_scale,
-                                 degenerate_ratio=p.degenerate_ratio)
+        return point_to_line_icp(
+            pts,
+            map_seg,
+            start,
+            directions=dirs,
+            angle_tol=p.icp_angle_tol,
+            oriented=p.oriented,
+            fixed_directions=fixed,
+            parallel_tol=p.min_pair_angle,
+            iterations=p.icp_iterations,
+            max_dist=p.icp_max_dist,
+            robust_scale=p.robust_scale,
+            degenerate_ratio=p.degenerate_ratio,
+        )
 
     icp = icp_at(seg.pose)
     pose = icp.pose.copy()
@@ -376,21 +419,46 @@ def align(
     degenerate = icp.weak.shape[1] > 0
     n_hyp = seg.n_hypotheses
     if icp.n_pairs < p.min_pairs:
-        return fail(f"too few point-to-line pairs: {icp.n_pairs} < {p.min_pairs}", matched, icp.residual,
-                    icp.n_pairs, degenerate, n_hyp)
+        return fail(
+            f"too few point-to-line pairs: {icp.n_pairs} < {p.min_pairs}",
+            matched,
+            icp.residual,
+            icp.n_pairs,
+            degenerate,
+            n_hyp,
+        )
     if matched < p.min_overlap:
-        return fail(f"overlap too small: {matched:.2f} m < {p.min_overlap:.2f} m", matched, icp.residual,
-                    icp.n_pairs, degenerate, n_hyp)
+        return fail(
+            f"overlap too small: {matched:.2f} m < {p.min_overlap:.2f} m",
+            matched,
+            icp.residual,
+            icp.n_pairs,
+            degenerate,
+            n_hyp,
+        )
     if icp.residual > p.max_residual:
-        return fail(f"residual too large: {icp.residual:.3f} m > {p.max_residual:.3f} m", matched,
-                    icp.residual, icp.n_pairs, degenerate, n_hyp)
+        return fail(
+            f"residual too large: {icp.residual:.3f} m > {p.max_residual:.3f} m",
+            matched,
+            icp.residual,
+            icp.n_pairs,
+            degenerate,
+            n_hyp,
+        )
     through = see_through_fraction(pose, pts, map_seg, p.see_through_margin)
     if through > p.max_see_through:
-        return fail(f"scan sees through map walls: {100 * through:.0f}% of beams > "
-                    f"{100 * p.max_see_through:.0f}%", matched, icp.residual, icp.n_pairs, degenerate, n_hyp)
+        return fail(
+            f"scan sees through map walls: {100 * through:.0f}% of beams > {100 * p.max_see_through:.0f}%",
+            matched,
+            icp.residual,
+            icp.n_pairs,
+            degenerate,
+            n_hyp,
+        )
     if not bool(win.contains(pose)[0]):
-        return fail("refined pose left the prior's window", matched, icp.residual, icp.n_pairs, degenerate,
-                    n_hyp)
+        return fail(
+            "refined pose left the prior's window", matched, icp.residual, icp.n_pairs, degenerate, n_hyp
+        )
     ad = _adjoint(between(pose, prior))
     prior_at_pose = ad @ fallback @ ad.T
     cov = _covariance(icp, prior_at_pose, _coupling(icp_at, pose, fixed, prior_at_pose), p)

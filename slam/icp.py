@@ -59,7 +59,7 @@ def split_directions(info: np.ndarray, length: float, fixed: np.ndarray, ratio: 
     if Fn.shape[1]:
         q, _ = np.linalg.qr(Fn)
         u, _, _ = np.linalg.svd(q)
-        W0, B0 = u[:, : Fn.shape[1]], u[:, Fn.shape[1]:]
+        W0, B0 = u[:, : Fn.shape[1]], u[:, Fn.shape[1] :]
     else:
         W0, B0 = np.zeros((3, 0)), np.eye(3)
     lam, vec = np.linalg.eigh(B0.T @ Hn @ B0)
@@ -220,8 +220,9 @@ def point_to_line_icp(
             break
     J, r, w, p = _system(pts, pose, seg, how, robust_scale)
     if r.size == 0:
-        return IcpResult(pose, np.zeros((3, 3)), np.inf, np.inf, 0, 1.0, np.zeros((3, 0)), np.eye(3),
-                         len(fixed_map), it)
+        return IcpResult(
+            pose, np.zeros((3, 3)), np.inf, np.inf, 0, 1.0, np.zeros((3, 0)), np.eye(3), len(fixed_map), it
+        )
     length = max(float(np.sqrt((p * p).sum(1).mean())), 0.1)
     H = (J * w[:, None]).T @ J
     strong, weak, _ = split_directions(H, length, fixed_body(pose[2]), degenerate_ratio)

@@ -49,6 +49,7 @@ __all__ = [
     "score_poses",
 ]
 
+
 @dataclass(frozen=True)
 class Lines:
     """Segments with their line parameters (all arrays have one row per segment).
@@ -308,8 +309,10 @@ def match_angle_tolerance(length: np.ndarray, p) -> np.ndarray:
     """Direction tolerance of a match whose shorter segment has ``length``: ``match_angle_tol`` for
     segments of ``min_segment_length`` or more, widened in proportion below (a short piece of a noisy
     polyline has a poor direction), at most ``max_match_angle_tol``."""
-    return np.minimum(p.match_angle_tol * np.maximum(1.0, p.min_segment_length / np.maximum(length, 1e-9)),
-                      p.max_match_angle_tol)
+    return np.minimum(
+        p.match_angle_tol * np.maximum(1.0, p.min_segment_length / np.maximum(length, 1e-9)),
+        p.max_match_angle_tol,
+    )
 
 
 def _compatible(poses: np.ndarray, scan: Lines, mp: Lines, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -399,8 +402,7 @@ def _score(m: _Matches, scan: Lines) -> MatchScore:
         per = np.bincount(cell, weights=wts, minlength=m.K * n).reshape(m.K, n)
         return np.minimum(per, scan.length[None, :]).sum(axis=1)
 
-    return MatchScore(capped(m.overlap * m.quality), capped(m.overlap),
-                      np.bincount(m.k, minlength=m.K))
+    return MatchScore(capped(m.overlap * m.quality), capped(m.overlap), np.bincount(m.k, minlength=m.K))
 
 
 def _refit(poses: np.ndarray, m: _Matches, mp: Lines, scan: Lines, t_prior: np.ndarray, p):
@@ -537,5 +539,11 @@ def best_transform(scan: Lines, mp: Lines, win: Window, p) -> SegmentAlignment |
     if not inside.any():
         return None
     best = int(np.argmax(np.where(inside, sc.score, -np.inf)))
-    return SegmentAlignment(poses[best].copy(), float(sc.score[best]), float(sc.matched_length[best]),
-                            bool(deg[best]), int(hyp.poses.shape[0]), hyp.n_scan_pairs)
+    return SegmentAlignment(
+        poses[best].copy(),
+        float(sc.score[best]),
+        float(sc.matched_length[best]),
+        bool(deg[best]),
+        int(hyp.poses.shape[0]),
+        hyp.n_scan_pairs,
+    )

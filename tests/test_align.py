@@ -27,25 +27,39 @@ from slam.align import AlignParams, AlignResult, align, segments_of_polylines
 from slam.icp import se2_exp
 
 DATA = Path(__file__).parent / "data" / "intel_sample.clf"
-SETTINGS = settings(max_examples=25, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 
 # intel.relations lines whose two scans are both in the excerpt: (scan index i, scan index j, x, y, yaw),
 # the pose of scan j in the frame of scan i (timestamps 976055421.70 ... 976055451.35).
 RELATIONS = [
-    (87, 93, 0.348230, -0.002850, -0.020490), (139, 146, 0.267260, 0.028360, 0.018780),
-    (146, 152, 0.343840, 0.000590, 0.029470), (69, 75, 0.336380, -0.016290, -0.042310),
-    (21, 27, 0.327810, -0.011880, -0.007320), (119, 126, -0.005360, 0.048520, 0.453160),
-    (75, 81, 0.349750, -0.001180, -0.010710), (15, 21, 0.331360, 0.002880, 0.013770),
-    (93, 99, 0.337610, -0.000070, -0.019580), (105, 111, 0.339850, 0.009220, 0.010200),
-    (133, 139, -0.022230, 0.044780, 0.523010), (111, 119, 0.171020, 0.002980, -0.013210),
-    (51, 57, 0.341820, -0.004290, -0.044890), (126, 133, 0.025090, 0.041460, 0.539920),
-    (3, 9, 0.322880, -0.005240, 0.011000), (63, 69, 0.348100, -0.007210, -0.000460),
-    (27, 33, 0.344240, -0.020070, -0.045760), (152, 158, 0.331050, 0.013710, 0.043550),
-    (39, 45, 0.330580, 0.008540, -0.007470), (45, 51, 0.351900, -0.008950, -0.041510),
-    (158, 164, 0.341920, 0.004690, 0.039180), (9, 15, 0.304660, 0.006960, 0.005880),
-    (33, 39, 0.336330, 0.001250, 0.001510), (81, 87, 0.334040, 0.006740, 0.016200),
-    (57, 63, 0.349410, 0.001910, -0.006530), (99, 105, 0.334520, -0.011300, 0.015550),
+    (87, 93, 0.348230, -0.002850, -0.020490),
+    (139, 146, 0.267260, 0.028360, 0.018780),
+    (146, 152, 0.343840, 0.000590, 0.029470),
+    (69, 75, 0.336380, -0.016290, -0.042310),
+    (21, 27, 0.327810, -0.011880, -0.007320),
+    (119, 126, -0.005360, 0.048520, 0.453160),
+    (75, 81, 0.349750, -0.001180, -0.010710),
+    (15, 21, 0.331360, 0.002880, 0.013770),
+    (93, 99, 0.337610, -0.000070, -0.019580),
+    (105, 111, 0.339850, 0.009220, 0.010200),
+    (133, 139, -0.022230, 0.044780, 0.523010),
+    (111, 119, 0.171020, 0.002980, -0.013210),
+    (51, 57, 0.341820, -0.004290, -0.044890),
+    (126, 133, 0.025090, 0.041460, 0.539920),
+    (3, 9, 0.322880, -0.005240, 0.011000),
+    (63, 69, 0.348100, -0.007210, -0.000460),
+    (27, 33, 0.344240, -0.020070, -0.045760),
+    (152, 158, 0.331050, 0.013710, 0.043550),
+    (39, 45, 0.330580, 0.008540, -0.007470),
+    (45, 51, 0.351900, -0.008950, -0.041510),
+    (158, 164, 0.341920, 0.004690, 0.039180),
+    (9, 15, 0.304660, 0.006960, 0.005880),
+    (33, 39, 0.336330, 0.001250, 0.001510),
+    (81, 87, 0.334040, 0.006740, 0.016200),
+    (57, 63, 0.349410, 0.001910, -0.006530),
+    (99, 105, 0.334520, -0.011300, 0.015550),
 ]
 INTEL_EPS = 0.01  # polyline tolerance: the log's ranges have 1 cm resolution
 INTEL_TAU = np.deg2rad(80.0)
@@ -108,7 +122,8 @@ def _sim_map(world: World, pose: np.ndarray, seed: int) -> np.ndarray:
 
 
 poses_small = st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.floats(-10.0, 10.0)).map(
-    lambda t: np.array([t[0], t[1], np.deg2rad(t[2])]))
+    lambda t: np.array([t[0], t[1], np.deg2rad(t[2])])
+)
 
 
 def test_excerpt_is_the_real_log() -> None:
@@ -125,8 +140,12 @@ def test_excerpt_is_the_real_log() -> None:
 
 
 @SETTINGS
-@given(k=st.sampled_from(list(INTEL_ROOMS)), frame=st.tuples(st.floats(-20, 20), st.floats(-20, 20),
-       st.floats(-np.pi, np.pi)), err=poses_small, seed=st.integers(0, 2**16))
+@given(
+    k=st.sampled_from(list(INTEL_ROOMS)),
+    frame=st.tuples(st.floats(-20, 20), st.floats(-20, 20), st.floats(-np.pi, np.pi)),
+    err=poses_small,
+    seed=st.integers(0, 2**16),
+)
 def test_recovers_transform_intel_scan(k, frame, err, seed) -> None:
     """A real scan against the map made of its own segments: the map frame puts the sensor at ``truth``,
     the prior is off by up to 0.5 m and 10 deg, the scan gets 1 cm of extra range noise."""
@@ -162,8 +181,12 @@ def test_recovers_intel_relations() -> None:
 
 
 @SETTINGS
-@given(name=st.sampled_from(["apartment", "house"]), seed=st.integers(0, 2**20), motion=poses_small,
-       err=poses_small)
+@given(
+    name=st.sampled_from(["apartment", "house"]),
+    seed=st.integers(0, 2**20),
+    motion=poses_small,
+    err=poses_small,
+)
 def test_recovers_transform_simulated(name, seed, motion, err) -> None:
     """Simulated laser (0.5 deg beams, 1 cm noise): map from the scan at A, new scan at B = A * motion,
     prior off by up to 0.5 m and 10 deg."""
@@ -190,8 +213,9 @@ def test_map_orientation_is_optional() -> None:
     flipped[::2] = map_segments[::2]
     prior = compose(b, [0.2, 0.2, -0.05])
     r1 = align(_sim_segments(scan), map_segments, prior, scan_points=scan.points())
-    r2 = align(_sim_segments(scan), flipped, prior, scan_points=scan.points(),
-               params=AlignParams(oriented=False))
+    r2 = align(
+        _sim_segments(scan), flipped, prior, scan_points=scan.points(), params=AlignParams(oriented=False)
+    )
     assert r1.ok and r2.ok
     assert _error(b, r2)[0] < 0.01 and _error(b, r2)[1] < 0.2
     # directed matching refuses edges that face the wrong way: half of the map is gone
@@ -214,7 +238,8 @@ def _corridor_case(seed: int, motion: np.ndarray, err: np.ndarray, prior_cov=Non
     if abs(b[1]) >= 0.7:  # too close to a wall for the simulated laser's free-space check
         assume(False)
     pls = lambda s: segments_of_polylines(  # noqa: E731
-        extract_polylines(s, 0.02, CORRIDOR_LASER.noise_bound(), CORRIDOR_LASER.tau))
+        extract_polylines(s, 0.02, CORRIDOR_LASER.noise_bound(), CORRIDOR_LASER.tau)
+    )
     map_segments = transform_points(a, pls(CORRIDOR_LASER.scan(CORRIDOR, a, rng)))
     scan = CORRIDOR_LASER.scan(CORRIDOR, b, rng)
     prior = compose(b, err)
@@ -331,8 +356,13 @@ def test_small_overlap_is_rejected_with_reason() -> None:
 
 
 @SETTINGS
-@given(k=st.integers(0, 168), fraction=st.floats(0.05, 1.0), start=st.floats(0.0, 1.0),
-       err=poses_small, seed=st.integers(0, 2**16))
+@given(
+    k=st.integers(0, 168),
+    fraction=st.floats(0.05, 1.0),
+    start=st.floats(0.0, 1.0),
+    err=poses_small,
+    seed=st.integers(0, 2**16),
+)
 def test_partial_map_never_gives_a_confident_wrong_pose(k, fraction, start, err, seed) -> None:
     """Any contiguous part of the map, from 5% to all of it: when ALIGN says ok, the pose is right or its
     error is explained by the reported covariance (no gross error hidden behind a tight covariance)."""
@@ -358,8 +388,11 @@ def test_partial_map_never_gives_a_confident_wrong_pose(k, fraction, start, err,
 
 
 @SETTINGS
-@given(g=st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(-np.pi, np.pi)),
-       k=st.sampled_from(list(INTEL_ROOMS)), err=poses_small)
+@given(
+    g=st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(-np.pi, np.pi)),
+    k=st.sampled_from(list(INTEL_ROOMS)),
+    err=poses_small,
+)
 def test_changing_the_map_frame_moves_the_pose_not_the_covariance(g, k, err) -> None:
     """align(G map, G prior) = G align(map, prior), and the body-frame covariance does not change."""
     scans, _ = _intel()
@@ -405,8 +438,12 @@ def test_covariance_is_body_frame_and_calibrated() -> None:
 def test_covariance_is_a_valid_gtsam_noise_model() -> None:
     gtsam = pytest.importorskip("gtsam")
     scans, _ = _intel()
-    r = align(_intel_segments(scans[120]), _intel_segments(scans[120]), [0.1, 0.1, 0.05],
-              scan_points=scans[120].points())
+    r = align(
+        _intel_segments(scans[120]),
+        _intel_segments(scans[120]),
+        [0.1, 0.1, 0.05],
+        scan_points=scans[120].points(),
+    )
     assert r.ok
     noise = gtsam.noiseModel.Gaussian.Covariance(r.covariance)
     factor = gtsam.PriorFactorPose2(0, gtsam.Pose2(*r.pose), noise)
@@ -452,7 +489,12 @@ def test_prior_window_is_respected() -> None:
     """A prior 2 m off with a tight covariance: the true pose lies outside the window, so no alignment."""
     scans, _ = _intel()
     segs = _intel_segments(scans[120])
-    r = align(segs, segs, [2.0, 0.0, 0.0], prior_cov=np.diag([0.1**2, 0.1**2, 0.02**2]),
-              scan_points=scans[120].points())
+    r = align(
+        segs,
+        segs,
+        [2.0, 0.0, 0.0],
+        prior_cov=np.diag([0.1**2, 0.1**2, 0.02**2]),
+        scan_points=scans[120].points(),
+    )
     _assert_spd(r.covariance)
     assert not r.ok, r

@@ -56,6 +56,7 @@ def write_log(tmp_path: Path, *lines: str, name: str = "t.clf") -> Path:
 
 # -- the Intel excerpt --------------------------------------------------------------------------------
 
+
 def test_excerpt_records_sorted_and_exact():
     reader = CarmenReader(HEAD)
     recs = list(reader)
@@ -139,6 +140,7 @@ def test_open_log_dispatch_and_compressed(tmp_path):
 
 
 # -- malformed input ------------------------------------------------------------------------------------
+
 
 def test_wrong_field_count_names_file_and_line(tmp_path):
     good = flaser([1.0] * 180)
@@ -238,8 +240,9 @@ def robotlaser(ranges, rem=(), laser_pose=(1.0, 2.0, 0.5), robot_pose=(0.9, 2.0,
 
 
 def test_robotlaser1(tmp_path):
-    p = write_log(tmp_path, robotlaser([1.0, 12.0, 10.0, 3.0], rem=(0.1, 0.2)),
-                  robotlaser([2.0, 2.0], t="199.0"))
+    p = write_log(
+        tmp_path, robotlaser([1.0, 12.0, 10.0, 3.0], rem=(0.1, 0.2)), robotlaser([2.0, 2.0], t="199.0")
+    )
     recs = list(CarmenReader(p))
     assert [r.stamp_text for r in recs] == ["199.0", "200.5"]
     r = recs[1]
@@ -253,8 +256,13 @@ def test_robotlaser1(tmp_path):
 
 
 def test_unknown_messages_counted(tmp_path):
-    p = write_log(tmp_path, "SYNC tag nohost 0", "TRUEPOS 1 2 3 1 2 3 5.0 nohost 0",
-                  "RLASER 2 1.0 1.0 0 0 0 0 0 0 6.0 nohost 0", flaser([1.0] * 3, t="7.0"))
+    p = write_log(
+        tmp_path,
+        "SYNC tag nohost 0",
+        "TRUEPOS 1 2 3 1 2 3 5.0 nohost 0",
+        "RLASER 2 1.0 1.0 0 0 0 0 0 0 6.0 nohost 0",
+        flaser([1.0] * 3, t="7.0"),
+    )
     reader = CarmenReader(p)
     assert len(list(reader)) == 1
     assert reader.unknown == {"SYNC": 1, "TRUEPOS": 1, "RLASER": 1}

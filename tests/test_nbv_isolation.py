@@ -42,7 +42,10 @@ def test_nbv_sources_import_only_numpy_shapely_scipy_and_the_stdlib():
 
 def test_plan_only_example_runs_and_prints_a_goal():
     out = subprocess.run(
-        [sys.executable, str(ROOT / "examples" / "plan_only.py")], cwd=ROOT, capture_output=True, text=True,
+        [sys.executable, str(ROOT / "examples" / "plan_only.py")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
         timeout=300,
     )
     assert out.returncode == 0, out.stderr

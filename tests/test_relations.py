@@ -51,10 +51,12 @@ def test_trajectory_built_from_relations_scores_zero():
 def test_known_perturbation_hand_computed():
     t = np.array([1.0, 2.0, 3.0, 4.0])
     est = np.array([[0.0, 0.0, 0.0], [1.1, 0.2, 0.1], [0.0, 0.0, np.pi / 2], [-0.1, 1.0, np.pi + 0.05]])
-    rel = np.array([
-        [1.0, 2.0, 1.0, 0.0, 0.0],        # d_hat = (1.1, 0.2, 0.1): e = (0.1, 0.2, 0.1)
-        [3.0, 4.0, 1.0, 0.0, np.pi / 2],  # d_hat = (1, 0.1, pi/2 + 0.05): e = R(-pi/2)(0, 0.1) = (0.1, 0)
-    ])
+    rel = np.array(
+        [
+            [1.0, 2.0, 1.0, 0.0, 0.0],  # d_hat = (1.1, 0.2, 0.1): e = (0.1, 0.2, 0.1)
+            [3.0, 4.0, 1.0, 0.0, np.pi / 2],  # d_hat = (1, 0.1, pi/2 + 0.05): e = R(-pi/2)(0, 0.1) = (0.1, 0)
+        ]
+    )
     res = evaluate_relations(rel, t, est)
     np.testing.assert_allclose(res.translational, [math.sqrt(0.05), 0.1], atol=1e-12)
     np.testing.assert_allclose(res.rotational, np.degrees([0.1, 0.05]), atol=1e-9)

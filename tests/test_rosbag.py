@@ -32,8 +32,14 @@ def truth(t: float) -> np.ndarray:
 class BagWriter:
     """Synthetic LaserScan + Odometry messages through rosbags' writer (ROS 1 or ROS 2)."""
 
-    def __init__(self, path: Path, ros: int, storage: str = "sqlite3", scan_topic: str = "/scan",
-                 odom_topic: str = "/odom") -> None:
+    def __init__(
+        self,
+        path: Path,
+        ros: int,
+        storage: str = "sqlite3",
+        scan_topic: str = "/scan",
+        odom_topic: str = "/odom",
+    ) -> None:
         self.ros = ros
         self.store = get_typestore(Stores.ROS1_NOETIC if ros == 1 else Stores.LATEST)
         if ros == 1:
@@ -58,10 +64,18 @@ class BagWriter:
     def scan(self, stamp_ns: int, ranges, angle_min=-1.0, inc=0.5, rmin=0.1, rmax=10.0, bag_ns=None):
         T = self.store.types
         r = np.asarray(ranges, dtype=np.float32)
-        msg = T[SCAN_TYPE](header=self._header(stamp_ns, "laser"), angle_min=angle_min,
-                           angle_max=angle_min + inc * (r.size - 1), angle_increment=inc, time_increment=0.0,
-                           scan_time=0.1, range_min=rmin, range_max=rmax, ranges=r,
-                           intensities=np.empty(0, np.float32))
+        msg = T[SCAN_TYPE](
+            header=self._header(stamp_ns, "laser"),
+            angle_min=angle_min,
+            angle_max=angle_min + inc * (r.size - 1),
+            angle_increment=inc,
+            time_increment=0.0,
+            scan_time=0.1,
+            range_min=rmin,
+            range_max=rmax,
+            ranges=r,
+            intensities=np.empty(0, np.float32),
+        )
         self.w.write(self.sc, stamp_ns if bag_ns is None else bag_ns, self._ser(msg, SCAN_TYPE))
 
     def odom(self, stamp_ns: int, pose) -> None:
@@ -69,15 +83,21 @@ class BagWriter:
         x, y, th = pose
         v3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
         msg = T[ODOM_TYPE](
-            header=self._header(stamp_ns, "odom"), child_frame_id="base_link",
+            header=self._header(stamp_ns, "odom"),
+            child_frame_id="base_link",
             pose=T["geometry_msgs/msg/PoseWithCovariance"](
                 pose=T["geometry_msgs/msg/Pose"](
                     position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
-                    orientation=T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=math.sin(th / 2),
-                                                                  w=math.cos(th / 2))),
-                covariance=np.zeros(36)),
+                    orientation=T["geometry_msgs/msg/Quaternion"](
+                        x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2)
+                    ),
+                ),
+                covariance=np.zeros(36),
+            ),
             twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                twist=T["geometry_msgs/msg/Twist"](linear=v3, angular=v3), covariance=np.zeros(36)))
+                twist=T["geometry_msgs/msg/Twist"](linear=v3, angular=v3), covariance=np.zeros(36)
+            ),
+        )
         self.w.write(self.oc, stamp_ns, self._ser(msg, ODOM_TYPE))
 
     def close(self) -> None:

@@ -53,11 +53,14 @@ def wait_until(cond, timeout: float, step: float = 0.01) -> bool:
 
 def same(a: LogRecord, b: LogRecord) -> bool:
     """Equal as sent: float32 ranges, everything else exact."""
-    return (a.timestamp == b.timestamp and a.stamp_text == b.stamp_text
-            and np.array_equal(a.odom_pose, b.odom_pose)
-            and np.array_equal(a.scan.ranges.astype(np.float32).astype(float), b.scan.ranges)
-            and (a.scan.angle_min, a.scan.angle_increment, a.scan.range_max)
-            == (b.scan.angle_min, b.scan.angle_increment, b.scan.range_max))
+    return (
+        a.timestamp == b.timestamp
+        and a.stamp_text == b.stamp_text
+        and np.array_equal(a.odom_pose, b.odom_pose)
+        and np.array_equal(a.scan.ranges.astype(np.float32).astype(float), b.scan.ranges)
+        and (a.scan.angle_min, a.scan.angle_increment, a.scan.range_max)
+        == (b.scan.angle_min, b.scan.angle_increment, b.scan.range_max)
+    )
 
 
 def receive(client: ScanClient, n: int, timeout: float) -> list[LogRecord]:
@@ -74,14 +77,23 @@ def receive(client: ScanClient, n: int, timeout: float) -> list[LogRecord]:
 
 # -- servers in other processes -------------------------------------------------------------------------
 
+
 class CliServer:
     """``python -m drivers.tcp_link serve LOG`` in a subprocess; the port is read from its first line."""
 
     def __init__(self, log: Path, port: int = 0, rate: str = "none") -> None:
-        cmd = [sys.executable, "-m", "drivers.tcp_link", "serve", str(log), "--port", str(port),
-               "--rate", rate]
-        self.proc = subprocess.Popen(
-            cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        cmd = [
+            sys.executable,
+            "-m",
+            "drivers.tcp_link",
+            "serve",
+            str(log),
+            "--port",
+            str(port),
+            "--rate",
+            rate,
+        ]
+        self.proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         ready, _, _ = select.select([self.proc.stdout], [], [], 20.0)
         line = self.proc.stdout.readline() if ready else ""
         if not line.startswith("listening on"):
@@ -128,6 +140,7 @@ def _sim_server(conn, n: int, seed: int) -> None:  # runs in a spawned process
 
 # -- wire format ----------------------------------------------------------------------------------------
 
+
 def make_record(k: int, n: int = 8, dt: float = 0.001) -> LogRecord:
     r = np.linspace(0.5, 4.0, n)
     r[k % n] = np.inf
@@ -162,6 +175,7 @@ def test_corrupt_frames_are_refused():
 
 
 # -- streaming ------------------------------------------------------------------------------------------
+
 
 def test_intel_from_another_process_in_order_and_exact(servers):
     expected = list(CarmenReader(HEAD))
@@ -238,8 +252,11 @@ def test_stalled_peer_loses_frames_not_the_others():
     # Linux loopback) and the stalled peer's queue (512 frames, 8 MB) hold; 1 s of slack for the healthy one
     records = [make_record(k, n=4000, dt=0.002) for k in range(n)]
     subscribe = encode_frame(SUBSCRIBE, b'{"stream_id": null, "resume_after": -1}')
-    with ScanServer(records, HOST, 0, "recorded", queue_size=512, stream_id="synthetic") as server, \
-            ScanClient(HOST, server.port, maxlen=n + 10) as client, socket.socket() as stalled:
+    with (
+        ScanServer(records, HOST, 0, "recorded", queue_size=512, stream_id="synthetic") as server,
+        ScanClient(HOST, server.port, maxlen=n + 10) as client,
+        socket.socket() as stalled,
+    ):
         assert wait_until(lambda: client.connected, 5)  # the stream starts with the first subscriber
         stalled.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
         stalled.connect((HOST, server.port))

@@ -32,8 +32,12 @@ HERE = Path(__file__).resolve().parent
 
 def ngon(cx: float, cy: float, radius: float, n: int = 16) -> Polygon:
     """Regular n-gon (a round leg)."""
-    return Polygon([(cx + radius * math.cos(2 * math.pi * k / n), cy + radius * math.sin(2 * math.pi * k / n))
-                    for k in range(n)])
+    return Polygon(
+        [
+            (cx + radius * math.cos(2 * math.pi * k / n), cy + radius * math.sin(2 * math.pi * k / n))
+            for k in range(n)
+        ]
+    )
 
 
 def bar(cx: float, cy: float, length: float, width: float, angle_deg: float) -> Polygon:
@@ -57,14 +61,23 @@ def _round(obj):
 
 
 def feature(geom: BaseGeometry, role: str, name: str) -> dict:
-    return {"type": "Feature", "properties": {"role": role, "name": name},
-            "geometry": _round(mapping(shapely.normalize(geom)))}
+    return {
+        "type": "Feature",
+        "properties": {"role": role, "name": name},
+        "geometry": _round(mapping(shapely.normalize(geom))),
+    }
 
 
 def collection(name: str, description: str, features: list[dict]) -> str:
-    head = {"type": "FeatureCollection",
-            "properties": {"name": name, "description": description, "units": "m",
-                           "generator": "drivers/worlds/make_worlds.py"}}
+    head = {
+        "type": "FeatureCollection",
+        "properties": {
+            "name": name,
+            "description": description,
+            "units": "m",
+            "generator": "drivers/worlds/make_worlds.py",
+        },
+    }
     lines = [json.dumps(f, separators=(", ", ": ")) for f in features]
     text = json.dumps(head)[:-1] + ', "features": [\n' + ",\n".join(lines) + "\n]}\n"
     json.loads(text)  # well-formed
@@ -85,43 +98,83 @@ def office_small_obstacles() -> str:
     # camera tripod: three legs 2.5 cm across, 0.3 m from its centre (9, 3)
     for i, deg in enumerate((90, 210, 330)):
         a = math.radians(deg)
-        feats.append(feature(ngon(9.0 + 0.3 * math.cos(a), 3.0 + 0.3 * math.sin(a), 0.0125), "obstacle",
-                             f"tripod leg {i + 1}"))
+        feats.append(
+            feature(
+                ngon(9.0 + 0.3 * math.cos(a), 3.0 + 0.3 * math.sin(a), 0.0125),
+                "obstacle",
+                f"tripod leg {i + 1}",
+            )
+        )
     # narrow wooden bar, 1.2 m x 4 cm, in the hall
     feats.append(feature(bar(6.0, 8.0, 1.2, 0.04, 20.0), "obstacle", "narrow bar"))
-    return collection("office_small_obstacles", "12 x 10 m office with chair legs, a tripod and a narrow bar "
-                      "(Section 5.5)", feats)
+    return collection(
+        "office_small_obstacles",
+        "12 x 10 m office with chair legs, a tripod and a narrow bar (Section 5.5)",
+        feats,
+    )
 
 
 def glass_door() -> str:
     rooms = [box(0, 0, 5, 4), box(5.1, 0, 10, 4), box(0, 4.1, 10, 5.6)]
-    doors = [box(5, 1.5, 5.1, 2.5),  # the glass doorway between the two rooms
-             box(1.5, 4, 2.4, 4.1), box(7.5, 4, 8.4, 4.1)]  # open doors onto the corridor
+    doors = [
+        box(5, 1.5, 5.1, 2.5),  # the glass doorway between the two rooms
+        box(1.5, 4, 2.4, 4.1),
+        box(7.5, 4, 8.4, 4.1),
+    ]  # open doors onto the corridor
     free = shapely.union_all(rooms + doors)
-    feats = [feature(free, "free", "two rooms and a corridor"),
-             {"type": "Feature", "properties": {"role": "glass", "name": "glass door"},
-              "geometry": {"type": "LineString", "coordinates": [[5.05, 1.5], [5.05, 2.5]]}}]
-    return collection("glass_door", "two rooms joined by a glass door (invisible to the laser, Figure 17) "
-                      "and by a corridor with open doors", feats)
+    feats = [
+        feature(free, "free", "two rooms and a corridor"),
+        {
+            "type": "Feature",
+            "properties": {"role": "glass", "name": "glass door"},
+            "geometry": {"type": "LineString", "coordinates": [[5.05, 1.5], [5.05, 2.5]]},
+        },
+    ]
+    return collection(
+        "glass_door",
+        "two rooms joined by a glass door (invisible to the laser, Figure 17) "
+        "and by a corridor with open doors",
+        feats,
+    )
 
 
 def loop_lab() -> str:
     corridor = shapely.difference(box(3, 3, 22, 12), box(4.85, 4.85, 20.15, 10.15))  # 1.85 m wide loop
-    block = [box(5, 5, 8.675, 10), box(8.825, 5, 12.425, 10), box(12.575, 5, 16.175, 10),
-             box(16.325, 5, 20, 10)]
-    block_doors = [box(6.3, 4.85, 7.2, 5), box(10.2, 10, 11.1, 10.15), box(13.9, 4.85, 14.8, 5),
-                   box(20, 7.05, 20.15, 7.95)]
-    outer = [box(0, 3, 2.85, 12),  # west room
-             box(22.15, 0, 25, 15),  # east lounge
-             box(3, 0, 9.925, 2.85), box(10.075, 0, 22, 2.85),  # south rooms
-             box(3, 12.15, 11.925, 15), box(12.075, 12.15, 22, 15)]  # north rooms
-    outer_doors = [box(2.85, 7.0, 3, 7.9), box(22, 6.5, 22.15, 8.5),
-                   box(6, 2.85, 6.9, 3), box(15.5, 2.85, 16.4, 3),
-                   box(7, 12, 7.9, 12.15), box(17, 12, 17.9, 12.15)]
+    block = [
+        box(5, 5, 8.675, 10),
+        box(8.825, 5, 12.425, 10),
+        box(12.575, 5, 16.175, 10),
+        box(16.325, 5, 20, 10),
+    ]
+    block_doors = [
+        box(6.3, 4.85, 7.2, 5),
+        box(10.2, 10, 11.1, 10.15),
+        box(13.9, 4.85, 14.8, 5),
+        box(20, 7.05, 20.15, 7.95),
+    ]
+    outer = [
+        box(0, 3, 2.85, 12),  # west room
+        box(22.15, 0, 25, 15),  # east lounge
+        box(3, 0, 9.925, 2.85),
+        box(10.075, 0, 22, 2.85),  # south rooms
+        box(3, 12.15, 11.925, 15),
+        box(12.075, 12.15, 22, 15),
+    ]  # north rooms
+    outer_doors = [
+        box(2.85, 7.0, 3, 7.9),
+        box(22, 6.5, 22.15, 8.5),
+        box(6, 2.85, 6.9, 3),
+        box(15.5, 2.85, 16.4, 3),
+        box(7, 12, 7.9, 12.15),
+        box(17, 12, 17.9, 12.15),
+    ]
     free = shapely.union_all([corridor, *block, *block_doors, *outer, *outer_doors])
     feats = [feature(free, "free", "corridor loop around a block of rooms, 0.15 m walls")]
-    return collection("loop_lab", "25 x 15 m lab: 1.85 m corridors loop around a block of four rooms "
-                      "(the tour of Figure 18)", feats)
+    return collection(
+        "loop_lab",
+        "25 x 15 m lab: 1.85 m corridors loop around a block of four rooms (the tour of Figure 18)",
+        feats,
+    )
 
 
 WORLDS = {
