@@ -55,9 +55,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scans", type=int, default=400)
     args = ap.parse_args()
-    print(
-        f"{'beams':>6} {'polylines ms':>13} {'(p90)':>7} {'safe region ms':>15} {'(p90)':>7} {'ring verts':>11}"
-    )
+    head = ("beams", "polylines ms", "(p90)", "safe region ms", "(p90)", "ring verts")
+    widths = (6, 13, 7, 15, 7, 11)
+    print(" ".join(f"{h:>{w}}" for h, w in zip(head, widths, strict=True)))
     for n in (360, 720):
         bench(n, 10)  # warm-up
         r = bench(n, args.scans)
