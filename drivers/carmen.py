@@ -32,7 +32,7 @@ from typing import IO, Literal
 
 import numpy as np
 
-from drivers.log_source import LogError, LogRecord, LogWarning, ReorderBuffer
+from drivers.log_source import LogError, LogRecord, LogWarning, ReorderBuffer, StreamingReader
 from drivers.scan import Scan, ScanError
 from drivers.se2 import compose
 
@@ -88,7 +88,7 @@ def _check_fields(f: list[str], expected: int, detail: str, path: Path, lineno: 
         raise LogError(f"{f[0]} has {len(f)} fields, expected {expected} ({detail})", path, lineno)
 
 
-class CarmenReader:
+class CarmenReader(StreamingReader):
     """Stream the scans of a CARMEN log as :class:`LogRecord` s sorted by ``ipc_timestamp``.
 
     Args:
@@ -172,25 +172,6 @@ class CarmenReader:
         self._it: Iterator[LogRecord] | None = None
 
     # -- iterator protocol ---------------------------------------------------------------------------
-
-    def __iter__(self) -> CarmenReader:
-        return self
-
-    def __next__(self) -> LogRecord:
-        if self._it is None:
-            self._it = self._records()
-        return next(self._it)
-
-    def close(self) -> None:
-        """Close the file (a partly read reader stops)."""
-        if self._it is not None:
-            self._it.close()  # type: ignore[attr-defined]
-
-    def __enter__(self) -> CarmenReader:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     @property
     def unknown(self) -> Counter[str]:

@@ -123,6 +123,35 @@ class LogSource(Protocol):
     def __next__(self) -> LogRecord: ...
 
 
+class StreamingReader:
+    """The iterator protocol shared by the log readers: records come from the generator ``_records()``,
+    started on the first ``next``; ``close()`` (or leaving a ``with`` block) stops it and closes the file."""
+
+    _it: Iterator[LogRecord] | None = None
+
+    def _records(self) -> Iterator[LogRecord]:  # pragma: no cover - each reader defines it
+        raise NotImplementedError
+
+    def __iter__(self):
+        return self
+
+    def __next__(self) -> LogRecord:
+        if self._it is None:
+            self._it = self._records()
+        return next(self._it)
+
+    def close(self) -> None:
+        """Close the file (a partly read reader stops)."""
+        if self._it is not None:
+            self._it.close()  # type: ignore[attr-defined]
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 class ReorderBuffer(Generic[T]):
     """Sort a stream whose keys go back by at most ``window``, holding only the items within the window.
 

@@ -27,7 +27,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from drivers.log_source import LogError, LogRecord, ReorderBuffer
+from drivers.log_source import LogError, LogRecord, ReorderBuffer, StreamingReader
 from drivers.scan import Scan, ScanError
 from drivers.se2 import compose, wrap_angle
 
@@ -79,7 +79,7 @@ def yaw_of(q: Any) -> float:
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-class RosbagReader:
+class RosbagReader(StreamingReader):
     """Stream the ``LaserScan`` s of a ROS 1 / ROS 2 bag as :class:`LogRecord` s sorted by header stamp.
 
     Args:
@@ -141,24 +141,6 @@ class RosbagReader:
         self.odom_times = np.empty(0)
         self.odom_poses = np.empty((0, 3))
         self._it: Iterator[LogRecord] | None = None
-
-    def __iter__(self) -> RosbagReader:
-        return self
-
-    def __next__(self) -> LogRecord:
-        if self._it is None:
-            self._it = self._records()
-        return next(self._it)
-
-    def close(self) -> None:
-        if self._it is not None:
-            self._it.close()  # type: ignore[attr-defined]
-
-    def __enter__(self) -> RosbagReader:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     @property
     def reordered(self) -> int:
