@@ -28,6 +28,9 @@ class RunConfig:
     )
     seed: int = 1
     max_views: int = 80  # limit on sensing operations
+    max_leg_m: float = (
+        2.0  # m: a longer path is driven in legs, sensing after each (keeps ALIGN's prior short)
+    )
     time_budget_s: float = 900.0
     snapshots: bool = False  # snapshots/NNN.png after every sensing operation, and an animated GIF
     progress: bool = True  # progress bar on a terminal
@@ -92,7 +95,7 @@ class SlamConfig:
     pose_graph: bool = True  # GTSAM pose graph; False: the paper's local alignment only
     loop_closures: bool = True
     loop_search_radius: float = 3.0  # m
-    loop_exclude_recent: int = 5
+    loop_exclude_recent: int = 15  # keyframes: a loop closure ties places visited at different times
 
 
 @dataclass
@@ -162,6 +165,7 @@ _POSITIVE = {
     ("occupancy", "resolution"),
     ("run", "max_views"),
     ("run", "time_budget_s"),
+    ("run", "max_leg_m"),
     ("planner", "n_rays"),
     ("planner", "max_candidates"),
     ("planner", "free_edge_threshold"),

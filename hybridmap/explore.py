@@ -294,8 +294,11 @@ def explore(
             break
         step.goal, step.path = np.asarray(result.goal), np.asarray(result.path)
         _notify(on_step, step, mapper)
-        motion = run.move(result.path[1:])
-        if motion.collided or motion.waypoints_reached < len(result.path) - 1:
+        # a long path is cut into legs of at most max_leg_m with a sensing operation after each: the
+        # odometry prior of every alignment stays short, so ALIGN's window stays small (Section 5.3)
+        leg = truncate_path(result.path, cfg.run.max_leg_m)
+        motion = run.move(leg[1:])
+        if motion.collided or (len(leg) == len(result.path) and motion.waypoints_reached < len(leg) - 1):
             blacklist.add(result.goal)  # a goal that proved unreachable is not tried again
     mapper.timings.seconds["plan"] += t_plan
     return run.result()
@@ -326,6 +329,18 @@ def drive_route(cfg: Config, on_step=None) -> ExplorationResult:
         step = run.sense()
         _notify(on_step, step, run.mapper)
     return run.result()
+
+
+def truncate_path(path: np.ndarray, max_length: float) -> np.ndarray:
+    """The first ``max_length`` metres of a polyline path (the whole path when it is shorter)."""
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    cum = np.concatenate(([0.0], np.cumsum(seg)))
+    if cum[-1] <= max_length:
+        return path
+    k = int(np.searchsorted(cum, max_length))  # path[k-1] is within reach, path[k] is not
+    t = (max_length - cum[k - 1]) / max(seg[k - 1], 1e-12)
+    end = path[k - 1] + t * (path[k] - path[k - 1])
+    return np.vstack((path[:k], end))
 
 
 def robot_pose_in_map(mapper: Mapper, robot: SimulatedRobot) -> np.ndarray:
