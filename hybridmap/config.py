@@ -28,9 +28,8 @@ class RunConfig:
     )
     seed: int = 1
     max_views: int = 80  # limit on sensing operations
-    max_leg_m: float = (
-        2.0  # m: a longer path is driven in legs, sensing after each (keeps ALIGN's prior short)
-    )
+    max_leg_m: float = 2.0  # m: longer paths are driven in legs, sensing after each (short ALIGN priors)
+    sense_after_turn_deg: float = 45.0  # a larger first turn is made on the spot, then a sensing operation
     time_budget_s: float = 900.0
     snapshots: bool = False  # snapshots/NNN.png after every sensing operation, and an animated GIF
     progress: bool = True  # progress bar on a terminal

@@ -222,11 +222,25 @@ class _Session:
     def over_budget(self) -> bool:
         return time.perf_counter() - self.t_start > self.cfg.run.time_budget_s
 
-    def move(self, path_map: np.ndarray):
+    def move(self, path_map: np.ndarray, sense_after_turn: float | None = None):
         """Follow a path given in the map frame: the robot steers by odometry, so the waypoints are carried
-        into its odometry frame through the current pose estimate."""
+        into its odometry frame through the current pose estimate. With ``sense_after_turn`` (rad), a
+        first turn larger than that is made on the spot and followed by a sensing operation, so that the
+        heading error of a large turn is aligned away before it is multiplied by the distance driven."""
         odom_from_map = compose(self.robot.odom_pose, inverse(robot_pose_in_map(self.mapper, self.robot)))
-        motion = self.robot.move_along(transform_points(odom_from_map, path_map))
+        path_odom = transform_points(odom_from_map, path_map)
+        if sense_after_turn is not None and len(path_odom):
+            d = path_odom[0] - self.robot.odom_pose[:2]
+            turn = float((np.arctan2(d[1], d[0]) - self.robot.odom_pose[2] + np.pi) % (2 * np.pi) - np.pi)
+            if abs(turn) > sense_after_turn and np.hypot(*d) > 1e-6:
+                self.robot.turn(turn)
+                step = self.sense()
+                _notify(self.on_step, step, self.mapper)
+                odom_from_map = compose(
+                    self.robot.odom_pose, inverse(robot_pose_in_map(self.mapper, self.robot))
+                )
+                path_odom = transform_points(odom_from_map, path_map)
+        motion = self.robot.move_along(path_odom)
         self.travelled += motion.distance
         self.collisions += int(motion.collided)
         return motion
@@ -297,7 +311,7 @@ def explore(
         # a long path is cut into legs of at most max_leg_m with a sensing operation after each: the
         # odometry prior of every alignment stays short, so ALIGN's window stays small (Section 5.3)
         leg = truncate_path(result.path, cfg.run.max_leg_m)
-        motion = run.move(leg[1:])
+        motion = run.move(leg[1:], sense_after_turn=np.deg2rad(cfg.run.sense_after_turn_deg))
         if motion.collided or (len(leg) == len(result.path) and motion.waypoints_reached < len(leg) - 1):
             blacklist.add(result.goal)  # a goal that proved unreachable is not tried again
     mapper.timings.seconds["plan"] += t_plan

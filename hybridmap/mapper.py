@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import shapely
 
-from drivers.odometry import OdometryModel
+from drivers.odometry import OdometryModel, compose_covariance
 from drivers.scan import Scan
 from drivers.se2 import between, compose, transform_points
 from nbv.sensor import SensorModel
@@ -116,6 +116,7 @@ class Mapper:
         self._map: GlobalMap | None = None
         self._layout: GlobalMap | None = None  # the last merged layout and the poses it used
         self._merged_poses = np.zeros((0, 3))
+        self._unaligned_cov = np.zeros((3, 3))  # odometry uncertainty since the last alignment that held
         self._occ: OccupancyGrid | None = None
         self.timings = _Timings()
         self.loop_closures: list[tuple[int, int]] = []
@@ -187,11 +188,15 @@ class Mapper:
         delta_cov = self.odometry.covariance(delta)
         prior = compose(self._poses[-1], delta)
         pose, cov = prior, delta_cov
+        # the prior's uncertainty: this step's odometry, plus all the steps since the last alignment that
+        # held (after a failed ALIGN the next one must search a wider window, not trust a drifted prior)
+        prior_cov = compose_covariance(self._unaligned_cov, delta, delta_cov)
         if self.settings.align:
             with self.timings.stage("align"):
                 # ALIGN against the solid edges of the global model near the prediction (Section 5.3)
-                res = self._align(local, prior, delta_cov)
+                res = self._align(local, prior, prior_cov)
             kf.align_ok, kf.align_reason = bool(res.ok), res.reason
+            self._unaligned_cov = np.zeros((3, 3)) if res.ok else prior_cov
             if res.ok:
                 # ALIGN's covariance models the range noise of hundreds of points; the polyline fit and
                 # the map itself add errors of their own, so the factor is never trusted beyond a floor

@@ -61,9 +61,8 @@ def _check_contract(out: Path, report: dict) -> None:
 
 
 # Coverage is the goal (95 %). The safe region outside the true free space is held to what the
-# current pipeline achieves; the goal is 0.5 % of the mapped area. Runs are not yet robust: about
-# one seed in five loses its localisation after a wrong alignment (see the notes), so the acceptance is
-# asserted on the median of five seeds, and every run must still write the whole contract.
+# current pipeline achieves (about 1.3 %); the goal is 0.5 % of the mapped area. The acceptance is
+# asserted over five seeds (median), and every run must write the whole contract.
 def test_exploration_of_the_apartment_over_seeds(tmp_path):
     reports = []
     for seed in range(1, 6):
@@ -74,7 +73,17 @@ def test_exploration_of_the_apartment_over_seeds(tmp_path):
     outside = np.median([r["outside_free_space_fraction"] for r in reports])
     assert coverage >= 0.95, [r["coverage"] for r in reports]
     assert outside < 0.05, [r["outside_free_space_fraction"] for r in reports]
-    assert sum(r["termination"].startswith("complete") for r in reports) >= 2
+    assert sum(r["termination"].startswith("complete") for r in reports) >= 4
+    assert np.median([r["trajectory_error"]["ate_rmse_m"] for r in reports]) < 0.05
+
+
+def test_exploration_of_the_office_with_small_obstacles(tmp_path):
+    report = _run(tmp_path / "office", "small_obstacles.toml")
+    assert report["termination"].startswith("complete"), report["termination"]
+    assert report["coverage"] >= 0.95, report["coverage"]
+    assert report["outside_free_space_fraction"] < 0.03, report["outside_free_space_fraction"]
+    assert report["small_obstacles"] >= 3
+    _check_contract(tmp_path / "office", report)
 
 
 def test_route_round_the_loop_stays_localised(tmp_path):
