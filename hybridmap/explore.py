@@ -28,7 +28,7 @@ from drivers.se2 import compose, inverse, transform_points
 from drivers.world import World, bundled_world, bundled_world_names, load_world
 
 from .config import Config, ConfigError
-from .global_map import GlobalMap, label_boundary
+from .global_map import GlobalMap, label_boundary, rings_of
 from .local_model import LocalModelParams
 from .map_layers import MapLayers
 from .mapper import Mapper, MapperSettings
@@ -101,8 +101,8 @@ def snapshot_of(model: GlobalMap, small_clearance: float = 0.05) -> nbv.MapSnaps
         )
         cut = region.difference(blobs, grid_size=1e-6)
         if isinstance(cut, shapely.Polygon | shapely.MultiPolygon) and not cut.is_empty and cut.is_valid:
-            rings = _rings(cut)
-            blob_edges = _ring_segments(_rings(blobs))
+            rings = rings_of(cut)
+            blob_edges = _ring_segments(rings_of(blobs))
             walls = np.concatenate((solid, blob_edges)) if len(solid) else blob_edges
             labels = label_boundary(rings, walls, tol=2e-3)
             edges = [np.stack((r, np.roll(r, -1, axis=0)), axis=1) for r in rings]
@@ -110,14 +110,6 @@ def snapshot_of(model: GlobalMap, small_clearance: float = 0.05) -> nbv.MapSnaps
             solid = np.concatenate([e[lab] for e, lab in zip(edges, labels, strict=True)])
             free = np.concatenate([e[~lab] for e, lab in zip(edges, labels, strict=True)])
     return nbv.MapSnapshot(region, solid, free, tol=2e-3)
-
-
-def _rings(geom) -> list[np.ndarray]:
-    out = []
-    for p in getattr(geom, "geoms", [geom]):
-        for ring in [p.exterior, *p.interiors]:
-            out.append(np.asarray(ring.coords)[:-1])
-    return out
 
 
 def _ring_segments(rings: list[np.ndarray]) -> np.ndarray:

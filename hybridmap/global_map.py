@@ -23,7 +23,7 @@ from .safe_region import LocalSafeRegion
 
 GRID = 1e-6  # m: precision grid of the union (far below the sensor's resolution)
 
-__all__ = ["GlobalMap", "free_chains", "label_boundary", "merge_local_models"]
+__all__ = ["GlobalMap", "free_chains", "label_boundary", "merge_local_models", "rings_of"]
 
 
 @dataclass(frozen=True)
@@ -116,7 +116,7 @@ def free_chains(ring: np.ndarray, solid: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def _rings_of(geom) -> list[np.ndarray]:
+def rings_of(geom) -> list[np.ndarray]:
     """Exterior (ccw) and hole (cw) rings of a polygonal geometry, not closed."""
     geom = shapely.geometry.polygon.orient(geom, 1.0) if isinstance(geom, shapely.Polygon) else geom
     polys = getattr(geom, "geoms", [geom])
@@ -235,7 +235,7 @@ def merge_local_models(
     region = shapely.union_all(polys, grid_size=GRID)
     region = _polygonal(region)
     solid_all = np.concatenate(solid_segs) if solid_segs else np.zeros((0, 2, 2))
-    rings = _rings_of(region)
+    rings = rings_of(region)
     labels = label_boundary(rings, solid_all, tol=resolution if label_tol is None else label_tol)
     fused = []
     for r, lab in zip(rings, labels, strict=True):
