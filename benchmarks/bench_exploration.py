@@ -1,0 +1,238 @@
+"""Exploration benchmark: the paper's NBV against nearest-frontier exploration, over real floor plans.
+
+Strategies (same sensor and robot, several seeds): ``nbv`` (the paper's NBV, local alignment only),
+``nbv_pg`` (NBV with the GTSAM pose graph), ``frontier`` (nearest frontier, Yamauchi 1997, with the pose
+graph), ``nbv_no_overlap`` (NBV without the overlap constraint, with the pose graph). Every run records its
+coverage against path length after each sensing operation; the table reports path length and sensing
+operations to reach 90 % and 95 % coverage, final coverage, the safe area outside the true free space, the
+trajectory error and the decision time.
+
+Reads the HouseExpo plans of ``../shared/data/worlds/raw/houseexpo`` when that folder exists (it says so),
+otherwise the repository's bundled worlds. Runs in parallel worker processes and is resumable: finished
+runs are kept in the CSV and skipped on the next call.
+
+    .venv/bin/python benchmarks/bench_exploration.py [--plans N] [--seeds K] [--workers 2] [--csv PATH]
+    .venv/bin/python benchmarks/bench_exploration.py --report     # docs/benchmarks.md from the CSV
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / "shared" / "data" / "worlds" / "raw" / "houseexpo"
+STRATEGIES = {
+    "nbv": ["planner.strategy=nbv", "slam.pose_graph=false"],
+    "nbv_pg": ["planner.strategy=nbv", "slam.pose_graph=true"],
+    "frontier": ["planner.strategy=nearest_frontier", "slam.pose_graph=true"],
+    "nbv_no_overlap": ["planner.strategy=nbv_no_overlap", "slam.pose_graph=true"],
+}
+FIELDS = [
+    "world",
+    "area_m2",
+    "strategy",
+    "seed",
+    "views",
+    "path_m",
+    "coverage",
+    "outside_fraction",
+    "ate_m",
+    "decision_ms",
+    "path_to_90",
+    "views_to_90",
+    "path_to_95",
+    "views_to_95",
+    "termination",
+    "curve",
+]
+
+
+def plans(n: int) -> list[str]:
+    if SHARED.is_dir():
+        import shapely
+
+        print(f"reading HouseExpo plans from {SHARED}", file=sys.stderr)
+        files = sorted(SHARED.glob("*.json"))
+        area = [shapely.Polygon(json.loads(p.read_text())["verts"]).area for p in files]
+        by_area = [files[i] for i in np.argsort(area)]
+        # n plans spread evenly over the area range (the files span 15 to 1400 m2)
+        pick = np.unique(np.linspace(0, len(by_area) - 1, n).round().astype(int))
+        return [str(by_area[i]) for i in pick]
+    print("../shared not found: using the bundled worlds", file=sys.stderr)
+    return ["apartment", "house", "large_house"][:n]
+
+
+def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
+    """One exploration; returns a CSV row (the coverage curve as JSON)."""
+    import shapely
+
+    from hybridmap.config import load_config
+    from hybridmap.explore import explore, load_config_world, reachable_free_space
+
+    overrides = [
+        f"world.path={json.dumps(world)}",
+        f"run.seed={seed}",
+        f"run.max_views={max_views}",
+        "run.time_budget_s=600",
+        "run.progress=false",
+        *STRATEGIES[strategy],
+    ]
+    cfg = load_config(REPO / "configs" / "default.toml", overrides)
+    w = load_config_world(cfg)
+    curve: list[tuple[float, float]] = []
+    state = {"reach": None, "path": 0.0, "last": None}
+
+    def on_step(step, mapper):
+        if state["reach"] is None:
+            state["reach"] = reachable_free_space(w, step.true_pose[:2])
+        p = step.true_pose[:2]
+        if state["last"] is not None:
+            state["path"] += float(np.hypot(*(p - state["last"])))
+        state["last"] = p
+        region = mapper.global_map().region
+        cov = shapely.intersection(region, state["reach"], grid_size=1e-6).area / state["reach"].area
+        curve.append((round(state["path"], 3), round(cov, 4)))
+
+    res = explore(cfg, on_step)
+    r = res.report
+    row = {
+        "world": Path(world).stem[:12],
+        "area_m2": round(w.area, 1),
+        "strategy": strategy,
+        "seed": seed,
+        "views": r["sensing_operations"],
+        "path_m": round(r["path_length_m"], 2),
+        "coverage": round(r["coverage"], 4),
+        "outside_fraction": round(r["outside_free_space_fraction"], 4),
+        "ate_m": round(r["trajectory_error"]["ate_rmse_m"], 4),
+        "decision_ms": round(1e3 * r["timings_s"].get("plan", 0.0) / max(1, r["sensing_operations"]), 1),
+        "termination": r["termination"],
+        "curve": json.dumps(curve),
+    }
+    for goal in (90, 95):
+        hit = [i for i, (_, c) in enumerate(curve) if c >= goal / 100]
+        row[f"path_to_{goal}"] = curve[hit[0]][0] if hit else ""
+        row[f"views_to_{goal}"] = hit[0] + 1 if hit else ""
+    return row
+
+
+def done_keys(path: Path) -> set[tuple[str, str, int]]:
+    if not path.exists():
+        return set()
+    with path.open() as f:
+        return {(r["world"], r["strategy"], int(r["seed"])) for r in csv.DictReader(f)}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--plans", type=int, default=6)
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--max-views", type=int, default=60)
+    ap.add_argument("--strategies", default=",".join(STRATEGIES))
+    ap.add_argument("--csv", type=Path, default=REPO / "benchmarks" / "results" / "exploration.csv")
+    ap.add_argument("--report", action="store_true", help="write docs/benchmarks.md from the CSV and stop")
+    args = ap.parse_args()
+    if args.report:
+        return report(args.csv)
+    args.csv.parent.mkdir(parents=True, exist_ok=True)
+    done = done_keys(args.csv)
+    jobs = [
+        (w, s, seed)
+        for w in plans(args.plans)
+        for s in args.strategies.split(",")
+        for seed in range(1, args.seeds + 1)
+        if (Path(w).stem[:12], s, seed) not in done
+    ]
+    print(f"{len(jobs)} runs to do ({len(done)} already in {args.csv})", file=sys.stderr)
+    new_file = not args.csv.exists()
+    with args.csv.open("a", newline="") as f, ProcessPoolExecutor(args.workers) as pool:
+        writer = csv.DictWriter(f, FIELDS)
+        if new_file:
+            writer.writeheader()
+        futures = {pool.submit(run_one, w, s, seed, args.max_views): (w, s, seed) for w, s, seed in jobs}
+        for fut in as_completed(futures):
+            w, s, seed = futures[fut]
+            try:
+                row = fut.result()
+            except Exception as e:  # a broken run is reported, the others go on
+                print(f"failed: {Path(w).stem} {s} {seed}: {type(e).__name__}: {e}", file=sys.stderr)
+                continue
+            writer.writerow(row)
+            f.flush()
+            print(
+                f"{row['world']} {s} seed {seed}: coverage {row['coverage']:.3f}, path {row['path_m']} m,"
+                f" {row['views']} views",
+                file=sys.stderr,
+            )
+    return 0
+
+
+def report(path: Path) -> int:
+    """docs/benchmarks.md: medians per strategy and a coverage-against-path plot."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        print(f"no results in {path}", file=sys.stderr)
+        return 1
+    strategies = sorted({r["strategy"] for r in rows})
+
+    def med(key, strat):
+        v = [float(r[key]) for r in rows if r["strategy"] == strat and r[key] not in ("", None)]
+        return (float(np.median(v)), len(v)) if v else (float("nan"), 0)
+
+    lines = [
+        "# Exploration benchmark",
+        "",
+        f"Generated by `benchmarks/bench_exploration.py --report` from "
+        f"`{path.relative_to(REPO)}` ({len(rows)} runs, {len({r['world'] for r in rows})} plans).",
+        "",
+        "| strategy | final coverage | path to 95 % (m) | views to 95 % | path (m) | outside free space | "
+        "ATE (m) | decision (ms) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for s in strategies:
+        c, _ = med("coverage", s)
+        p95, n95 = med("path_to_95", s)
+        v95, _ = med("views_to_95", s)
+        p, _ = med("path_m", s)
+        o, _ = med("outside_fraction", s)
+        a, _ = med("ate_m", s)
+        d, _ = med("decision_ms", s)
+        lines.append(
+            f"| {s} | {c:.3f} | {p95:.1f} ({n95} runs reached 95 %) | {v95:.0f} | {p:.1f} | {o:.3f} |"
+            f" {a:.3f} | {d:.0f} |"
+        )
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    for s in strategies:
+        for r in (r for r in rows if r["strategy"] == s):
+            c = np.array(json.loads(r["curve"]))
+            if len(c):
+                ax.plot(c[:, 0], c[:, 1], lw=0.8, alpha=0.5, color=f"C{strategies.index(s)}")
+        ax.plot([], [], color=f"C{strategies.index(s)}", label=s)
+    ax.set_xlabel("path length (m)")
+    ax.set_ylabel("coverage of the reachable free space")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    out = REPO / "docs" / "benchmarks_coverage.png"
+    fig.savefig(out)
+    lines += ["", f"![coverage against path length]({out.name})", ""]
+    (REPO / "docs" / "benchmarks.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
