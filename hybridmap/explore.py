@@ -34,6 +34,8 @@ from .map_layers import MapLayers
 from .mapper import Mapper, MapperSettings
 from .occupancy import OccupancyParams
 
+MAX_REPLANS = 5  # goals at the robot's own position rejected per sensing operation before giving in
+
 __all__ = ["ExplorationResult", "ExplorationStep", "explore", "load_config_world", "snapshot_of"]
 
 
@@ -271,7 +273,7 @@ def explore(
     run = _Session(cfg, on_step)
     mapper = run.mapper
     planner = nbv.make_planner(cfg.planner.strategy, _planner_config(cfg))
-    blacklist = nbv.Blacklist(radius=max(0.75, 3 * cfg.robot.radius))
+    blacklist = nbv.Blacklist(radius=max(0.4, 2 * cfg.robot.radius))
     plan_radius = cfg.robot.radius + cfg.robot.safety_margin
     sensor = run.laser.sensor_model()
     t_plan = 0.0
@@ -289,7 +291,14 @@ def explore(
             break
         t0 = time.perf_counter()
         try:
-            result = planner.plan(snapshot_of(model), step.pose, sensor, plan_radius, blacklist=blacklist)
+            snap = snapshot_of(model)
+            for _ in range(MAX_REPLANS):
+                result = planner.plan(snap, step.pose, sensor, plan_radius, blacklist=blacklist)
+                # a goal where the robot already stands was just sensed from and did not resolve its
+                # frontier: it is blacklisted like an unreachable one, and the planner asked again
+                if result.stopped or np.hypot(*(np.asarray(result.goal) - step.pose[:2])) > cfg.robot.radius:
+                    break
+                blacklist.add(result.goal)
         except ValueError as e:
             run.stop(step, f"planner refused the map: {e}")
             break
