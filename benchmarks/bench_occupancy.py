@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from drivers.laser import scan_of_segments
 from drivers.scan import Scan
 from hybridmap.occupancy import OccupancyGrid, OccupancyParams, build_occupancy, update
 
@@ -28,19 +29,8 @@ SEGMENTS = np.concatenate((ring_segments(OUTER), ring_segments(BLOCK)))
 
 
 def raycast(pose: np.ndarray, n_beams: int, r_max: float) -> Scan:
-    """Vectorised ray-segment intersection: one 360-degree scan from the sensor pose (x, y, theta)."""
-    angles = pose[2] + np.arange(n_beams) * 2 * np.pi / n_beams
-    d = np.column_stack((np.cos(angles), np.sin(angles)))[:, None, :]
-    a, e = SEGMENTS[None, :, 0], (SEGMENTS[:, 1] - SEGMENTS[:, 0])[None]
-    w = a - pose[:2]
-    den = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / den
-        u = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / den
-    ok = (np.abs(den) > 1e-12) & (t > 1e-9) & (u >= 0) & (u <= 1)
-    r = np.where(ok, t, np.inf).min(axis=1)
-    r[r > r_max] = np.inf
-    return Scan(ranges=r, angle_min=0.0, angle_increment=2 * np.pi / n_beams, range_max=r_max)
+    """One 360-degree scan of the synthetic world from the sensor pose (x, y, theta)."""
+    return scan_of_segments(SEGMENTS, pose, n_beams, r_max)
 
 
 def random_poses(k: int, rng: np.random.Generator) -> np.ndarray:

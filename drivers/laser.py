@@ -46,6 +46,40 @@ class RayHits(NamedTuple):
     cos_incidence: np.ndarray
 
 
+def first_crossings(o: np.ndarray, u: np.ndarray, a: np.ndarray, e: np.ndarray, w: np.ndarray):
+    """First crossing of every ray ``o + t u`` (u: (n, 2) unit directions) with the segments ``a + s e``
+    (``w = a - o``), vectorised over rays x segments: (t, segment index, s in [0, 1]); ``t = inf`` where a
+    ray crosses none."""
+    # o + t u = a + s e  ->  t = (w x e) / (u x e),  s = (w x u) / (u x e)
+    denom = np.outer(u[:, 0], e[:, 1]) - np.outer(u[:, 1], e[:, 0])
+    t_num = w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]
+    s_num = np.outer(u[:, 1], w[:, 0]) - np.outer(u[:, 0], w[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = t_num[None, :] / denom
+        s = s_num / denom
+    s_tol = 1e-12
+    ok = (np.abs(denom) > 1e-15) & (t > 1e-12) & (s >= -s_tol) & (s <= 1.0 + s_tol)
+    t = np.where(ok, t, np.inf)
+    j = np.argmin(t, axis=1)
+    rows = np.arange(len(u))
+    return t[rows, j], j, np.clip(s[rows, j], 0.0, 1.0)
+
+
+def scan_of_segments(segments: Any, pose: Any, n_beams: int, r_max: float) -> Scan:
+    """A noise-free 360-degree scan of arbitrary segments (m, 2, 2) from the sensor ``pose``, with no
+    incidence limit: synthetic data for tests and benchmarks of layers that only need ranges. Beam ``i``
+    points at ``pose[2] + i * 2 pi / n_beams`` (``angle_min = 0`` in the sensor frame)."""
+    seg = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
+    pose = np.asarray(pose, dtype=float)
+    inc = 2 * np.pi / n_beams
+    ang = pose[2] + inc * np.arange(n_beams)
+    u = np.column_stack((np.cos(ang), np.sin(ang)))
+    a = seg[:, 0]
+    t, _, _ = first_crossings(pose[:2], u, a, seg[:, 1] - a, a - pose[:2])
+    t[t > r_max] = np.inf
+    return Scan(ranges=t, angle_min=0.0, angle_increment=inc, range_max=r_max, source="synthetic segments")
+
+
 def cast_rays(world: World, origin: Any, angles: Any, max_range: float, corner_tol: float = 1e-6) -> RayHits:
     """Cast rays from ``origin`` at world-frame ``angles`` against the walls of ``world`` (Definition 2.1's
     line-of-sight constraint: the first crossing wins; glass is ignored)."""
@@ -69,25 +103,14 @@ def cast_rays(world: World, origin: Any, angles: Any, max_range: float, corner_t
     if cand.size == 0:
         return RayHits(dist, wall, cosi)
     u = np.column_stack((np.cos(ang), np.sin(ang)))
-    # o + t u = a + s e  ->  t = (w x e) / (u x e),  s = (w x u) / (u x e)
-    denom = np.outer(u[:, 0], e[:, 1]) - np.outer(u[:, 1], e[:, 0])
-    t_num = w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]
-    s_num = np.outer(u[:, 1], w[:, 0]) - np.outer(u[:, 0], w[:, 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = t_num[None, :] / denom
-        s = s_num / denom
-    s_tol = 1e-12
-    ok = (np.abs(denom) > 1e-15) & (t > 1e-12) & (s >= -s_tol) & (s <= 1.0 + s_tol)
-    t = np.where(ok, t, np.inf)
-    j = np.argmin(t, axis=1)
+    t_hit, j, s_hit = first_crossings(o, u, a, e, w)
     rows = np.arange(n)
-    t_hit = t[rows, j]
     hit = t_hit <= max_range
     if not hit.any():
         return RayHits(dist, wall, cosi)
     rows, j = rows[hit], j[hit]
     idx = cand[j]
-    s_hit = np.clip(s[rows, j], 0.0, 1.0)
+    s_hit = s_hit[hit]
     length = world.wall_lengths[idx]
     normal = world.wall_normals[idx]
     at_end = (1.0 - s_hit) * length <= corner_tol

@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from PIL import Image
 from shapely.geometry import LineString, Polygon, shape
 
+from drivers.laser import scan_of_segments
 from drivers.scan import Scan
 from hybridmap.export import (
     Datum,
@@ -44,18 +45,7 @@ VIEWS = np.array([[1.0, 1.0, 0.0], [4.5, 1.2, np.pi / 2], [5.0, 3.0, np.pi]])
 
 def raycast(segments: np.ndarray, pose, n_beams: int = 720, r_max: float = 8.0) -> Scan:
     """A 360-degree scan of the segments (m, 2, 2) from the sensor pose (x, y, theta)."""
-    angles = pose[2] + np.arange(n_beams) * 2 * np.pi / n_beams
-    d = np.column_stack((np.cos(angles), np.sin(angles)))[:, None, :]
-    a, e = segments[None, :, 0], (segments[:, 1] - segments[:, 0])[None]
-    w = a - np.asarray(pose[:2])
-    den = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / den
-        u = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / den
-    ok = (np.abs(den) > 1e-12) & (t > 1e-9) & (u >= 0) & (u <= 1)
-    r = np.where(ok, t, np.inf).min(axis=1)
-    r[r > r_max] = np.inf
-    return Scan(ranges=r, angle_min=0.0, angle_increment=2 * np.pi / n_beams, range_max=r_max)
+    return scan_of_segments(segments, pose, n_beams, r_max)
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,7 @@ import shapely
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from drivers.laser import scan_of_segments
 from drivers.scan import Scan
 from hybridmap.occupancy import OccupancyGrid, OccupancyParams, build_occupancy, update
 
@@ -29,18 +30,7 @@ def segments_of(ring: np.ndarray) -> np.ndarray:
 
 def raycast(segments: np.ndarray, pose, n_beams: int = 1440, r_max: float = 10.0) -> Scan:
     """A 360-degree scan of the segments (m, 2, 2) from the sensor pose (x, y, theta)."""
-    angles = pose[2] + np.arange(n_beams) * 2 * np.pi / n_beams
-    d = np.column_stack((np.cos(angles), np.sin(angles)))[:, None, :]
-    a, e = segments[None, :, 0], (segments[:, 1] - segments[:, 0])[None]
-    w = a - np.asarray(pose[:2])
-    den = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[..., 0] * e[..., 1] - w[..., 1] * e[..., 0]) / den
-        u = (w[..., 0] * d[..., 1] - w[..., 1] * d[..., 0]) / den
-    ok = (np.abs(den) > 1e-12) & (t > 1e-9) & (u >= 0) & (u <= 1)
-    r = np.where(ok, t, np.inf).min(axis=1)
-    r[r > r_max] = np.inf
-    return Scan(ranges=r, angle_min=0.0, angle_increment=2 * np.pi / n_beams, range_max=r_max)
+    return scan_of_segments(segments, pose, n_beams, r_max)
 
 
 def room_scans(poses: np.ndarray) -> list[Scan]:
