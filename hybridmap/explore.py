@@ -33,6 +33,7 @@ from .local_model import LocalModelParams
 from .map_layers import MapLayers
 from .mapper import Mapper, MapperSettings
 from .occupancy import OccupancyParams
+from .safe_region import ring_edges
 
 MAX_REPLANS = 5  # goals at the robot's own position rejected per sensing operation before giving in
 
@@ -104,18 +105,14 @@ def snapshot_of(model: GlobalMap, small_clearance: float = 0.05) -> nbv.MapSnaps
         cut = region.difference(blobs, grid_size=1e-6)
         if isinstance(cut, shapely.Polygon | shapely.MultiPolygon) and not cut.is_empty and cut.is_valid:
             rings = rings_of(cut)
-            blob_edges = _ring_segments(rings_of(blobs))
+            blob_edges = np.concatenate([ring_edges(r) for r in rings_of(blobs)])
             walls = np.concatenate((solid, blob_edges)) if len(solid) else blob_edges
             labels = label_boundary(rings, walls, tol=2e-3)
-            edges = [np.stack((r, np.roll(r, -1, axis=0)), axis=1) for r in rings]
+            edges = [ring_edges(r) for r in rings]
             region = cut
             solid = np.concatenate([e[lab] for e, lab in zip(edges, labels, strict=True)])
             free = np.concatenate([e[~lab] for e, lab in zip(edges, labels, strict=True)])
     return nbv.MapSnapshot(region, solid, free, tol=2e-3)
-
-
-def _ring_segments(rings: list[np.ndarray]) -> np.ndarray:
-    return np.concatenate([np.stack((r, np.roll(r, -1, axis=0)), axis=1) for r in rings])
 
 
 def _planner_config(cfg: Config) -> nbv.PlannerConfig:

@@ -19,7 +19,7 @@ import shapely
 
 from drivers.se2 import transform_points
 
-from .safe_region import LocalSafeRegion
+from .safe_region import LocalSafeRegion, ring_edges
 
 GRID = 1e-6  # m: precision grid of the union (far below the sensor's resolution)
 
@@ -49,7 +49,7 @@ class GlobalMap:
     def edges(self) -> np.ndarray:
         if not self.rings:
             return np.zeros((0, 2, 2))
-        return np.concatenate([np.stack((r, np.roll(r, -1, axis=0)), axis=1) for r in self.rings])
+        return np.concatenate([ring_edges(r) for r in self.rings])
 
     @property
     def labels(self) -> np.ndarray:
@@ -223,7 +223,7 @@ def merge_local_models(
             continue
         ring = transform_points(pose, local.ring)
         polys.append(shapely.Polygon(ring))
-        edges = np.stack((ring, np.roll(ring, -1, axis=0)), axis=1)
+        edges = ring_edges(ring)
         solid_segs.append(edges[local.solid])
     if base is not None and not base.region.is_empty:
         polys.append(base.region)

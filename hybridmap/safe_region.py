@@ -43,9 +43,14 @@ from nbv.sensor import SensorModel
 
 from .polylines import Polyline
 
-__all__ = ["LocalSafeRegion", "local_safe_region"]
+__all__ = ["LocalSafeRegion", "local_safe_region", "ring_edges"]
 
 _FREE, _SOLID = False, True
+
+
+def ring_edges(ring: np.ndarray) -> np.ndarray:
+    """(k, 2, 2) edges ``ring[i] -> ring[i+1]`` of a closed ring given without its repeated first vertex."""
+    return np.stack((ring, np.roll(ring, -1, axis=0)), axis=1)
 
 
 @dataclass(frozen=True)
@@ -76,7 +81,7 @@ class LocalSafeRegion:
     @property
     def edges(self) -> np.ndarray:
         """(k, 2, 2) all boundary edges in ring order."""
-        return np.stack((self.ring, np.roll(self.ring, -1, axis=0)), axis=1)
+        return ring_edges(self.ring)
 
     def solid_edges(self) -> np.ndarray:
         return self.edges[self.solid]
