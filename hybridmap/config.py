@@ -95,6 +95,7 @@ class SlamConfig:
     loop_closures: bool = True
     loop_search_radius: float = 3.0  # m
     loop_exclude_recent: int = 15  # keyframes: a loop closure ties places visited at different times
+    align_window: int = 0  # pose graph: ALIGN matches the last N keyframes first (0: the whole map)
 
 
 @dataclass

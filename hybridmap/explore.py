@@ -32,6 +32,7 @@ from .global_map import GlobalMap, label_boundary, rings_of
 from .local_model import LocalModelParams
 from .map_layers import MapLayers
 from .mapper import Mapper, MapperSettings
+from .metrics import loop_mismatch, trajectory_error
 from .occupancy import OccupancyParams
 from .safe_region import ring_edges
 
@@ -148,6 +149,7 @@ def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -
         loop_closures=cfg.slam.loop_closures and cfg.slam.pose_graph,
         loop_search_radius=cfg.slam.loop_search_radius,
         loop_exclude_recent=cfg.slam.loop_exclude_recent,
+        align_window=cfg.slam.align_window,
         resolution=cfg.mapping.resolution,
     )
     odo = cfg.odometry
@@ -375,18 +377,6 @@ def reachable_free_space(world: World, start_xy) -> shapely.Polygon:
     return world.free
 
 
-def trajectory_error(est: np.ndarray, truth: np.ndarray) -> dict[str, float]:
-    """Absolute trajectory error (no re-alignment: the map frame is the world frame in simulation)."""
-    d = np.hypot(*(est[:, :2] - truth[:, :2]).T)
-    dth = np.abs((est[:, 2] - truth[:, 2] + np.pi) % (2 * np.pi) - np.pi)
-    return {
-        "ate_rmse_m": float(np.sqrt(np.mean(d**2))) if len(d) else 0.0,
-        "ate_max_m": float(d.max(initial=0.0)),
-        "final_error_m": float(d[-1]) if len(d) else 0.0,
-        "rot_rmse_deg": float(np.degrees(np.sqrt(np.mean(dth**2)))) if len(d) else 0.0,
-    }
-
-
 def _report(cfg, world, start, model, mapper, est, truth, travelled, reason, collisions) -> dict:
     reach = reachable_free_space(world, start[:2])
     region = model.region
@@ -414,5 +404,6 @@ def _report(cfg, world, start, model, mapper, est, truth, travelled, reason, col
         "longest_free_curve_m": model.longest_free_curve(),
         "small_obstacles": len(model.small_obstacles),
         "trajectory_error": trajectory_error(est, truth),
+        "loop_mismatch": loop_mismatch(est, truth, min_gap=cfg.slam.loop_exclude_recent),
         "timings_s": dict(mapper.timings.seconds),
     }

@@ -47,6 +47,13 @@ class MapperSettings:
     loop_closures: bool = True
     loop_search_radius: float = 3.0
     loop_exclude_recent: int = 5
+    # 0 (the paper): ALIGN matches the whole global model near the prediction; with the pose graph its
+    # factor ties the keyframe to the earlier keyframe nearest to it. N > 0 (pose graph only): ALIGN first
+    # matches the models of the last N keyframes and its factor is relative to the predecessor, so older
+    # parts of the map enter only as verified, robust loop closures; where the window does not overlap
+    # the view, the whole model is matched as with 0. Measured (benchmarks/bench_fig18.py): N = 10 lowers
+    # the ATE of the Figure 18 tour, but loses the robot more often in NBV exploration, which revisits.
+    align_window: int = 0
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
     rebuild_tol: float = 0.005  # m: poses that moved less keep their old place in the map (rad: /5)
@@ -193,8 +200,13 @@ class Mapper:
         prior_cov = compose_covariance(self._unaligned_cov, delta, delta_cov)
         if self.settings.align:
             with self.timings.stage("align"):
-                # ALIGN against the solid edges of the global model near the prediction (Section 5.3)
-                res = self._align(local, prior, prior_cov)
+                # ALIGN against the solid edges of the global model near the prediction (Section 5.3), or
+                # with the pose graph against the recent keyframes' models only
+                recent = self._recent_segments(prior[:2])
+                res = self._align(local, prior, prior_cov, recent)
+                anchor_recent = recent is not None and res.ok
+                if recent is not None and not res.ok:  # the window does not overlap: the whole map
+                    res = self._align(local, prior, prior_cov)
             kf.align_ok, kf.align_reason = bool(res.ok), res.reason
             self._unaligned_cov = np.zeros((3, 3)) if res.ok else prior_cov
             if res.ok:
@@ -209,9 +221,7 @@ class Mapper:
                 j = self.graph.add_node(pose)
                 self.graph.add_odometry(j - 1, j, delta, delta_cov)
                 if kf.align_ok:
-                    # the map ALIGN matched is anchored by the earlier keyframe nearest to the aligned
-                    # pose (the predecessor while the robot moves on, an old one when it comes back)
-                    anchor = int(np.argmin(np.hypot(*(self._poses[:, :2] - pose[:2]).T)))
+                    anchor = self._align_anchor(pose, anchor_recent)
                     self.graph.add_alignment(anchor, j, between(self._poses[anchor], pose), cov)
                 self._poses = np.vstack((self._poses, pose))
                 self._poses = self.graph.update()
@@ -254,6 +264,34 @@ class Mapper:
         ]
         return replace(layout, small_obstacles=tuple(_free_standing(fuse_small_obstacles(apexes), layout)))
 
+    def _window(self) -> range:
+        """The earlier keyframes ALIGN matches with the pose graph on (empty: the whole global model);
+        valid while the new keyframe's pose is not yet in ``self._poses``."""
+        w, n = self.settings.align_window, len(self._poses)
+        if self.graph is None or w <= 0:
+            return range(0)
+        return range(max(0, n - w), n)
+
+    def _recent_segments(self, xy) -> np.ndarray | None:
+        """Solid edges of the union of the recent keyframes' local models near ``xy`` (None: use the
+        global model)."""
+        win = self._window()
+        if not win:
+            return None
+        items = [(self._poses[m], self.keyframes[m].local.region) for m in win]
+        window_map = merge_local_models(items, self.settings.resolution, label_tol=self.local_params.eps)
+        solid = window_map.solid_edges()
+        if len(solid) == 0:
+            return solid
+        return solid[shapely.dwithin(shapely.linestrings(solid), shapely.Point(xy), self.sensor.r_max + 1.0)]
+
+    def _align_anchor(self, pose, matched_recent: bool) -> int:
+        """The node an ALIGN factor is relative to: the predecessor when ALIGN matched the recent window,
+        else the earlier keyframe nearest to the aligned pose (the whole-map match of the paper)."""
+        if matched_recent:
+            return len(self._poses) - 1
+        return int(np.argmin(np.hypot(*(self._poses[:, :2] - pose[:2]).T)))
+
     def _map_segments_near(self, xy, radius: float, exclude_from: int | None = None) -> np.ndarray:
         """Solid edges of the global model within ``radius`` of ``xy`` (what ALIGN matches against)."""
         solid = self.global_map().solid_edges()
@@ -277,19 +315,20 @@ class Mapper:
         from slam.loop_closure import loop_closure_candidates
 
         s = self.settings
-        if j <= s.loop_exclude_recent:
+        recent = max(s.loop_exclude_recent, s.align_window)  # those are ALIGN's already
+        if j <= recent:
             return
         cands = loop_closure_candidates(
             self._poses,
             j,
             self.graph.relative_position_covariance,
             s.loop_search_radius,
-            s.loop_exclude_recent,
+            recent,
             max_distance=3 * s.loop_search_radius,
         )
         for cand in cands[:1]:
             i = cand.node
-            lo, hi = max(0, i - 2), min(j - s.loop_exclude_recent, i + 3)
+            lo, hi = max(0, i - 2), min(j - recent, i + 3)
             items = [(self._poses[m], self.keyframes[m].local.region) for m in range(lo, hi)]
             local_map = merge_local_models(items, s.resolution)
             segs = local_map.solid_edges()

@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon, box
 
+from drivers.laser import cast_rays
 from drivers.world import (
     WORLDS_DIR,
     World,
@@ -164,7 +165,14 @@ def test_loop_lab_has_a_loop_around_a_block() -> None:
     mids = np.array([[12.5, c], [12.5, 11.075], [c, 5.5], [21.075, 5.5]])
     np.testing.assert_allclose(w.clearance(mids), 0.925)
     # the block of rooms inside the loop: its walls are holes of the free space
-    assert not w.contains(np.array([[4.9, 7.5], [12.5, 4.9]])).any()
+    assert not w.contains(np.array([[4.9, 6.0], [12.5, 4.9]])).any()
+    # the middle of each long corridor is featureless (Figure 18's drift): all that a 5.5 m laser sees
+    # from the corridor's centre are its two parallel walls
+    for y in (c, 11.075):
+        hits = cast_rays(w, [12.5, y], np.linspace(-np.pi, np.pi, 720, endpoint=False), 5.5)
+        segs = w.walls[hits.wall[hits.wall >= 0]]
+        assert len(segs) > 0 and np.allclose(segs[:, 0, 1], segs[:, 1, 1])  # horizontal
+        assert set(np.round(segs[:, 0, 1], 3)) == {round(y - 0.925, 3), round(y + 0.925, 3)}
     assert w.contains(np.array([[6.8, 7.5], [10.6, 7.5], [14.4, 7.5], [18.2, 7.5]])).all()
 
 

@@ -13,7 +13,9 @@ on every run.
 * ``glass_door``: two rooms joined by a doorway closed by glass (invisible to the laser, blocks the robot,
   as in Figure 17), plus a corridor with open doors so the world stays connected.
 * ``loop_lab``: a 25 x 15 m lab whose corridors (1.85 m wide) form a loop around a block of four rooms,
-  with rooms and a lounge opening on the corridors (the tour of Figure 18).
+  with rooms and a lounge opening on the corridors near the corners (the tour of Figure 18). Doors along
+  the long corridors are closed, so their middle 11 m are two parallel featureless walls: there line
+  matching corrects only the cross-corridor error and the along-corridor drift grows (Section 7.2).
 """
 
 from __future__ import annotations
@@ -146,10 +148,13 @@ def loop_lab() -> str:
         box(12.575, 5, 16.175, 10),
         box(16.325, 5, 20, 10),
     ]
+    # the block's rooms open on the short corridors and on one another only (their doors on the long
+    # corridors are closed, flush with the wall, so the laser sees a straight wall)
     block_doors = [
-        box(6.3, 4.85, 7.2, 5),
-        box(10.2, 10, 11.1, 10.15),
-        box(13.9, 4.85, 14.8, 5),
+        box(4.85, 7.05, 5, 7.95),
+        box(8.675, 7.05, 8.825, 7.95),
+        box(12.425, 7.05, 12.575, 7.95),
+        box(16.175, 7.05, 16.325, 7.95),
         box(20, 7.05, 20.15, 7.95),
     ]
     outer = [
@@ -160,19 +165,21 @@ def loop_lab() -> str:
         box(3, 12.15, 11.925, 15),
         box(12.075, 12.15, 22, 15),
     ]  # north rooms
+    # open doors near the corners; the middle 11 m of each long corridor is featureless
     outer_doors = [
         box(2.85, 7.0, 3, 7.9),
         box(22, 6.5, 22.15, 8.5),
-        box(6, 2.85, 6.9, 3),
-        box(15.5, 2.85, 16.4, 3),
-        box(7, 12, 7.9, 12.15),
-        box(17, 12, 17.9, 12.15),
+        box(4.0, 2.85, 4.9, 3),
+        box(20.0, 2.85, 20.9, 3),
+        box(4.0, 12, 4.9, 12.15),
+        box(20.0, 12, 20.9, 12.15),
     ]
     free = shapely.union_all([corridor, *block, *block_doors, *outer, *outer_doors])
     feats = [feature(free, "free", "corridor loop around a block of rooms, 0.15 m walls")]
     return collection(
         "loop_lab",
-        "25 x 15 m lab: 1.85 m corridors loop around a block of four rooms (the tour of Figure 18)",
+        "25 x 15 m lab: 1.85 m corridors loop around a block of four rooms (the tour of Figure 18); "
+        "the long corridors are featureless in their middle",
         feats,
     )
 
