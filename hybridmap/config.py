@@ -96,6 +96,9 @@ class SlamConfig:
     loop_search_radius: float = 3.0  # m
     loop_exclude_recent: int = 15  # keyframes: a loop closure ties places visited at different times
     align_window: int = 0  # pose graph: ALIGN matches the last N keyframes first (0: the whole map)
+    # log replay: "segments" (the paper's ALIGN of line segments against the map, in the mapper) or
+    # "points" (every scan matched against a submap of recent keyframes, slam.scan_graph; for real data)
+    matcher: str = "segments"
 
 
 @dataclass
@@ -155,6 +158,7 @@ class Config:
 _CHOICES = {
     ("run", "mode"): ("explore", "route", "log", "tcp"),
     ("planner", "strategy"): ("nbv", "nbv_no_overlap", "nearest_frontier"),
+    ("slam", "matcher"): ("segments", "points"),
 }
 _POSITIVE = {
     ("sensor", "r_max"),
@@ -164,6 +168,7 @@ _POSITIVE = {
     ("mapping", "resolution"),
     ("occupancy", "resolution"),
     ("run", "max_views"),
+    ("log", "keyframe_distance"),
     ("run", "time_budget_s"),
     ("run", "max_leg_m"),
     ("planner", "n_rays"),

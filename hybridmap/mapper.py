@@ -231,6 +231,27 @@ class Mapper:
         self._invalidate()
         return kf
 
+    def add_localised(self, scan: Scan, odom_pose, pose, align_ok: bool = True, reason: str = "") -> Keyframe:
+        """Integrate a keyframe whose pose an outside estimator gives (log replay with the point matcher,
+        ``slam.scan_graph``): its local model is built and enters the map at ``pose``; no ALIGN, no graph
+        here. Move the poses later with :meth:`set_poses`."""
+        with self.timings.stage("local_model"):
+            local = build_local_model(scan, self.sensor, self.local_params)
+        odom = np.asarray(odom_pose, dtype=float)
+        kf = Keyframe(len(self.keyframes), scan, local, odom, None, align_ok, reason)
+        self.keyframes.append(kf)
+        self._poses = np.vstack((self._poses, np.asarray(pose, dtype=float)))
+        self._invalidate()
+        return kf
+
+    def set_poses(self, poses) -> None:
+        """Move the keyframes to new estimates (n, 3); the map follows at the next :meth:`global_map`."""
+        poses = np.asarray(poses, dtype=float)
+        if poses.shape != self._poses.shape:
+            raise ValueError(f"expected poses of shape {self._poses.shape}, got {poses.shape}")
+        self._poses = poses.copy()
+        self._invalidate()
+
     # ------------------------------------------------------------------ helpers
     def _invalidate(self) -> None:
         self._map = None

@@ -1,10 +1,19 @@
 """Mapping from a recorded log (no exploration: the log's path is given).
 
-Keyframes are taken by travelled distance and turn (odometry); each goes through the same mapper as
-exploration (polylines, local safe region, ALIGN against the map near the estimate, a pose-graph node,
-loop closures, the map rebuilt). Every scan of the log gets a pose in ``trajectory.tum``: keyframes from
-the graph, the scans between them placed by odometry from their keyframe, with the log's timestamp
-exactly as written (6 decimals).
+Two ways to localise the keyframes (``[slam] matcher``):
+
+* ``"segments"`` (the paper): keyframes are taken by travelled distance and turn (odometry); each goes
+  through the same mapper as exploration (polylines, local safe region, ALIGN of its line segments against
+  the map near the estimate, a pose-graph node, loop closures, the map rebuilt). The scans between
+  keyframes are placed by odometry from their keyframe.
+* ``"points"`` (real data): every scan is matched against a submap of the recent keyframes' points and the
+  keyframes (by matched motion) form a pose graph with verified loop closures (:mod:`slam.scan_graph`);
+  each keyframe's polylines and local safe region are built as above and the map is merged at the
+  optimised poses. The scans between keyframes are placed by their matched pose relative to their keyframe
+  (better than odometry, which on the Intel log turns by degrees per metre).
+
+Every scan of the log gets a pose in ``trajectory.tum``, with the log's timestamp exactly as written (6
+decimals).
 """
 
 from __future__ import annotations
@@ -39,6 +48,8 @@ def replay_log(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
     if not path.exists():
         raise ConfigError(f"{cfg.source}: [log] path: no such file '{path}'")
     reader = open_log(path)
+    if cfg.slam.matcher == "points":
+        return _replay_points(cfg, reader, path, t_start, on_step)
     mapper = None
     kf_of_scan: list[int] = []
     odom_of_scan: list[np.ndarray] = []
@@ -83,26 +94,140 @@ def replay_log(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
             for k, o in zip(kf_of_scan, odom_of_scan, strict=True)
         ]
     )
+    counts = mapper.graph.factor_counts() if mapper.graph is not None else {}
+    failed = int(sum(not k.align_ok for k in mapper.keyframes))
+    termination = "end of log" if len(stamps) and mapper.n < cfg.run.max_views else "limit on keyframes"
+    return _result(
+        cfg,
+        reader,
+        path,
+        t_start,
+        mapper,
+        stamps,
+        stamp_text,
+        traj,
+        steps,
+        termination,
+        len(mapper.loop_closures),
+        counts,
+        failed,
+    )
+
+
+def _result(
+    cfg,
+    reader,
+    path,
+    t_start,
+    mapper,
+    stamps,
+    stamp_text,
+    traj,
+    steps,
+    termination,
+    n_loops,
+    counts,
+    failed,
+    extra_timings=None,
+) -> ReplayResult:
     model = mapper.global_map()
     layers = mapper.layers()
-    counts = mapper.graph.factor_counts() if mapper.graph is not None else {}
+    poses = mapper.poses
     report = {
         "status": "ok",
         "mode": "log",
+        "matcher": cfg.slam.matcher,
         "log": str(path),
         "scans": len(stamps),
         "sensing_operations": mapper.n,
         "keyframes": mapper.n,
-        "termination": "end of log" if len(stamps) and mapper.n < cfg.run.max_views else "limit on keyframes",
+        "termination": termination,
         "path_length_m": float(np.hypot(*np.diff(poses[:, :2], axis=0).T).sum()),
-        "loop_closures": len(mapper.loop_closures),
+        "loop_closures": n_loops,
         "factor_counts": counts,
-        "alignments_failed": int(sum(not k.align_ok for k in mapper.keyframes)),
+        "alignments_failed": failed,
         "safe_area_m2": float(model.region.area),
         "skipped_lines": int(getattr(reader, "skipped", 0) or 0),
-        "timings_s": dict(mapper.timings.seconds),
+        "timings_s": {**dict(mapper.timings.seconds), **(extra_timings or {})},
     }
     report["timings_s"]["total"] = time.perf_counter() - t_start
     return ReplayResult(
         model, layers, None, np.asarray(stamps), traj, np.zeros((0, 3)), report, steps, mapper, stamp_text
     )
+
+
+def _replay_points(cfg: Config, reader, path, t_start: float, on_step) -> ReplayResult:
+    """``[slam] matcher = "points"``: track every scan, keyframes into a pose graph, the map at the end."""
+    from slam.scan_graph import ScanGraph, ScanGraphParams
+    from slam.scan_matcher import scan_points
+
+    params = ScanGraphParams(loop_closures=cfg.slam.loop_closures)
+    # the graph takes a keyframe every 0.2 m / 5 deg of matched motion; the map only every [log]
+    # keyframe_distance / keyframe_turn_deg of them (a local model costs more than a graph node)
+    map_step = (cfg.log.keyframe_distance, float(np.deg2rad(cfg.log.keyframe_turn_deg)))
+    map_nodes: list[int] = []
+    last_map = None
+    graph = None
+    mapper = None
+    estimates = []
+    stamps: list[float] = []
+    stamp_text: list[str] = []
+    steps: list[ExplorationStep] = []
+    termination = "end of log"
+    tracking = 0.0
+    for rec in reader:
+        if mapper is None:
+            sensor = SensorModel(
+                r_max=min(cfg.sensor.r_max, rec.scan.range_max),
+                tau=np.deg2rad(cfg.sensor.tau_deg),
+                fov=rec.scan.fov,
+            )
+            mapper = build_mapper_for(cfg, sensor, noise_bound=3 * cfg.sensor.range_sigma)
+            graph = ScanGraph(params)
+        t0 = time.perf_counter()
+        est = graph.add_scan(scan_points(rec.scan, max_range=sensor.r_max), rec.odom_pose)
+        tracking += time.perf_counter() - t0
+        estimates.append(est)
+        stamps.append(rec.timestamp)
+        stamp_text.append(rec.stamp_text)
+        if est.is_keyframe and (last_map is None or _far(last_map, graph.tracked_pose, map_step)):
+            map_nodes.append(est.keyframe)
+            last_map = graph.tracked_pose
+            mapper.add_localised(rec.scan, rec.odom_pose, last_map, est.ok, est.reason)
+            step = ExplorationStep(mapper.n - 1, mapper.poses[-1], np.full(3, np.nan))
+            steps.append(step)
+            if on_step is not None:
+                mapper.set_poses(graph.keyframe_poses[map_nodes])
+                on_step(step, mapper)
+            if mapper.n >= cfg.run.max_views:
+                termination = "limit on keyframes"
+                break
+        if time.perf_counter() - t_start > cfg.run.time_budget_s:
+            termination = "time budget"
+            break
+    if mapper is None:
+        raise ConfigError(f"{cfg.source}: [log] path: '{path}' holds no scan")
+    mapper.set_poses(graph.keyframe_poses[map_nodes])
+    traj = np.array([graph.scan_pose(e) for e in estimates])
+    return _result(
+        cfg,
+        reader,
+        path,
+        t_start,
+        mapper,
+        stamps,
+        stamp_text,
+        traj,
+        steps,
+        termination,
+        len(graph.loop_closures),
+        graph.graph.factor_counts(),
+        graph.failed_matches,
+        {"tracking_and_graph": tracking},
+    )
+
+
+def _far(a: np.ndarray, b: np.ndarray, step: tuple[float, float]) -> bool:
+    """Whether pose b is at least ``step`` (distance, turn) from pose a."""
+    d = between(a, b)
+    return bool(np.hypot(d[0], d[1]) >= step[0] or abs(d[2]) >= step[1])

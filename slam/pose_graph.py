@@ -106,6 +106,10 @@ def _pose2(pose) -> gtsam.Pose2:
 
 
 def _values_to_array(values: gtsam.Values, n: int) -> np.ndarray:
+    """Poses of nodes 0..n-1 as (n, 3); one C++ call when ``values`` holds exactly those nodes."""
+    if values.size() == n:
+        # extractPose2 returns the poses in key order, and the keys of x0..x(n-1) sort by index
+        return np.asarray(gtsam.utilities.extractPose2(values), dtype=float).reshape(n, 3)
     poses = [values.atPose2(pose_key(i)) for i in range(n)]
     return np.array([[p.x(), p.y(), p.theta()] for p in poses]).reshape(n, 3)
 
@@ -143,6 +147,8 @@ class PoseGraph:
         self._pending: list[int] = []  # factor indices not yet given to iSAM2
         self._isam_slot: dict[int, int] = {}  # factor index -> iSAM2 factor slot
         self._n_committed = 0  # nodes already given to iSAM2
+        self._neighbours: list[list[int]] = []  # node -> nodes tied to it by active between-factors
+        self._reached: set[int] = set()  # nodes linked to x0's prior (kept incrementally)
         self._estimate = gtsam.Values()
         parameters = gtsam.ISAM2Params()
         parameters.setRelinearizeThreshold(RELINEARIZE_THRESHOLD)
@@ -166,7 +172,9 @@ class PoseGraph:
         index = len(self._initial)
         initial_pose = _as_pose(initial_pose)
         self._initial.append(initial_pose)
+        self._neighbours.append([])
         if index == 0:
+            self._reached.add(0)
             cov = self._floor(self.prior_covariance)
             prior_noise = gtsam.noiseModel.Gaussian.Covariance(cov)
             prior = gtsam.PriorFactorPose2(pose_key(0), _pose2(initial_pose), prior_noise)
@@ -209,6 +217,7 @@ class PoseGraph:
                 raise ValueError("the gauge prior cannot be removed")
             self._removed.add(int(index))
         self._pending = [k for k in self._pending if k not in self._removed]
+        self._rebuild_connectivity()
 
     def factor_counts(self) -> dict[str, int]:
         """Number of active factors of each kind."""
@@ -346,7 +355,28 @@ class PoseGraph:
         record = FactorRecord(index, kind, i, j, measurement, cov, kernel, factor, gaussian_factor)
         self._records.append(record)
         self._pending.append(index)
+        if j is not None:
+            self._link(i, j)
         return index
+
+    def _link(self, i: int, j: int) -> None:
+        self._neighbours[i].append(j)
+        self._neighbours[j].append(i)
+        if (i in self._reached) != (j in self._reached):
+            frontier = [j if i in self._reached else i]
+            self._reached.add(frontier[0])
+            while frontier:
+                for other in self._neighbours[frontier.pop()]:
+                    if other not in self._reached:
+                        self._reached.add(other)
+                        frontier.append(other)
+
+    def _rebuild_connectivity(self) -> None:
+        self._neighbours = [[] for _ in self._initial]
+        self._reached = {0} if self._initial else set()
+        for record in self._records:
+            if self.is_active(record.index) and record.j is not None:
+                self._link(record.i, record.j)
 
     def _graph(self, gaussian_loops: bool) -> gtsam.NonlinearFactorGraph:
         graph = gtsam.NonlinearFactorGraph()
@@ -367,18 +397,9 @@ class PoseGraph:
         """Every node must be linked by active factors to the prior (else GTSAM cannot determine it)."""
         if not self._initial:
             raise UnderconstrainedGraphError("the pose graph has no node")
-        neighbours: dict[int, list[int]] = {i: [] for i in range(len(self))}
-        for record in self._records:
-            if self.is_active(record.index) and record.j is not None:
-                neighbours[record.i].append(record.j)
-                neighbours[record.j].append(record.i)
-        reached, frontier = {0}, [0]
-        while frontier:
-            for other in neighbours[frontier.pop()]:
-                if other not in reached:
-                    reached.add(other)
-                    frontier.append(other)
-        loose = tuple(i for i in range(len(self)) if i not in reached)
+        if len(self._reached) == len(self):
+            return
+        loose = tuple(i for i in range(len(self)) if i not in self._reached)
         if loose:
             names = ", ".join(f"x{i}" for i in loose)
             raise UnderconstrainedGraphError(

@@ -61,3 +61,33 @@ def test_eval_relations_bad_file_is_one_line(tmp_path, capsys):
     assert main(["eval", "relations", str(bad), str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.relations" in err[0]
+
+
+SAMPLE = ROOT / "tests" / "data" / "intel_sample.clf"
+SAMPLE_RELATIONS = ROOT / "tests" / "data" / "intel_sample.relations"  # intel.relations within the sample
+
+
+def test_point_matcher_replay_is_accurate_on_real_scans(tmp_path):
+    """``[slam] matcher = "points"`` on 169 real Intel scans, scored with the 26 Kuemmerle relations that
+    fall inside the excerpt: about a centimetre and a few tenths of a degree, where odometry's heading is
+    off by 1.5 degrees."""
+    from hybridmap.relations import evaluate_relations, read_relations
+
+    out = tmp_path / "pts"
+    args = ["run", str(ROOT / "configs" / "intel_log.toml"), "--out", str(out), "--quiet"]
+    args += ["--set", f"log.path={SAMPLE}", "--set", "slam.matcher=points"]
+    assert main(args) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["matcher"] == "points" and report["alignments_failed"] <= 2
+    records = list(CarmenReader(SAMPLE))
+    t, poses = read_tum(out / "trajectory.tum")
+    assert len(t) == len(records)
+    rel = read_relations(SAMPLE_RELATIONS)
+    ours = evaluate_relations(rel, t, poses)
+    odo = evaluate_relations(rel, t, np.array([r.odom_pose for r in records]))
+    assert ours.n_matched == len(rel) == 26
+    assert ours.abs_translational[0] < 0.03, ours.summary()
+    assert ours.abs_rotational[0] < 0.6, ours.summary()
+    # odometry's error over these short relations is mostly its heading (1.5 deg here)
+    assert ours.abs_translational[0] < odo.abs_translational[0], (ours.summary(), odo.summary())
+    assert ours.abs_rotational[0] < 0.5 * odo.abs_rotational[0], (ours.summary(), odo.summary())
