@@ -2,8 +2,10 @@
 
 ``S_g`` is the union of the local safe regions placed at their poses. A piece of its boundary is *solid*
 where it lies on a solid edge of some local model and *free* elsewhere; consecutive edges of the same label
-that are collinear within the sensor's resolution are fused. The model is rebuilt from a list of
-(pose, local model) at any time, which is how the map follows the pose graph when poses are revised.
+that are collinear within the sensor's resolution are fused, but only where that moves the boundary into
+the union (never out of it: each local region is conservative, and fusion must not undo that). The model
+is rebuilt from a list of (pose, local model) at any time, which is how the map follows the pose graph
+when poses are revised.
 
 Free edges come from polygonised arcs and spirals, so the termination test of Section 4.4 ("no free edge
 longer than a threshold") is applied to *free curves*: maximal chains of consecutive free edges.
@@ -22,6 +24,7 @@ from drivers.se2 import transform_points
 from .safe_region import LocalSafeRegion, ring_edges
 
 GRID = 1e-6  # m: precision grid of the union (far below the sensor's resolution)
+OUTWARD_TOL = 1e-4  # m: how far collinear fusion may move the boundary out of the union
 
 __all__ = ["GlobalMap", "free_chains", "label_boundary", "merge_local_models", "rings_of"]
 
@@ -166,12 +169,17 @@ def _point_segment_distance(p: np.ndarray, seg: np.ndarray) -> np.ndarray:
     return np.hypot(*(p - (a + t[:, None] * ab)).T)
 
 
-def _fuse_collinear(ring: np.ndarray, solid: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+def _fuse_collinear(
+    ring: np.ndarray, solid: np.ndarray, tol: float, tol_out: float = OUTWARD_TOL
+) -> tuple[np.ndarray, np.ndarray]:
     """Fuse consecutive same-label edges that are collinear within ``tol`` (Section 5.4).
 
-    The ring is cut where the label changes; every run of same-label edges is simplified with
-    Douglas-Peucker (``shapely.simplify``, all runs at once), which keeps the run's end vertices, so labels
-    stay where they were and no vertex moves.
+    The ring is cut where the label changes and every run of same-label edges is simplified by a
+    one-sided Douglas-Peucker: a chord replaces a sub-chain only when no dropped vertex lies more than
+    ``tol`` inside the region or more than ``tol_out`` outside it. Fusion thus never pushes the boundary
+    out of the safe region by more than ``tol_out`` (a plain tolerance would let the union's bumps where
+    views of one wall disagree be smoothed outward). Run ends are kept, so labels stay where they were and
+    no vertex moves.
     """
     n = len(ring)
     if n <= 3:
@@ -179,22 +187,50 @@ def _fuse_collinear(ring: np.ndarray, solid: np.ndarray, tol: float) -> tuple[np
     change = np.flatnonzero(solid != np.roll(solid, 1))
     if change.size == 0:  # one label all round: cut the ring in two runs
         change = np.array([0, n // 2])
-    starts = change
     ends = np.append(change[1:], change[0] + n)
-    runs = [ring[np.arange(s, e + 1) % n] for s, e in zip(starts, ends, strict=True)]
-    idx = np.concatenate([np.full(e - s + 1, k) for k, (s, e) in enumerate(zip(starts, ends, strict=True))])
-    simplified = shapely.simplify(shapely.linestrings(np.concatenate(runs), indices=idx), tol)
-    out_pts = []
-    out_lab = []
-    for s, line in zip(starts, simplified, strict=True):
-        c = shapely.get_coordinates(line)[:-1]
-        out_pts.append(c)
-        out_lab.append(np.full(len(c), bool(solid[s % n])))
-    new_ring = np.concatenate(out_pts)
-    new_lab = np.concatenate(out_lab)
-    if len(new_ring) < 3:
+    orient = 1.0 if _signed_area(ring) > 0 else -1.0  # the region is on the left of a ccw ring
+    keep = np.zeros(n, dtype=bool)
+    for s, e in zip(change, ends, strict=True):
+        idx = np.arange(s, e + 1) % n
+        kept = _one_sided_dp(ring[idx], tol, tol_out, orient)
+        keep[idx[kept]] = True
+    if keep.sum() < 3:
         return ring, solid
-    return new_ring, new_lab
+    return ring[keep], solid[keep]
+
+
+def _one_sided_dp(pts: np.ndarray, tol: float, tol_out: float, orient: float) -> np.ndarray:
+    """Indices kept by the one-sided Douglas-Peucker of ``_fuse_collinear`` (end points always kept).
+
+    ``orient`` is +1 when the region lies on the left of the chain, -1 when it lies on the right.
+    """
+    keep = [0, len(pts) - 1]
+    stack = [(0, len(pts) - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        a, b = pts[i], pts[j]
+        ab = b - a
+        L = float(np.hypot(*ab))
+        q = pts[i + 1 : j] - a
+        if L < 1e-12:
+            d = np.hypot(*q.T)
+            inside = outside = d
+        else:
+            # signed distance, positive on the region's side of the chord: there the boundary bulges
+            # into the region, so the chord passes outside it and dropping the vertex grows the region
+            d = orient * (ab[0] * q[:, 1] - ab[1] * q[:, 0]) / L
+            inside, outside = -d, d
+        # "inside": how far the chord cuts into the region; "outside": how far it passes out of it
+        bad = np.maximum(inside - tol, outside - tol_out)
+        k = int(np.argmax(bad))
+        if bad[k] > 0:
+            m = i + 1 + k
+            keep.append(m)
+            stack.append((i, m))
+            stack.append((m, j))
+    return np.unique(keep)
 
 
 def merge_local_models(
@@ -235,20 +271,38 @@ def merge_local_models(
     region = shapely.union_all(polys, grid_size=GRID)
     region = _polygonal(region)
     solid_all = np.concatenate(solid_segs) if solid_segs else np.zeros((0, 2, 2))
-    rings = rings_of(region)
+    parts = [
+        shapely.geometry.polygon.orient(g, 1.0) for g in getattr(region, "geoms", [region]) if not g.is_empty
+    ]
+    groups = [
+        [np.asarray(g.exterior.coords)[:-1], *(np.asarray(h.coords)[:-1] for h in g.interiors)] for g in parts
+    ]
+    rings = [r for grp in groups for r in grp]
     labels = label_boundary(rings, solid_all, tol=resolution if label_tol is None else label_tol)
-    fused = []
-    for r, lab in zip(rings, labels, strict=True):
-        fr, fl = _fuse_collinear(r, lab, resolution)
-        # fusing runs independently can make a ring touch itself at a spike: keep such a ring as it was
-        fused.append((fr, fl) if shapely.LinearRing(fr).is_simple else (r, lab))
-    rings_f = tuple(f[0] for f in fused)
-    labels_f = tuple(f[1] for f in fused)
-    region_f = _polygon_from_rings(rings_f)
-    if not region_f.is_valid:  # fused rings crossing one another: fall back to the exact union
-        rings_f, labels_f = tuple(rings), tuple(labels)
+    rings_f: list[np.ndarray] = []
+    labels_f: list[np.ndarray] = []
+    polys_f = []
+    k = 0
+    for grp in groups:
+        exact = list(zip(grp, labels[k : k + len(grp)], strict=True))
+        k += len(grp)
+        fused = []
+        for r, lab in exact:
+            fr, fl = _fuse_collinear(r, lab, resolution)
+            # fusing runs independently can make a ring touch itself at a spike: keep such a ring as it was
+            fused.append((fr, fl) if shapely.LinearRing(fr).is_simple else (r, lab))
+        poly = shapely.Polygon(fused[0][0], [f[0] for f in fused[1:]])
+        if not poly.is_valid:  # a fused hole crossing or leaving its fused exterior: keep the exact rings
+            fused = exact
+            poly = shapely.Polygon(grp[0], grp[1:])
+        polys_f.append(poly)
+        rings_f.extend(f[0] for f in fused)
+        labels_f.extend(f[1] for f in fused)
+    region_f = polys_f[0] if len(polys_f) == 1 else shapely.MultiPolygon(polys_f)
+    if not region_f.is_valid:  # fused polygons overlapping one another: fall back to the exact union
+        rings_f, labels_f = list(rings), list(labels)
         region_f = _polygon_from_rings(rings_f)
-    return GlobalMap(region_f, rings_f, labels_f, tuple(small_obstacles), solid_all)
+    return GlobalMap(region_f, tuple(rings_f), tuple(labels_f), tuple(small_obstacles), solid_all)
 
 
 def _polygonal(geom):

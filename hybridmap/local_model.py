@@ -14,7 +14,7 @@ from drivers.scan import Scan
 from nbv.sensor import SensorModel
 
 from .polylines import Polyline, extract_polylines
-from .safe_region import LocalSafeRegion, local_safe_region
+from .safe_region import SOLID_CONFIDENCE, LocalSafeRegion, local_safe_region
 from .small_obstacles import detect_small_obstacles, without_small_obstacles
 
 __all__ = ["LocalModel", "LocalModelParams", "build_local_model"]
@@ -26,6 +26,7 @@ class LocalModelParams:
     noise_bound: float = 0.03  # bound on the range noise (m)
     small_obstacle_size: float = 0.3  # m
     small_obstacle_jump: float = 0.25  # m
+    solid_confidence: float = SOLID_CONFIDENCE  # inset of solid edges, in fit standard errors (5.2)
 
 
 @dataclass(frozen=True)
@@ -58,10 +59,16 @@ class LocalModel:
 def build_local_model(scan: Scan, sensor: SensorModel, params: LocalModelParams) -> LocalModel:
     """Sections 5.1, 5.2 and 5.5 for one scan."""
     polylines = extract_polylines(scan, params.eps, params.noise_bound, sensor.tau)
-    region = local_safe_region(scan, polylines, sensor, params.eps, params.noise_bound)
+    region = local_safe_region(
+        scan, polylines, sensor, params.eps, params.noise_bound, confidence=params.solid_confidence
+    )
     small_idx = detect_small_obstacles(
         scan, polylines, params.small_obstacle_size, params.small_obstacle_jump
     )
     small = tuple(polylines[i] for i in small_idx)
-    region = without_small_obstacles(region, small)
+    # the region's ring carries the inset polylines (Section 5.2): relabel the apexes found there
+    spans = {(p.first_beam, p.last_beam) for p in small}
+    region = without_small_obstacles(
+        region, [q for q in region.polylines if (q.first_beam, q.last_beam) in spans]
+    )
     return LocalModel(scan, tuple(polylines), region, small)

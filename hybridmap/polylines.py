@@ -14,19 +14,30 @@ every piece by total least squares with its vertex moved to the intersection of 
 that intersection falls inside the beam gap between the two pieces (this recovers a corner that lies
 between two beams instead of cutting it with a chord). Where no such intersection exists, the two pieces
 are joined by a *gap chord* across one beam gap; it is marked ``supported = False`` because no data lie on
-it (the local safe region treats it conservatively). The final polyline is checked against ``eps``;
-should the refit violate it, the plain split-and-merge polyline is returned instead.
+it (the local safe region treats it conservatively). Points that no fitted piece owns (the two-point
+pieces split-and-merge leaves at a cluster's end, e.g. a lone return on a wall end) stay as measured
+vertices joined by unsupported chords. The final polyline is checked against ``eps``; should the refit
+violate it, the plain split-and-merge polyline is returned instead.
+
+Every segment end also carries the standard error of the fitted wall position there, perpendicular to the
+segment, in units of the range noise sigma (``Polyline.fit_se``): for a TLS piece of ``n`` points it is
+``sqrt(sum_i w_i(t)^2 cos^2 phi_i)`` with ``w_i(t) = 1/n + (t - t_mean)(t_i - t_mean) / S_tt`` the weight
+of point ``i`` in the fitted offset at abscissa ``t`` and ``phi_i`` its incidence (a radial error of sigma
+is ``sigma cos phi`` across the wall). It grows towards the piece's ends and beyond them (a recovered
+corner). ``Polyline.inset`` moves the vertices towards the sensor by a multiple of it, which turns the
+polyline into a lower confidence bound on the wall (used by the local safe region, Section 5.2).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from drivers.scan import Scan
 
 MIN_SUPPORT = 4  # points a fitted piece needs to count as a seen wall (see fit_polyline)
+_MIN_COS = 0.05  # floor of |cos| between a ray and a segment normal in Polyline.inset (grazing segments)
 
 __all__ = [
     "MIN_SUPPORT",
@@ -49,12 +60,16 @@ class Polyline:
             for a piece fitted to fewer than ``MIN_SUPPORT`` points.
         beams: (n,) beam indices of the cluster's points (consecutive).
         points: (n, 2) the cluster's points.
+        fit_se: (k-1, 2) standard error of the fitted wall position at the start and end of each segment,
+            perpendicular to it, in units of the range noise sigma; 0 for a gap chord (no data on it).
+            None: unknown (``inset`` then treats every vertex as a single range reading).
     """
 
     vertices: np.ndarray
     supported: np.ndarray
     beams: np.ndarray
     points: np.ndarray
+    fit_se: np.ndarray | None = None
 
     @property
     def first_beam(self) -> int:
@@ -72,6 +87,34 @@ class Polyline:
     @property
     def length(self) -> float:
         return float(np.linalg.norm(np.diff(self.vertices, axis=0), axis=1).sum())
+
+    def inset(self, margin: float) -> Polyline:
+        """The polyline with every vertex moved towards the sensor (along its ray) so that each segment
+        lies at least ``margin * fit_se`` inside its fitted position (Section 5.2, noise).
+
+        ``margin`` is in metres per unit of ``fit_se`` (k times the range noise sigma for a k-sigma bound).
+        A vertex shared by two segments moves by the larger of their needs. Since ``fit_se`` is convex
+        along a segment, the straight segment between the moved ends stays inside the bound everywhere.
+        """
+        k = len(self.vertices)
+        if margin <= 0 or k < 2:
+            return self
+        v = self.vertices
+        rng = np.hypot(*v.T)
+        u = v / np.maximum(rng, 1e-12)[:, None]
+        if self.fit_se is None:  # single measurements: sigma along the ray
+            return replace(self, vertices=u * np.maximum(rng - margin, np.minimum(rng, 1e-6))[:, None])
+        seg = np.diff(v, axis=0)
+        nrm = np.column_stack((seg[:, 1], -seg[:, 0])) / np.maximum(np.hypot(*seg.T), 1e-12)[:, None]
+        se = self.fit_se
+        # moving a vertex by dr along its ray moves it by dr |cos psi| across a segment through it
+        cos_a = np.maximum(np.abs((nrm * u[:-1]).sum(axis=1)), _MIN_COS)
+        cos_b = np.maximum(np.abs((nrm * u[1:]).sum(axis=1)), _MIN_COS)
+        need = np.zeros(k)
+        need[:-1] = np.maximum(need[:-1], margin * se[:, 0] / cos_a)
+        need[1:] = np.maximum(need[1:], margin * se[:, 1] / cos_b)
+        new_r = np.maximum(rng - need, np.minimum(rng, 1e-6))
+        return replace(self, vertices=u * new_r[:, None])
 
 
 def cluster_beams(scan: Scan, noise_bound: float, tau: float) -> list[np.ndarray]:
@@ -220,15 +263,44 @@ def fit_polyline(
     Returns:
         (vertices (k, 2), supported (k-1,) bool). Every point lies within ``eps`` of the polyline.
     """
+    verts, sup, _ = _fit(points, angles, eps, min_support)
+    return verts, sup
+
+
+def _fit(
+    points: np.ndarray, angles: np.ndarray, eps: float, min_support: int = MIN_SUPPORT
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``fit_polyline`` plus the standard errors ``fit_se`` (k-1, 2) of its segment ends."""
     n = len(points)
     if n == 1:
-        return points.copy(), np.zeros(0, dtype=bool)
+        return points.copy(), np.zeros(0, dtype=bool), np.zeros((0, 2))
     verts = _merge(points, _split(points, eps), eps)
-    plain = points[verts], np.diff(verts) + 1 >= min_support
     refined = _refine(points, angles, verts, eps, min_support)
-    if refined is None:
-        return plain
-    return refined
+    if refined is not None:
+        return refined
+    # the plain polyline's vertices are single measurements: a radial error of sigma is sigma cos(phi)
+    # across the segment
+    v = points[verts]
+    seg = np.diff(v, axis=0)
+    nrm = np.column_stack((seg[:, 1], -seg[:, 0])) / np.maximum(np.hypot(*seg.T), 1e-12)[:, None]
+    u = np.column_stack((np.cos(angles[verts]), np.sin(angles[verts])))
+    se = np.column_stack((np.abs((nrm * u[:-1]).sum(1)), np.abs((nrm * u[1:]).sum(1))))
+    return v, np.diff(verts) + 1 >= min_support, se
+
+
+def _offset_se(pts: np.ndarray, angles: np.ndarray, nrm: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Standard error (units of the range sigma) of a TLS line's position across itself at points ``at``.
+
+    Linearised: the fitted offset at abscissa t is ``sum_i w_i(t) y_i`` with ``w_i(t) = 1/n + (t - tm)
+    (t_i - tm) / S_tt``, and a radial error of sigma moves point i by ``sigma cos(phi_i)`` across the line.
+    """
+    d = np.array([-nrm[1], nrm[0]])
+    t = pts @ d
+    tm = t.mean()
+    stt = max(float(((t - tm) ** 2).sum()), 1e-24)
+    cos2 = (np.cos(angles) * nrm[0] + np.sin(angles) * nrm[1]) ** 2
+    w = 1.0 / len(t) + np.outer(np.atleast_2d(at) @ d - tm, t - tm) / stt
+    return np.sqrt((w**2 * cos2).sum(axis=1))
 
 
 def _refine(points: np.ndarray, angles: np.ndarray, verts: list[int], eps: float, min_support: int):
@@ -259,6 +331,9 @@ def _refine(points: np.ndarray, angles: np.ndarray, verts: list[int], eps: float
         return None
     out_v: list[np.ndarray] = []
     out_s: list[bool] = []
+    out_k: list[int] = []  # index into ``fitted`` of each segment, -1 for a chord without a fit
+    raw: list[bool] = []  # per vertex: a data point kept as it was measured
+    prev_end = -1  # last point owned so far
     for k, ((i0, i1), nrm, c) in enumerate(fitted):
         pts = points[i0 : i1 + 1]
         if np.abs(pts @ nrm - c).max() > eps:
@@ -270,9 +345,18 @@ def _refine(points: np.ndarray, angles: np.ndarray, verts: list[int], eps: float
         # at grazing incidence the ray meets the line far from the point: keep the plain fit instead
         if np.hypot(*(start - pts[0])) > eps or np.hypot(*(end - pts[-1])) > eps:
             return None
-        if k == 0:
+        # points no piece owns (two-point pieces, e.g. a lone return on a wall end next to the cluster's
+        # end) are kept as measured vertices, joined by chords that no fit supports
+        for m in range(prev_end + 1, i0):
+            if out_v:
+                out_s.append(False)
+                out_k.append(-1)
+            out_v.append(points[m])
+            raw.append(True)
+        if not out_v:
             out_v.append(start)
-        else:
+            raw.append(False)
+        elif prev_end == i0 - 1 and k > 0:
             # join with the previous piece: at the corner if the two lines meet inside the beam gap,
             # otherwise by a gap chord (no data on it)
             _, pn, pc = fitted[k - 1]
@@ -283,21 +367,50 @@ def _refine(points: np.ndarray, angles: np.ndarray, verts: list[int], eps: float
                 out_v[-1] = corner
             else:
                 out_v.append(start)
+                raw.append(False)
                 out_s.append(False)
+                out_k.append(-1)
+        else:
+            out_v.append(start)
+            raw.append(False)
+            out_s.append(False)
+            out_k.append(-1)
         out_v.append(end)
+        raw.append(False)
         out_s.append(i1 - i0 + 1 >= min_support)
+        out_k.append(k)
+        prev_end = i1
+    for m in range(prev_end + 1, len(points)):
+        out_v.append(points[m])
+        raw.append(True)
+        out_s.append(False)
+        out_k.append(-1)
     vertices = np.array(out_v)
     supported = np.array(out_s, dtype=bool)
     if len(vertices) != len(supported) + 1:
         return None
     if point_polyline_distance(points, vertices).max() > eps * (1 + 1e-9):
         return None
-    if np.any(np.hypot(*np.diff(vertices, axis=0).T) < 1e-12):
-        keep = np.concatenate(([True], np.hypot(*np.diff(vertices, axis=0).T) >= 1e-12))
-        sup = supported[keep[1:]]
-        vertices = vertices[keep]
-        supported = sup
-    return vertices, supported
+    se = np.zeros((len(supported), 2))
+    is_raw = np.array(raw, dtype=bool)
+    for m, k in enumerate(out_k):
+        if k >= 0:
+            (i0, i1), nrm, _ = fitted[k]
+            se[m] = _offset_se(points[i0 : i1 + 1], angles[i0 : i1 + 1], nrm, vertices[m : m + 2])
+        else:  # a measured vertex is one range reading: sigma radially, sigma |cos psi| across the chord
+            seg = vertices[m + 1] - vertices[m]
+            nrm = np.array([seg[1], -seg[0]]) / max(float(np.hypot(*seg)), 1e-12)
+            for e in (0, 1):
+                if is_raw[m + e]:
+                    v = vertices[m + e]
+                    se[m, e] = abs(float(nrm @ v)) / max(float(np.hypot(*v)), 1e-12)
+    lengths = np.hypot(*np.diff(vertices, axis=0).T)
+    if np.any(lengths < 1e-12):
+        keep = lengths >= 1e-12
+        vertices = vertices[np.concatenate(([True], keep))]
+        supported = supported[keep]
+        se = se[keep]
+    return vertices, supported, se
 
 
 def _plausible_corner(corner, points, left: tuple[int, int], right: tuple[int, int], angles, eps) -> bool:
@@ -348,6 +461,6 @@ def extract_polylines(scan: Scan, eps: float, noise_bound: float, tau: float) ->
         ang = angles_all[beams] + 2 * np.pi * (beams < beams[0])
         r = scan.ranges[beams]
         pts = np.column_stack((r * np.cos(ang), r * np.sin(ang)))
-        verts, sup = fit_polyline(pts, ang, eps)
-        out.append(Polyline(vertices=verts, supported=sup, beams=beams, points=pts))
+        verts, sup, se = _fit(pts, ang, eps)
+        out.append(Polyline(vertices=verts, supported=sup, beams=beams, points=pts, fit_se=se))
     return out

@@ -22,8 +22,12 @@ without data, see ``polylines``) is capped by the extensions of its two neighbou
 an occluding edge hidden between two beams out of the region.
 
 Noise: spiral bases and line extensions are pulled towards the sensor by ``eps + noise_bound`` and the
-range circle by ``noise_bound``, so measurement error cannot push a free curve into an obstacle; solid
-edges stay where they were measured (within ``eps`` + noise of the true wall).
+range circle by ``noise_bound``, so measurement error cannot push a free curve into an obstacle. Solid
+edges are the polylines pulled towards the sensor by ``confidence`` standard errors of their line fits
+(``Polyline.inset``, with the range sigma taken as ``noise_bound / 3``): a solid edge is a lower
+confidence bound on the wall, not the fit itself, which lies past the wall half of the time. The union of
+many views (Section 5.4) keeps the outermost edge of each wall, so without the inset it would collect the
+largest fit error of all the views of every wall.
 
 All pieces are polygonised from the inside: spirals and arcs curve towards the sensor, so their chords lie
 inside them, and the crossings of pieces are inserted exactly (bisection), so the polygon never exceeds
@@ -46,6 +50,8 @@ from .polylines import Polyline
 __all__ = ["LocalSafeRegion", "local_safe_region", "ring_edges"]
 
 _FREE, _SOLID = False, True
+NOISE_SIGMAS = 3.0  # the noise bound is this many range sigmas (drivers.laser truncates its noise there)
+SOLID_CONFIDENCE = 2.0  # default inset of the solid edges, in standard errors of their line fits
 
 
 def ring_edges(ring: np.ndarray) -> np.ndarray:
@@ -256,6 +262,7 @@ def local_safe_region(
     eps: float,
     noise_bound: float = 0.0,
     chord_tol: float = 0.005,
+    confidence: float = SOLID_CONFIDENCE,
 ) -> LocalSafeRegion:
     """Compute ``s_l(q)`` in the sensor frame (Theorem 3.1, Section 5.2).
 
@@ -267,6 +274,11 @@ def local_safe_region(
         eps: the polyline tolerance (m).
         noise_bound: bound on the range noise (m).
         chord_tol: maximum sagitta of the chords approximating spirals and arcs (m).
+        confidence: solid edges are moved towards the sensor by this many standard errors of their line
+            fits (``Polyline.fit_se`` times the range sigma ``noise_bound / 3``); 0 keeps them as fitted.
+
+    Returns:
+        The region; its ``polylines`` are the inset polylines that lie on its ring, in angular order.
     """
     lam = sensor.spiral_rate
     r_max = min(sensor.r_max, scan.range_max)
@@ -279,7 +291,8 @@ def local_safe_region(
     step = min(np.sqrt(8 * chord_tol / r_max), np.deg2rad(2.0))
     angles = scan.angles
 
-    polys = [p for p in polylines if len(p.beams)]
+    inset = confidence * noise_bound / NOISE_SIGMAS
+    polys = [p.inset(inset) for p in polylines if len(p.beams)]
     if not polys:
         if not full:
             return LocalSafeRegion(np.zeros((0, 2)), np.zeros(0, dtype=bool), ())

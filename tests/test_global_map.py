@@ -1,5 +1,6 @@
 """Merging (Section 5.4): the global safe region is the union of local ones, labels survive, collinear
-edges are fused, the model is rebuilt from (pose, local model) pairs; small obstacles (5.5)."""
+edges are fused without moving the boundary out of the union, the model is rebuilt from (pose, local
+model) pairs; small obstacles (5.5)."""
 
 from __future__ import annotations
 
@@ -10,8 +11,9 @@ import shapely.affinity
 from drivers.laser import LaserModel
 from drivers.se2 import compose, transform_points
 from drivers.world import World, bundled_world
-from hybridmap.global_map import free_chains, merge_local_models
+from hybridmap.global_map import OUTWARD_TOL, GlobalMap, free_chains, merge_local_models, rings_of
 from hybridmap.local_model import LocalModelParams, build_local_model
+from hybridmap.safe_region import LocalSafeRegion, ring_edges
 
 LASER = LaserModel(r_max=5.5, tau=np.deg2rad(85), n_beams=720, range_sigma=0.0)
 PARAMS = LocalModelParams(eps=0.02, noise_bound=0.0)
@@ -114,3 +116,60 @@ def test_small_obstacles_are_kept_apart_from_the_layout():
     region = lm.region.transformed(pose).polygon
     for leg in legs:
         assert not region.contains(leg.centroid)
+
+
+def _rect_with_steps(notch: float, bump: float) -> LocalSafeRegion:
+    """A 4 m x 3 m solid-walled room whose bottom wall has a notch ``notch`` deep into the room between
+    x = 1.0 and 1.2 (two reflex corners) and whose top wall bulges ``bump`` out between x = 2.0 and 2.2."""
+    ring = np.array(
+        [
+            [0, 0], [1.0, 0], [1.0, notch], [1.2, notch], [1.2, 0], [4, 0], [4, 3],
+            [2.2, 3], [2.2, 3 + bump], [2.0, 3 + bump], [2.0, 3], [0, 3],
+        ],
+        dtype=float,
+    )  # fmt: skip
+    return LocalSafeRegion(ring, np.ones(len(ring), dtype=bool))
+
+
+def test_collinear_fusion_never_moves_the_boundary_out_of_the_union():
+    local = _rect_with_steps(notch=0.005, bump=0.005)  # both within the 1 cm fusion tolerance
+    exact = local.polygon
+    g = merge_local_models([(np.zeros(3), local)], resolution=0.01)
+    # the bump is cut off (the boundary moves into the region) ...
+    assert g.region.area < exact.area - 0.9 * 0.2 * 0.005
+    # ... but the notch stays: filling it would claim 1e-3 m^2 that no view saw as free
+    assert g.region.difference(exact).area <= OUTWARD_TOL * exact.length
+    assert not g.region.covers(shapely.Point(1.1, 0.002))
+
+
+def test_fused_noisy_union_stays_within_the_exact_union():
+    world = bundled_world("apartment")
+    laser = LaserModel(range_sigma=0.01)
+    params = LocalModelParams(eps=0.03, noise_bound=laser.noise_bound())
+    rng = np.random.default_rng(3)
+    pts = world.sample_free_points(rng, 8, min_clearance=0.3)
+    items = []
+    for p in pts:
+        pose = np.array([p[0], p[1], rng.uniform(-np.pi, np.pi)])
+        items.append(
+            (pose, build_local_model(laser.scan(world, pose, rng), laser.sensor_model(), params).region)
+        )
+    union = shapely.union_all([r.transformed(p).polygon for p, r in items], grid_size=1e-6)
+    g = merge_local_models(items, resolution=0.01, label_tol=params.eps)
+    assert g.region.is_valid
+    assert g.region.difference(union).area <= OUTWARD_TOL * union.length
+    assert union.difference(g.region).area <= 0.01 * union.length  # fusion cuts in by at most 1 cm
+    assert len(g.edges) < 0.8 * sum(len(ring) for ring in rings_of(union))  # and still fuses
+
+
+def test_a_hole_left_outside_by_fusion_keeps_its_polygon_exact():
+    # a sliver hole inside a 5 mm bulge of the wall: cutting the bulge would leave the hole outside
+    ext = np.array([[0, 0], [1.0, 0], [1.0, -0.005], [1.2, -0.005], [1.2, 0], [4, 0], [4, 3], [0, 3]], float)
+    hole = np.array([[1.05, -0.004], [1.05, -0.002], [1.15, -0.002], [1.15, -0.004]], float)
+    region = shapely.Polygon(ext, [hole])
+    edges = np.concatenate([ring_edges(r) for r in (ext, hole)])
+    base = GlobalMap(region, (), (), sources=edges)
+    g = merge_local_models([], resolution=0.01, base=base)
+    assert g.region.is_valid
+    assert len(rings_of(g.region)) == len(g.rings) == 2  # every labelled ring is a boundary of the region
+    assert abs(g.region.area - region.area) < 1e-9
