@@ -113,12 +113,18 @@ def _run(cfg, out: Path, quiet: bool):
 
         bar = tqdm(total=cfg.run.max_views, unit="view", desc="exploring", file=sys.stderr)
 
+    replay = cfg.run.mode == "log"  # a log has thousands of keyframes: no map merge per progress line
+
     def on_step(step, mapper):
         if snap is not None:
             snap(step, mapper)
         if bar is not None:
             bar.update(mapper.n - bar.n)
-            bar.set_postfix_str(f"free curve {mapper.global_map().longest_free_curve():.1f} m")
+            if not replay:
+                bar.set_postfix_str(f"free curve {mapper.global_map().longest_free_curve():.1f} m")
+        elif not quiet and replay:
+            if step.index % 50 == 0:
+                log.info("keyframe %d: pose (%.2f, %.2f)", step.index, *step.pose[:2])
         elif not quiet:
             log.info(
                 "view %d: pose (%.2f, %.2f), safe area %.1f m2",

@@ -197,7 +197,8 @@ def _replay_points(cfg: Config, reader, path, t_start: float, on_step) -> Replay
             step = ExplorationStep(mapper.n - 1, mapper.poses[-1], np.full(3, np.nan))
             steps.append(step)
             if on_step is not None:
-                mapper.set_poses(graph.keyframe_poses[map_nodes])
+                if mapper.n % 50 == 0:  # the graph's revisions reach the progress view now and then
+                    mapper.set_poses(graph.keyframe_poses[map_nodes])
                 on_step(step, mapper)
             if mapper.n >= cfg.run.max_views:
                 termination = "limit on keyframes"

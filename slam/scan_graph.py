@@ -59,6 +59,10 @@ class ScanGraphParams:
     loop_exclude_recent: the last keyframes (already tied by the chain) are not candidates.
     loop_submap: keyframes around the candidate that form the submap matched against.
     loop_match: the loop closure's matcher parameters (search always, stricter acceptance).
+    loop_max_correction: ``(a, b)``: a closure is refused when it moves keyframe j, relative to keyframe
+        i, by more than ``a + b * L`` with ``L`` the path length between them: tracking drifts by about
+        1 % of the distance (the Intel front end), so a larger correction is a wrong match (corridors and
+        rooms that look alike), which would bend the whole map.
     """
 
     keyframe_distance: float = 0.2
@@ -76,6 +80,7 @@ class ScanGraphParams:
     loop_exclude_recent: int = 50
     loop_submap: int = 20
     loop_match: MatchParams = field(default_factory=_loop_match)
+    loop_max_correction: tuple[float, float] = (0.1, 0.03)  # m + fraction of the path between the two
 
 
 @dataclass(frozen=True)
@@ -100,6 +105,9 @@ class ScanGraph:
         self.keyframe_points: list[np.ndarray] = []
         self.loop_closures: list[tuple[int, int]] = []
         self.loops_tried = 0
+        self.loops_refused = 0  # matched, but with a correction the drift cannot explain
+        self.loop_corrections: list[float] = []  # accepted closures: m
+        self._path = [0.0]  # cumulative path length at each keyframe
         self.failed_matches = 0
         self.searched = 0
         self._first_pose = None if first_pose is None else np.asarray(first_pose, dtype=float)
@@ -172,6 +180,8 @@ class ScanGraph:
             else:  # the chain broke since the last keyframe: odometry ties the two
                 odo = between(self._kf_odom, odom_pose)
                 self.graph.add_odometry(j - 1, j, odo, self._odom_cov + p.factor_floor)
+        if rel is not None:
+            self._path.append(self._path[-1] + float(np.hypot(rel[0], rel[1])))
         pts = np.asarray(points, dtype=float).reshape(-1, 2)
         self.keyframe_points.append(pts[np.isfinite(pts).all(axis=1)])
         self._submap.add_keyframe(pose, pts, key=j)
@@ -226,6 +236,12 @@ class ScanGraph:
         res = match_scan(self.keyframe_points[j], sub, self._estimate[j], None, p.loop_match)
         if not res.ok or res.degenerate:
             return
+        correction = float(np.hypot(*(res.pose[:2] - self._estimate[j, :2])))
+        a, b = p.loop_max_correction
+        if correction > a + b * (self._path[j] - self._path[i]):
+            self.loops_refused += 1
+            return
+        self.loop_corrections.append(correction)
         delta = between(self._estimate[i], res.pose)
         self.graph.add_loop_closure(i, j, delta, res.covariance + p.factor_floor)
         self.loop_closures.append((i, j))

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from drivers.carmen import CarmenReader
 from hybridmap.cli import main
@@ -16,11 +17,13 @@ ROOT = Path(__file__).resolve().parents[1]
 EXCERPT = ROOT / "tests" / "data" / "intel_head.clf"
 
 
-def test_log_replay_writes_the_contract_with_every_scan(tmp_path):
+@pytest.mark.parametrize("matcher", ["points", "segments"])
+def test_log_replay_writes_the_contract_with_every_scan(tmp_path, matcher):
     out = tmp_path / "intel"
-    assert main(["run", str(ROOT / "configs" / "intel_log.toml"), "--out", str(out), "--quiet"]) == 0
+    args = ["run", str(ROOT / "configs" / "intel_log.toml"), "--out", str(out), "--quiet"]
+    assert main([*args, "--set", f"slam.matcher={matcher}"]) == 0
     report = json.loads((out / "report.json").read_text())
-    assert report["status"] == "ok" and report["mode"] == "log"
+    assert report["status"] == "ok" and report["mode"] == "log" and report["matcher"] == matcher
     for name in ("map.geojson", "map.svg", "occupancy.pgm", "occupancy.yaml", "map.png", "trajectory.tum"):
         assert (out / name).stat().st_size > 0, name
     records = list(CarmenReader(EXCERPT))
@@ -75,7 +78,7 @@ def test_point_matcher_replay_is_accurate_on_real_scans(tmp_path):
 
     out = tmp_path / "pts"
     args = ["run", str(ROOT / "configs" / "intel_log.toml"), "--out", str(out), "--quiet"]
-    args += ["--set", f"log.path={SAMPLE}", "--set", "slam.matcher=points"]
+    args += ["--set", f"log.path={SAMPLE}"]  # the config's matcher: points
     assert main(args) == 0
     report = json.loads((out / "report.json").read_text())
     assert report["matcher"] == "points" and report["alignments_failed"] <= 2
