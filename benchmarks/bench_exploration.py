@@ -34,6 +34,12 @@ STRATEGIES = {
     "frontier": ["planner.strategy=nearest_frontier", "slam.pose_graph=true"],
     "nbv_no_overlap": ["planner.strategy=nbv_no_overlap", "slam.pose_graph=true"],
 }
+#: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
+COST_LINK = (
+    "## Cost and scale\n\n"
+    "Per-stage timings against map size, from small rooms to the largest building maps, with fitted "
+    "power laws: [stage_costs.md](stage_costs.md) (written by `benchmarks/bench_stages.py --report`).\n"
+)
 FIELDS = [
     "world",
     "area_m2",
@@ -232,6 +238,8 @@ def report(path: Path) -> int:
     out = REPO / "docs" / "benchmarks_coverage.png"
     fig.savefig(out)
     lines += ["", f"![coverage against path length]({out.name})", ""]
+    if (REPO / "docs" / "stage_costs.md").exists():  # bench_stages.py --report writes that file
+        lines += [COST_LINK]
     (REPO / "docs" / "benchmarks.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

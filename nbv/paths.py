@@ -4,10 +4,11 @@
    and errs on the safe side at obstacle corners).  Once per snapshot and radius.
 2. Shortest paths in a polygonal domain bend only at its reflex vertices, along lines tangent to the
    boundary there.  The road map is the *reduced visibility graph*: nodes are the reflex vertices of the
-   shrunk region, edges join mutually visible pairs whose line is tangent at both ends.  Pairs are screened
-   with cheap, sound numpy tests (tangency; a coarse ray cast from every node proves many pairs blocked)
-   and the survivors get the exact test: GEOS ``contains_properly`` against the shrunk region grown by
-   ``SLACK``.  Once per snapshot and radius; the screening is O(N^2) in the number of nodes.
+   shrunk region, edges join mutually visible pairs whose line is tangent at both ends.  The pairs tangent
+   at both ends are enumerated through Hough cells of their common line (:func:`tangent_pairs`: about
+   linear in the number of nodes N, where testing all pairs is O(N^2)), and each gets the exact test: GEOS
+   ``contains_properly`` against the shrunk region grown by ``SLACK`` (prepared, so O(log n) a pair).
+   Once per snapshot and radius.
 3. One single-source Dijkstra (``scipy.sparse.csgraph``) from the robot over road map + robot.  Candidates
    are sinks of that graph (a shortest path never bends at a candidate): ``L(q)`` is the minimum over
    visible, tangent nodes ``v`` (or the robot) of ``dist(v) + |v q|``; the options are tested cheapest
@@ -25,16 +26,20 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 from shapely.geometry.base import BaseGeometry
 
-from nbv.geometry import chunk_bounds, cross, oriented_rings, polygon_parts
-from nbv.raycast import FirstHits, cast_rays
+from nbv.geometry import chunk_bounds, cross, oriented_rings, polygon_parts, ragged_arange
+from nbv.raycast import FirstHits
 from nbv.snapshot import MapSnapshot
 
 Array = np.ndarray
 
 #: the shrunk region is grown by this much (m) before testing that a path segment lies inside it
 SLACK = 1e-9
-#: rays and range (m) of the coarse cast from every road-map node (a cheap, sound visibility prefilter)
-NODE_RAYS, NODE_RANGE = 48, 4.0
+#: direction bins of the Hough cells that enumerate tangent node pairs (see :func:`tangent_pairs`)
+HOUGH_BINS = 128
+#: up to this many road-map nodes, testing all pairs is cheaper than the Hough cells (dense tangencies)
+BRUTE_NODES = 2000
+#: angle (rad) by which every node's set of tangent directions is widened (far above the tests' roundoff)
+_ANGLE_PAD = 1e-6
 #: relative tolerance of the orientation tests (collinear within this counts as collinear)
 _REL = 1e-9
 
@@ -57,6 +62,93 @@ def _tangent(d: Array, e1: Array, e2: Array) -> Array:
     s2 = dx * e2[..., 1] - dy * e2[..., 0]
     tol = _REL * np.sqrt(dx * dx + dy * dy)
     return ~(((s1 > tol) & (s2 < -tol)) | ((s1 < -tol) & (s2 > tol)))
+
+
+def tangent_pairs_brute(
+    nodes: Array, e1: Array, e2: Array, part: Array, chunk: int = 1 << 17
+) -> tuple[Array, Array]:
+    """All node pairs ``i < j`` of one part whose line is tangent at both ends, by testing every pair
+    (O(N^2); the reference for :func:`tangent_pairs`)."""
+    pi, pj = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for k in np.unique(part):
+        idx = np.flatnonzero(part == k)
+        rows = max(1, chunk // max(idx.size, 1))
+        for r0 in range(0, idx.size - 1, rows):
+            r1 = min(r0 + rows, idx.size - 1)
+            d = nodes[idx[r0:r1], None, :] - nodes[idx[None, r0 + 1 :], :]  # columns j > r0
+            ok = _tangent(d, e1[idx[r0:r1], None, :], e2[idx[r0:r1], None, :])
+            ok &= _tangent(d, e1[idx[None, r0 + 1 :]], e2[idx[None, r0 + 1 :]])
+            ok &= np.arange(r0 + 1, idx.size)[None, :] > np.arange(r0, r1)[:, None]
+            ii, jj = np.nonzero(ok)
+            pi.append(idx[ii + r0])
+            pj.append(idx[jj + r0 + 1])
+    return np.concatenate(pi), np.concatenate(pj)
+
+
+def tangent_pairs(
+    nodes: Array, e1: Array, e2: Array, part: Array, bins: int = HOUGH_BINS
+) -> tuple[Array, Array]:
+    """All node pairs ``i < j`` of one part whose line is tangent at both ends, sorted; the same set as
+    :func:`tangent_pairs_brute` without testing all N^2 pairs.
+
+    The lines tangent at a node ``x`` have their direction ``theta`` (mod pi) in an arc ``I`` of width
+    ``pi - alpha`` (``alpha``: the angle between the node's two ring edges) centred on the direction from
+    its ring predecessor to its successor: a few degrees at the vertices of the arcs that eroding by the
+    robot's disc makes.  Each node's tangent lines form a curve ``s = n(theta) . x`` over ``I`` in the
+    Hough plane (``n``: the line's normal); the line through a tangent pair lies on both curves, so the two
+    nodes share the Hough cell ``(theta bin, s bin)`` that contains it.  Each node is entered in every cell
+    its curve may cross (conservatively: ``|ds/dtheta| <= |x|``, and ``I`` widened by ``_ANGLE_PAD``), only
+    nodes sharing a cell are paired, and the pairs get the exact tangency test.  Work is about
+    ``N * (entries per node) * (nodes per cell)`` instead of ``N^2``.
+    """
+    n = len(nodes)
+    if n < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    centre = nodes.mean(axis=0)
+    xy = nodes - centre
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    chord = e2 - e1
+    c = np.arctan2(chord[:, 1], chord[:, 0]) % np.pi
+    alpha = np.arctan2(np.abs(cross(e1, e2)), np.einsum("ij,ij->i", e1, e2))
+    h = 0.5 * (np.pi - alpha) + _ANGLE_PAD
+    w = np.pi / bins
+    wide = h >= 0.5 * np.pi
+    k_lo = np.where(wide, 0, np.floor((c - h) / w)).astype(np.int64)
+    k_hi = np.where(wide, bins - 1, np.floor((c + h) / w)).astype(np.int64)
+    # entries (node, theta bin) with the theta range of the node's arc inside the bin
+    node, k = ragged_arange(k_lo, k_hi - k_lo + 1)
+    lo = np.maximum(k * w, np.where(wide, -np.inf, c - h)[node])
+    hi = np.minimum((k + 1) * w, np.where(wide, np.inf, c + h)[node])
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    s = -np.sin(mid) * xy[node, 0] + np.cos(mid) * xy[node, 1]
+    spread = r[node] * half + 1e-9 * (1.0 + r[node])
+    # theta outside [0, pi) is the same line with theta -/+ pi and the opposite normal
+    wrap = (k < 0) | (k >= bins)
+    s = np.where(wrap, -s, s)
+    k = k % bins
+    ds = max(w * float(np.median(r)), 1e-6)
+    j_lo = np.floor((s - spread) / ds).astype(np.int64)
+    j_hi = np.floor((s + spread) / ds).astype(np.int64)
+    own, sj = ragged_arange(j_lo, j_hi - j_lo + 1)
+    node, k = node[own], k[own]
+    # cell key (part, theta bin, s bin); sort the entries by it and pair the entries of every cell
+    key = np.stack([part[node], k, sj])
+    order = np.lexsort(key[::-1])
+    key, node = key[:, order], node[order]
+    new = np.r_[True, np.any(key[:, 1:] != key[:, :-1], axis=0)]
+    start = np.flatnonzero(new)
+    end = np.r_[start[1:], node.size]
+    pos = np.arange(node.size)
+    stop = np.repeat(end, end - start)
+    owner, other = ragged_arange(pos + 1, stop - pos - 1)
+    a, b = node[owner], node[other]
+    a, b = np.minimum(a, b), np.maximum(a, b)
+    keep = a != b
+    pair = np.unique(a[keep] * n + b[keep])
+    a, b = pair // n, pair % n
+    d = nodes[a] - nodes[b]
+    ok = _tangent(d, e1[a], e2[a]) & _tangent(d, e1[b], e2[b])
+    return a[ok], b[ok]
 
 
 @dataclass(frozen=True, eq=False)
@@ -177,40 +269,17 @@ def _build_free_space(snapshot: MapSnapshot, radius: float, chunk: int) -> FreeS
         _inside=inside,
         _tests=tests,
     )
-    # a coarse ray cast from every node finds the walls around it: a node pair whose segment crosses one
-    # of them is certainly not an edge, which spares most exact tests
-    segs = snapshot.boundary.segments
-    tree = snapshot.cached("boundary_tree", lambda: shapely.STRtree(shapely.linestrings(segs)))
-    hits = cast_rays(nodes_a, segs, NODE_RAYS, NODE_RANGE, tree=tree)
-    sight = FirstHits(nodes_a, hits.first()[1], snapshot.boundary.segments)
-    edges: list[Array] = []
-    e1, e2 = space._e1, space._e2
+    # node pairs whose line is tangent at both ends (all pairs tested while that is cheap, else through
+    # Hough cells), then the exact test of each
+    find = tangent_pairs_brute if len(nodes_a) <= BRUTE_NODES else tangent_pairs
+    i, j = find(nodes_a, space._e1, space._e2, part_a)
+    vis = np.zeros(i.size, bool)
     for k in range(len(parts)):
-        idx = np.flatnonzero(part_a == k)
-        if idx.size < 2:
-            continue
-        # node pairs (i < j) whose line is tangent at both ends, in blocks of rows (broadcast, no gathers)
-        xy, a1, a2 = nodes_a[idx], e1[idx], e2[idx]
-        pi, pj = [], []
-        rows = max(1, chunk // idx.size)
-        for r0 in range(0, idx.size - 1, rows):
-            r1 = min(r0 + rows, idx.size - 1)
-            d = xy[r0:r1, None, :] - xy[None, r0 + 1 :, :]  # columns j > r0
-            ok = _tangent(d, a1[r0:r1, None, :], a2[r0:r1, None, :])
-            ok &= _tangent(d, a1[None, r0 + 1 :], a2[None, r0 + 1 :])
-            ok &= np.arange(r0 + 1, idx.size)[None, :] > np.arange(r0, r1)[:, None]
-            ii, jj = np.nonzero(ok)
-            pi.append(idx[ii + r0])
-            pj.append(idx[jj + r0 + 1])
-        i, j = np.concatenate(pi), np.concatenate(pj)
-        ok = ~sight.blocked(i, nodes_a[j])
-        i, j = i[ok], j[ok]
-        ok = ~sight.blocked(j, nodes_a[i])
-        i, j = i[ok], j[ok]
-        vis = np.zeros(i.size, bool)
-        for lo, hi in chunk_bounds(np.ones(i.size), chunk):
-            vis[lo:hi] = space.segments_inside(k, nodes_a[i[lo:hi]], nodes_a[j[lo:hi]])
-        edges.append(np.stack([i[vis], j[vis]], axis=1))
+        m = np.flatnonzero(part_a[i] == k)
+        for lo, hi in chunk_bounds(np.ones(m.size), chunk):
+            sel = m[lo:hi]
+            vis[sel] = space.segments_inside(k, nodes_a[i[sel]], nodes_a[j[sel]])
+    edges = [np.stack([i[vis], j[vis]], axis=1)]
     e = np.concatenate(edges) if edges else np.zeros((0, 2), np.int64)
     length = np.hypot(*(nodes_a[e[:, 0]] - nodes_a[e[:, 1]]).T) if len(e) else np.zeros(0)
     object.__setattr__(space, "edges", e)

@@ -267,3 +267,19 @@ def test_visibility_radii_match_shapely(m, n_rays, r_max):
             dist = np.hypot(*(shapely.get_coordinates(hit) - q[i]).T)
             ref = r_max if hit.is_empty else min(r_max, float(dist.min()))
             assert radii[i, k] == pytest.approx(ref, abs=1e-9)
+
+
+@SETTINGS
+@given(maps, st.sampled_from([0.0, 0.05, 0.2, 0.5]), st.sampled_from([4, 16, 128]))
+def test_tangent_pairs_match_all_pairs_reference(m, radius, bins):
+    """The Hough-cell enumeration of the road map's tangent pairs finds exactly the pairs that testing all
+    N^2 node pairs finds (radius 0 keeps the map's own sharp reflex corners, whose arcs are wide)."""
+    from nbv.paths import tangent_pairs, tangent_pairs_brute
+
+    snap, _ = m
+    space = nbv.free_space(snap, radius)
+    args = (space.nodes, space._e1, space._e2, space.node_part)
+    got = tangent_pairs(*args, bins=bins)
+    ref = tangent_pairs_brute(*args)
+    np.testing.assert_array_equal(got[0], ref[0])
+    np.testing.assert_array_equal(got[1], ref[1])
