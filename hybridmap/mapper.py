@@ -346,6 +346,7 @@ class Mapper:
             s.loop_search_radius,
             recent,
             max_distance=3 * s.loop_search_radius,
+            limit=1,
         )
         for cand in cands[:1]:
             i = cand.node

@@ -37,6 +37,7 @@ def loop_closure_candidates(
     exclude_recent: int = 10,
     n_sigma: float = 3.0,
     max_distance: float | None = None,
+    limit: int | None = None,
 ) -> list[LoopCandidate]:
     """Earlier nodes whose estimated position may lie within ``search_radius`` of node ``current``.
 
@@ -48,22 +49,32 @@ def loop_closure_candidates(
     The ``exclude_recent`` nodes before ``current`` (already tied to it by odometry and ALIGN) are skipped,
     and so are nodes farther than ``max_distance`` (when given), whose covariance is then never queried:
     on a long graph the joint marginals are the expensive part.
-    Candidates are sorted by estimated distance.
+    Candidates are sorted by estimated distance. With ``limit``, only the ``limit`` nearest are returned
+    and nodes are examined nearest first, so the covariance (the expensive part) is queried only for those
+    examined beyond ``search_radius`` (a node within it is a candidate whatever its spread).
     """
     estimate = np.asarray(estimate, dtype=float).reshape(-1, 3)
     if not 0 <= current < len(estimate):
         raise ValueError(f"current node {current} is not in an estimate of {len(estimate)} nodes")
     relative_cov = _relative_position_covariance(estimate, covariances)
+    older = np.arange(max(0, current - exclude_recent))
+    dist = np.hypot(*(estimate[older, :2] - estimate[current, :2]).T)
+    order = np.argsort(dist, kind="stable")
+    if max_distance is not None:
+        order = order[dist[order] <= max_distance]
     candidates = []
-    for i in range(max(0, current - exclude_recent)):
-        distance = float(np.hypot(*(estimate[current, :2] - estimate[i, :2])))
-        if max_distance is not None and distance > max_distance:
-            continue
-        spread = float(np.sqrt(max(np.linalg.eigvalsh(relative_cov(i, current)).max(), 0.0)))
-        radius = search_radius + n_sigma * spread
+    for k in order:
+        i, distance = int(older[k]), float(dist[k])
+        if distance <= search_radius and limit is not None:
+            radius = search_radius  # a candidate whatever its spread: no covariance needed
+        else:
+            spread = float(np.sqrt(max(np.linalg.eigvalsh(relative_cov(i, current)).max(), 0.0)))
+            radius = search_radius + n_sigma * spread
         if distance <= radius:
             candidates.append(LoopCandidate(i, distance, radius))
-    return sorted(candidates, key=lambda c: c.distance)
+            if limit is not None and len(candidates) >= limit:
+                break
+    return candidates
 
 
 def _relative_position_covariance(estimate: np.ndarray, covariances: CovarianceSource):

@@ -352,6 +352,18 @@ def test_candidates_use_the_widened_radius_and_skip_recent_nodes(clean_runs):
     )
     assert 20 in [c.node for c in joint]
     assert len(joint) <= len(found)
+    # limit=1: the same nearest candidate, with far fewer covariance queries
+    queried = []
+
+    def counting(i, j):
+        queried.append(i)
+        return graph.relative_position_covariance(i, j)
+
+    first = loop_closure_candidates(
+        estimate[:n], current, counting, search_radius=1.0, exclude_recent=10, limit=1
+    )
+    assert [c.node for c in first] == [joint[0].node]
+    assert len(queried) < (current - 10) / 4
 
 
 def test_uncertainty_widens_the_search_radius():
