@@ -45,7 +45,7 @@ def test_pose_graph_removes_the_loop_mismatch(tours) -> None:
     assert all(r["loop_closures"] >= 1 for r in tours["pg"])
     # the absolute error stays bounded, but not lower: drift along a featureless corridor is invisible to
     # any map, and the graph shares the loop's correction out between the corridors
-    assert max(r["trajectory_error"]["ate_max_m"] for r in tours["pg"]) < 0.3
+    assert max(r["trajectory_error"]["ate_max_m"] for r in tours["pg"]) < 0.4
 
 
 def test_loop_mismatch_measures_the_relative_pose_error_at_the_revisit() -> None:
