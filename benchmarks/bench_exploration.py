@@ -181,6 +181,58 @@ def main() -> int:
     return 0
 
 
+def _per_plan(rows: list[dict], strategies: list[str]) -> list[str]:
+    """Per plan (medians over seeds): path to 90 % and 95 % per strategy, and the issue's comparison,
+    the paper's NBV against nearest frontier on the median plan."""
+
+    def med(plan, strat, key):
+        v = [float(r[key]) for r in rows if r["world"] == plan and r["strategy"] == strat and r[key] != ""]
+        n = sum(1 for r in rows if r["world"] == plan and r["strategy"] == strat)
+        return (float(np.median(v)) if v else float("nan")), len(v), n
+
+    plans = sorted(
+        {r["world"] for r in rows}, key=lambda w: float(next(r["area_m2"] for r in rows if r["world"] == w))
+    )
+    area = {r["world"]: float(r["area_m2"]) for r in rows}
+    head = " | ".join(f"{s} 90 / 95 %" for s in strategies)
+    out = [
+        "",
+        "## Per plan",
+        "",
+        "Path length (m) to 90 % / 95 % coverage, median over the seeds that reached it (how many of how "
+        "many in brackets); final coverage median. '-': no seed reached it within the view limit.",
+        "",
+        f"| plan | area (m²) | {head} | final coverage ({', '.join(strategies)}) |",
+        "|---|---|" + "---|" * len(strategies) + "---|",
+    ]
+    ratios = {90: [], 95: []}
+    for w in plans:
+        cells, finals = [], []
+        for st_ in strategies:
+            p90, k90, n = med(w, st_, "path_to_90")
+            p95, k95, _ = med(w, st_, "path_to_95")
+            f90 = f"{p90:.0f}" if k90 else "-"
+            f95 = f"{p95:.0f}" if k95 else "-"
+            cells.append(f"{f90} / {f95} ({k95}/{n})")
+            finals.append(f"{med(w, st_, 'coverage')[0]:.2f}")
+        out.append(f"| {w} | {area[w]:.0f} | " + " | ".join(cells) + f" | {' / '.join(finals)} |")
+        if "nbv" in strategies and "frontier" in strategies:
+            for goal in (90, 95):
+                a, ka, _ = med(w, "nbv", f"path_to_{goal}")
+                b, kb, _ = med(w, "frontier", f"path_to_{goal}")
+                if ka and kb and b > 0:
+                    ratios[goal].append(a / b)
+    if ratios[95]:
+        out += [
+            "",
+            "Path of the paper's NBV relative to nearest frontier, median over the plans where both reached "
+            f"the goal: **{np.median(ratios[90]):.2f}x** to 90 % ({len(ratios[90])} plans), "
+            f"**{np.median(ratios[95]):.2f}x** to 95 % ({len(ratios[95])} plans) "
+            "(the issue's goal: at most 0.75x at 95 %).",
+        ]
+    return out
+
+
 def report(path: Path) -> int:
     """docs/benchmarks.md: medians per strategy and a coverage-against-path plot."""
     import matplotlib
@@ -224,6 +276,7 @@ def report(path: Path) -> int:
             f"| {s} | {c:.3f} | {p95:.1f} ({n95} runs reached 95 %) | {v95:.0f} | {p:.1f} | {o:.3f} |"
             f" {a:.3f} | {d:.0f} |"
         )
+    lines += _per_plan(rows, strategies)
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
     for s in strategies:
         for r in (r for r in rows if r["strategy"] == s):
