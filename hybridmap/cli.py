@@ -97,23 +97,20 @@ def _run(cfg, out: Path, quiet: bool):
     from .explore import explore
     from .run_outputs import SnapshotWriter, write_run
 
-    if cfg.run.mode == "tcp":
-        from .config import ConfigError
-
-        raise ConfigError(f"{cfg.source}: [run] mode = 'tcp' is not available yet in 'hybridmap run'")
     out.mkdir(parents=True, exist_ok=True)
     snap = None
     if cfg.run.snapshots:
         from .explore import load_config_world
 
-        snap = SnapshotWriter(out, None if cfg.run.mode == "log" else load_config_world(cfg))
+        snap = SnapshotWriter(out, None if cfg.run.mode in ("log", "tcp") else load_config_world(cfg))
     bar = None
     if not quiet and sys.stderr.isatty():
         from tqdm import tqdm
 
         bar = tqdm(total=cfg.run.max_views, unit="view", desc="exploring", file=sys.stderr)
 
-    replay = cfg.run.mode == "log"  # a log has thousands of keyframes: no map merge per progress line
+    # a log or a live link has thousands of keyframes: no map merge per progress line
+    replay = cfg.run.mode in ("log", "tcp")
 
     def on_step(step, mapper):
         if snap is not None:
@@ -138,6 +135,10 @@ def _run(cfg, out: Path, quiet: bool):
             from .replay import replay_log
 
             result = replay_log(cfg, on_step)
+        elif cfg.run.mode == "tcp":
+            from .replay import replay_tcp
+
+            result = replay_tcp(cfg, on_step)
         else:
             result = explore(cfg, on_step)
     finally:

@@ -119,6 +119,16 @@ class LogConfig:
 
 
 @dataclass
+class TcpConfig:
+    """A live scan link (``[run] mode = "tcp"``): the sensor server of ``drivers.tcp_link``."""
+
+    host: str = "127.0.0.1"
+    port: int = 0  # the server's port (required for mode "tcp")
+    idle_timeout_s: float = 10.0  # the run ends after this long without a scan (or at the stream's END)
+    queue: int = 1000  # scans buffered while the mapper is busy; beyond, the oldest are dropped
+
+
+@dataclass
 class RouteConfig:
     """A scripted drive through the simulated world (``[run] mode = "route"``), e.g. the Figure 18 loop."""
 
@@ -140,6 +150,7 @@ class Config:
     output: OutputConfig = field(default_factory=OutputConfig)
     log: LogConfig = field(default_factory=LogConfig)
     route: RouteConfig = field(default_factory=RouteConfig)
+    tcp: TcpConfig = field(default_factory=TcpConfig)
     base_dir: Path = field(default_factory=Path.cwd)  # where relative paths are resolved
     source: str = "<defaults>"
 
@@ -171,6 +182,8 @@ _POSITIVE = {
     ("log", "keyframe_distance"),
     ("run", "time_budget_s"),
     ("run", "max_leg_m"),
+    ("tcp", "idle_timeout_s"),
+    ("tcp", "queue"),
     ("planner", "n_rays"),
     ("planner", "max_candidates"),
     ("planner", "free_edge_threshold"),
@@ -259,6 +272,9 @@ def _validate(cfg: Config) -> None:
         raise ConfigError(f"{src}: [route] waypoints: every waypoint is [x, y]")
     if cfg.run.mode in ("explore", "route") and cfg.log.path:
         raise ConfigError(f"{src}: [log] path: given, but [run] mode = '{cfg.run.mode}' (use mode = 'log')")
+    if cfg.run.mode == "tcp" and not 0 < cfg.tcp.port < 65536:
+        port = cfg.tcp.port
+        raise ConfigError(f"{src}: [tcp] port: required for [run] mode = 'tcp' (1..65535), got {port}")
     if cfg.run.mode == "log" and not cfg.log.path:
         raise ConfigError(f"{src}: [log] path: required when [run] mode = 'log'")
 

@@ -47,7 +47,30 @@ def replay_log(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
     path = cfg.resolve(cfg.log.path)
     if not path.exists():
         raise ConfigError(f"{cfg.source}: [log] path: no such file '{path}'")
-    reader = open_log(path)
+    return replay_records(cfg, open_log(path), path, on_step, t_start)
+
+
+def replay_tcp(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
+    """Build the map from a live scan link (``[tcp]``, the sensor server of Section 7.1): the client
+    receives in the background and never blocks the mapper; the run ends at the stream's END or after
+    ``idle_timeout_s`` without a scan."""
+    from drivers.tcp_link import ScanClient
+
+    t_start = time.perf_counter()
+    c = cfg.tcp
+    client = ScanClient(c.host, c.port, maxlen=c.queue)
+    try:
+        result = replay_records(
+            cfg, client.records(idle_timeout=c.idle_timeout_s), f"tcp://{c.host}:{c.port}", on_step, t_start
+        )
+        result.report["tcp"] = {"received": client.received, "dropped": client.dropped, "gaps": client.gaps}
+        return result
+    finally:
+        client.close()
+
+
+def replay_records(cfg: Config, reader, path, on_step: Callable | None, t_start: float) -> ReplayResult:
+    """Map from any stream of :class:`~drivers.log_source.LogRecord` (a log reader, a TCP client)."""
     if cfg.slam.matcher == "points":
         return _replay_points(cfg, reader, path, t_start, on_step)
     mapper = None
@@ -86,7 +109,7 @@ def replay_log(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
         if time.perf_counter() - t_start > cfg.run.time_budget_s:
             break
     if mapper is None:
-        raise ConfigError(f"{cfg.source}: [log] path: '{path}' holds no scan")
+        raise ConfigError(f"{cfg.source}: {_where(path)}: '{path}' holds no scan")
     poses = mapper.poses
     traj = np.array(
         [
@@ -207,7 +230,7 @@ def _replay_points(cfg: Config, reader, path, t_start: float, on_step) -> Replay
             termination = "time budget"
             break
     if mapper is None:
-        raise ConfigError(f"{cfg.source}: [log] path: '{path}' holds no scan")
+        raise ConfigError(f"{cfg.source}: {_where(path)}: '{path}' holds no scan")
     mapper.set_poses(graph.keyframe_poses[map_nodes])
     traj = np.array([graph.scan_pose(e) for e in estimates])
     return _result(
@@ -232,3 +255,8 @@ def _far(a: np.ndarray, b: np.ndarray, step: tuple[float, float]) -> bool:
     """Whether pose b is at least ``step`` (distance, turn) from pose a."""
     d = between(a, b)
     return bool(np.hypot(d[0], d[1]) >= step[0] or abs(d[2]) >= step[1])
+
+
+def _where(source) -> str:
+    """The config key that named a record source, for error messages."""
+    return "[tcp]" if str(source).startswith("tcp://") else "[log] path"

@@ -329,3 +329,31 @@ def test_server_options_validated():
         ScanServer([], HOST, 0, rate="fast")
     with pytest.raises(ValueError, match="rate"):
         ScanServer([], HOST, 0, rate=-1.0)
+
+
+def test_hybridmap_run_maps_from_a_live_link(servers, tmp_path):
+    """``[run] mode = "tcp"``: a server in another process streams the Intel excerpt; the run maps it and
+    writes the contract with one trajectory line per scan received."""
+    import json
+
+    from hybridmap.cli import main
+    from hybridmap.tum import read_tum
+
+    server = servers(HEAD)
+    out = tmp_path / "live"
+    args = ["run", str(REPO / "configs" / "intel_log.toml"), "--out", str(out), "--quiet"]
+    for o in ("run.mode=tcp", 'log.path=""', f"tcp.port={server.port}", "tcp.idle_timeout_s=5"):
+        args += ["--set", o]
+    assert main(args) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["log"] == f"tcp://127.0.0.1:{server.port}" and report["status"] == "ok"
+    records = list(CarmenReader(HEAD))
+    assert report["tcp"]["received"] == len(records) and report["tcp"]["dropped"] == 0
+    t, _ = read_tum(out / "trajectory.tum")
+    assert len(t) == report["scans"] == len(records)
+    assert report["keyframes"] >= 2
+    # no server: one clear line, exit status 2
+    bad = ["run", str(REPO / "configs" / "intel_log.toml"), "--out", str(tmp_path / "none"), "--quiet"]
+    for o in ("run.mode=tcp", 'log.path=""', "tcp.port=1", "tcp.idle_timeout_s=1"):
+        bad += ["--set", o]
+    assert main(bad) == 2
