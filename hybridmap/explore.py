@@ -197,6 +197,16 @@ class _Session:
         self.collisions = 0
         self.reason = "limit on sensing operations"
 
+    def _track(self, motion) -> None:
+        """Give the mapper's pose tracker the odometry of one motion command (a turn, a leg), carried
+        from the robot frame to the sensor frame (``T^-1 u T``, ``T`` the laser offset). Its covariance
+        is the motion model's for the whole command: Thrun's model is quadratic in the motion, so summing
+        it over the simulator's many small steps would claim a precision the robot does not have (the
+        ALIGN window would shrink and alignments fail)."""
+        t = self.robot.laser_offset
+        u = motion.odom_delta if not np.any(t) else compose(compose(inverse(t), motion.odom_delta), t)
+        self.mapper.predict(u)
+
     def sense(self) -> ExplorationStep:
         """Sensing operation(s) at the current position, integrated into the map (4.5 steps 1-2)."""
         for reading in self.robot.sense():
@@ -226,7 +236,7 @@ class _Session:
             d = path_odom[0] - self.robot.odom_pose[:2]
             turn = float((np.arctan2(d[1], d[0]) - self.robot.odom_pose[2] + np.pi) % (2 * np.pi) - np.pi)
             if abs(turn) > sense_after_turn and np.hypot(*d) > 1e-6:
-                self.robot.turn(turn)
+                self._track(self.robot.turn(turn))
                 step = self.sense()
                 _notify(self.on_step, step, self.mapper)
                 odom_from_map = compose(
@@ -234,6 +244,7 @@ class _Session:
                 )
                 path_odom = transform_points(odom_from_map, path_map)
         motion = self.robot.move_along(path_odom)
+        self._track(motion)
         self.travelled += motion.distance
         self.collisions += int(motion.collided)
         return motion

@@ -24,10 +24,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import shapely
 
-from drivers.odometry import OdometryModel, compose_covariance
+from drivers.odometry import OdometryModel
 from drivers.scan import Scan
-from drivers.se2 import between, compose, transform_points
+from drivers.se2 import between, transform_points
 from nbv.sensor import SensorModel
+from slam.pose_tracker import PoseTracker  # filterpy, no GTSAM
 
 from .global_map import GlobalMap, merge_local_models
 from .local_model import LocalModel, LocalModelParams, build_local_model
@@ -123,7 +124,7 @@ class Mapper:
         self._map: GlobalMap | None = None
         self._layout: GlobalMap | None = None  # the last merged layout and the poses it used
         self._merged_poses = np.zeros((0, 3))
-        self._unaligned_cov = np.zeros((3, 3))  # odometry uncertainty since the last alignment that held
+        self.tracker: PoseTracker | None = None  # the pose between sensing operations (slam.pose_tracker)
         self._occ: OccupancyGrid | None = None
         self.timings = _Timings()
         self.loop_closures: list[tuple[int, int]] = []
@@ -184,6 +185,7 @@ class Mapper:
             kf.align_ok = True
             self.keyframes.append(kf)
             self._poses = pose[None, :].copy()
+            self.tracker = PoseTracker(pose, np.zeros((3, 3)))
             if self.graph is not None:
                 self.graph.add_node(pose)
                 self.graph.update()
@@ -191,13 +193,13 @@ class Mapper:
             return kf
 
         prev = self.keyframes[-1]
-        delta = between(prev.odom_pose, odom_pose)
-        delta_cov = self.odometry.covariance(delta)
-        prior = compose(self._poses[-1], delta)
+        self._catch_up(between(prev.odom_pose, odom_pose))
+        # the tracker's prior: the last estimate moved by the odometry since (its uncertainty includes all
+        # the steps since the last alignment that held: after a failed ALIGN the next one must search a
+        # wider window, not trust a drifted prior); its odometry since the last keyframe: the factor
+        prior, prior_cov = self.tracker.align_prior()
+        delta, delta_cov = self.tracker.mark_keyframe()
         pose, cov = prior, delta_cov
-        # the prior's uncertainty: this step's odometry, plus all the steps since the last alignment that
-        # held (after a failed ALIGN the next one must search a wider window, not trust a drifted prior)
-        prior_cov = compose_covariance(self._unaligned_cov, delta, delta_cov)
         if self.settings.align:
             with self.timings.stage("align"):
                 # ALIGN against the solid edges of the global model near the prediction (Section 5.3), or
@@ -208,7 +210,6 @@ class Mapper:
                 if recent is not None and not res.ok:  # the window does not overlap: the whole map
                     res = self._align(local, prior, prior_cov)
             kf.align_ok, kf.align_reason = bool(res.ok), res.reason
-            self._unaligned_cov = np.zeros((3, 3)) if res.ok else prior_cov
             if res.ok:
                 # ALIGN's covariance models the range noise of hundreds of points; the polyline fit and
                 # the map itself add errors of their own, so the factor is never trusted beyond a floor
@@ -228,8 +229,29 @@ class Mapper:
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):
                     self._close_loops(j)
+        # the tracker restarts at the estimate: certain after an alignment that held (the map, not the
+        # odometry, now carries the error), with the prior's uncertainty after one that failed
+        self.tracker.reset(self._poses[-1], np.zeros((3, 3)) if kf.align_ok else prior_cov)
         self._invalidate()
         return kf
+
+    def predict(self, increment, covariance=None) -> None:
+        """An odometry reading between sensing operations (sensor frame increment ``x <- x * u`` and its
+        covariance, default the motion model's): the pose tracker follows at odometry rate (issue: pose
+        tracking). Odometry not given here is caught up from the keyframes' odometry poses in :meth:`add`."""
+        if self.tracker is None:
+            return
+        u = np.asarray(increment, dtype=float)
+        cov = self.odometry.covariance(u) if covariance is None else covariance
+        self.tracker.predict(u, cov)
+
+    def _catch_up(self, delta: np.ndarray) -> None:
+        """Predict whatever part of the odometry ``delta`` since the last keyframe was not fed by
+        :meth:`predict` (all of it for a log or a caller that never calls ``predict``)."""
+        fed, _ = self.tracker.relative_motion()
+        rest = between(fed, delta)
+        if np.abs(rest).max() > 1e-9:
+            self.predict(rest)
 
     def add_localised(self, scan: Scan, odom_pose, pose, align_ok: bool = True, reason: str = "") -> Keyframe:
         """Integrate a keyframe whose pose an outside estimator gives (log replay with the point matcher,

@@ -6,6 +6,7 @@ import gtsam
 import numpy as np
 import pytest
 
+from drivers.odometry import compose_covariance
 from drivers.se2 import between, compose, wrap_angle
 from slam.pose_tracker import (
     PoseTracker,
@@ -235,3 +236,34 @@ def test_frame_conversions_are_inverse():
     assert np.allclose(vector_to_body_covariance(body_to_vector_covariance(cov, 2.2), 2.2), cov)
     rotated = body_to_vector_covariance(np.diag([4.0, 1.0, 0.1]), np.pi / 2)
     assert np.allclose(rotated, np.diag([1.0, 4.0, 0.1]))  # body x along map y
+
+
+def test_the_mapper_tracks_between_sensing_operations_and_catches_up_the_rest():
+    """``Mapper.predict`` feeds the tracker at odometry rate; ``add`` takes ALIGN's prior from it, catches
+    up odometry nobody fed, and its odometry factor is the tracker's relative motion."""
+    from drivers.laser import LaserModel
+    from drivers.odometry import OdometryModel
+    from drivers.world import bundled_world
+    from hybridmap.local_model import LocalModelParams
+    from hybridmap.mapper import Mapper, MapperSettings
+
+    world, laser = bundled_world("apartment"), LaserModel()
+    rng = np.random.default_rng(0)
+    start = world.auto_start_pose(1)
+    odo = OdometryModel()
+    mapper = Mapper(
+        laser.sensor_model(), LocalModelParams(eps=0.03), MapperSettings(align=False, pose_graph=False), odo
+    )
+    mapper.add(laser.scan(world, start, rng), start, first_pose=start)
+    legs = [np.array([0.3, 0.0, 0.2]), np.array([0.2, 0.05, -0.1])]
+    for u in legs[:1]:  # only the first leg is fed: the second is caught up from the odometry poses
+        mapper.predict(u)
+    odom = compose(compose(start, legs[0]), legs[1])
+    mapper.add(laser.scan(world, start, rng), odom)
+    # no ALIGN: the tracked prediction (the UKF's mean of the uncertain motion differs from the composed
+    # mean by second-order terms, micrometres here)
+    np.testing.assert_allclose(mapper.poses[-1], odom, atol=1e-4)
+    # the tracker restarted at the estimate, with the prediction's uncertainty (ALIGN did not hold)
+    np.testing.assert_allclose(mapper.tracker.pose, mapper.poses[-1], atol=1e-12)
+    expect = compose_covariance(odo.covariance(legs[0]), legs[1], odo.covariance(legs[1]))
+    np.testing.assert_allclose(mapper.tracker.covariance, expect, rtol=0.05, atol=1e-7)
