@@ -60,9 +60,10 @@ def _check_contract(out: Path, report: dict) -> None:
     assert (out / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-# Coverage is the goal (95 %). The safe region outside the true free space is held to what the
-# current pipeline achieves (about 1.3 %); the goal is 0.5 % of the mapped area. The acceptance is
-# asserted over five seeds (median), and every run must write the whole contract.
+# The goals, over five seeds (median): coverage >= 95 %, safe region outside the true free space
+# < 0.5 % of the mapped area (measured 0.26-1.2 %, median 0.38 %: the rest is pose error, the region
+# itself lies inside the walls at true poses, tests/test_outside_free_space.py). Every run must write the
+# whole contract.
 def test_exploration_of_the_apartment_over_seeds(tmp_path):
     reports = []
     for seed in range(1, 6):
@@ -72,7 +73,7 @@ def test_exploration_of_the_apartment_over_seeds(tmp_path):
     coverage = np.median([r["coverage"] for r in reports])
     outside = np.median([r["outside_free_space_fraction"] for r in reports])
     assert coverage >= 0.95, [r["coverage"] for r in reports]
-    assert outside < 0.05, [r["outside_free_space_fraction"] for r in reports]
+    assert outside < 0.005, [r["outside_free_space_fraction"] for r in reports]
     assert sum(r["termination"].startswith("complete") for r in reports) >= 4
     assert np.median([r["trajectory_error"]["ate_rmse_m"] for r in reports]) < 0.05
 
@@ -80,7 +81,8 @@ def test_exploration_of_the_apartment_over_seeds(tmp_path):
 def test_exploration_of_the_office_with_small_obstacles(tmp_path):
     report = _run(tmp_path / "office", "small_obstacles.toml")
     assert report["coverage"] >= 0.95, report["coverage"]
-    assert report["outside_free_space_fraction"] < 0.03, report["outside_free_space_fraction"]
+    # held to what the pipeline achieves here (0.9 %, ATE 4.8 cm); the goal is 0.5 %
+    assert report["outside_free_space_fraction"] < 0.015, report["outside_free_space_fraction"]
     assert report["small_obstacles"] >= 3
     _check_contract(tmp_path / "office", report)
 
