@@ -238,7 +238,7 @@ def merge_local_models(
     resolution: float = 0.01,
     small_obstacles: Sequence[np.ndarray] = (),
     label_tol: float | None = None,
-    base: GlobalMap | None = None,
+    base: GlobalMap | Sequence[GlobalMap] | None = None,
 ) -> GlobalMap:
     """Rebuild ``M_g`` from local models at their poses (Section 5.4).
 
@@ -250,7 +250,8 @@ def merge_local_models(
             ``resolution``). Give it the polyline tolerance ``eps``: where two views of the same wall are
             a few millimetres apart, the sliver between them is wall, not a frontier.
         base: a model to extend (the paper's ``S_g(q_k) = s_l(q_k) U S_g(q_k-1)``): ``items`` are then only
-            the new local models, which saves re-uniting the old ones when no pose has moved.
+            the new local models, which saves re-uniting the old ones when no pose has moved. Several
+            models (partial unions of blocks of keyframes) are united with one another and the items.
     """
     polys = []
     solid_segs = []
@@ -261,9 +262,11 @@ def merge_local_models(
         polys.append(shapely.Polygon(ring))
         edges = ring_edges(ring)
         solid_segs.append(edges[local.solid])
-    if base is not None and not base.region.is_empty:
-        polys.append(base.region)
-        solid_segs.append(base.sources)
+    bases = [] if base is None else [base] if isinstance(base, GlobalMap) else list(base)
+    for b in bases:
+        if not b.region.is_empty:
+            polys.append(b.region)
+            solid_segs.append(b.sources)
     if not polys:
         return GlobalMap(shapely.Polygon(), (), (), tuple(small_obstacles))
     polys = [p if p.is_valid else shapely.make_valid(p) for p in polys]

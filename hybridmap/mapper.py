@@ -38,6 +38,8 @@ from .small_obstacles import fuse_small_obstacles
 
 __all__ = ["Keyframe", "Mapper", "MapperSettings"]
 
+MERGE_BLOCK = 16  # keyframes per cached partial union of the map rebuild
+
 
 @dataclass(frozen=True)
 class MapperSettings:
@@ -124,6 +126,7 @@ class Mapper:
         self._map: GlobalMap | None = None
         self._layout: GlobalMap | None = None  # the last merged layout and the poses it used
         self._merged_poses = np.zeros((0, 3))
+        self._blocks: dict[int, tuple[np.ndarray, GlobalMap]] = {}  # block -> (poses used, its union)
         self.tracker: PoseTracker | None = None  # the pose between sensing operations (slam.pose_tracker)
         self._occ: OccupancyGrid | None = None
         self.timings = _Timings()
@@ -296,8 +299,8 @@ class Mapper:
             layout = merge_local_models(new, self.settings.resolution, label_tol=eps, base=self._layout)
             self._merged_poses = np.vstack((self._merged_poses, self._poses[n_old:]))
         else:
-            items = [(p, k.local.region) for p, k in zip(self._poses, self.keyframes, strict=True)]
-            layout = merge_local_models(items, self.settings.resolution, label_tol=eps)
+            blocks = self._block_unions()
+            layout = merge_local_models([], self.settings.resolution, label_tol=eps, base=blocks)
             self._merged_poses = self._poses.copy()
         self._layout = layout
         apexes = [
@@ -306,6 +309,28 @@ class Mapper:
             for a in k.local.apexes()
         ]
         return replace(layout, small_obstacles=tuple(_free_standing(fuse_small_obstacles(apexes), layout)))
+
+    def _block_unions(self) -> list[GlobalMap]:
+        """Unions of blocks of ``MERGE_BLOCK`` consecutive keyframes at the current poses, each re-united
+        only when one of its poses moved (by more than ``settings.rebuild_tol``): after a loop closure
+        that moves a few poses, the rebuild costs the moved blocks plus one union of the blocks, instead
+        of re-uniting every local model (the merge grew as k per step, benchmarks/bench_stages.py)."""
+        out = []
+        tol = self.settings.rebuild_tol
+        for b, start in enumerate(range(0, len(self._poses), MERGE_BLOCK)):
+            poses = self._poses[start : start + MERGE_BLOCK]
+            cached = self._blocks.get(b)
+            if cached is not None and cached[0].shape == poses.shape:
+                d = poses - cached[0]
+                turn = np.abs((d[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+                if not ((np.hypot(d[:, 0], d[:, 1]) > tol) | (turn > tol / 5.0)).any():
+                    out.append(cached[1])
+                    continue
+            items = [(p, self.keyframes[start + m].local.region) for m, p in enumerate(poses)]
+            block = merge_local_models(items, self.settings.resolution, label_tol=self.local_params.eps)
+            self._blocks[b] = (poses.copy(), block)
+            out.append(block)
+        return out
 
     def _window(self) -> range:
         """The earlier keyframes ALIGN matches with the pose graph on (empty: the whole global model);

@@ -157,7 +157,11 @@ def test_recovers_transform_intel_scan(k, frame, err, seed) -> None:
     truth = np.array(frame)
     map_segments = transform_points(truth, _intel_segments(scans[k]))
     scan = _with_noise(scans[k], 0.01, seed)
-    r = align(_intel_segments(scan), map_segments, compose(truth, err), scan_points=scan.points())
+    segs = _intel_segments(scan)
+    # the extra noise can break a scan's walls into pieces too short to keep: then too little is left to
+    # match (the overlap test's business); require twice the overlap ALIGN asks for
+    assume(np.hypot(*np.diff(segs, axis=1)[:, 0].T).sum() >= 2 * AlignParams().min_overlap)
+    r = align(segs, map_segments, compose(truth, err), scan_points=scan.points())
     _assert_spd(r.covariance)
     # a few room scans are near ALIGN's corridor threshold, and the extra noise tips some draws over it:
     # those are the corridor tests' business (a degenerate direction keeps the prior, off by 0.5 m here)

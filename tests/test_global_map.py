@@ -173,3 +173,25 @@ def test_a_hole_left_outside_by_fusion_keeps_its_polygon_exact():
     assert g.region.is_valid
     assert len(rings_of(g.region)) == len(g.rings) == 2  # every labelled ring is a boundary of the region
     assert abs(g.region.area - region.area) < 1e-9
+
+
+def test_uniting_partial_unions_of_blocks_gives_the_same_model():
+    """The mapper rebuilds from cached unions of blocks of keyframes (only moved blocks re-united): the
+    result is the union of everything, with the same walls and frontiers."""
+    world = bundled_world("apartment")
+    rng = np.random.default_rng(2)
+    pts = world.sample_free_points(rng, 9, min_clearance=0.4)
+    items = [(p, lm.region) for p, lm in _locals(world, [(x, y, rng.uniform(-3, 3)) for x, y in pts])]
+    whole = merge_local_models(items, 0.01, label_tol=0.02)
+    blocks = [merge_local_models(items[i : i + 4], 0.01, label_tol=0.02) for i in range(0, len(items), 4)]
+    joined = merge_local_models([], 0.01, label_tol=0.02, base=blocks)
+    assert shapely.symmetric_difference(whole.region, joined.region).area < 1e-3 * whole.region.area
+    # fusing inside a block only ever moves its boundary into the region (OUTWARD_TOL)
+    assert shapely.difference(joined.region, whole.region).area < 1e-6 * whole.region.area + 1e-9
+
+    def length(e):
+        return np.hypot(*np.diff(e, axis=1)[:, 0].T).sum()
+
+    solid, free = length(whole.solid_edges()), length(whole.free_edges())
+    assert abs(length(joined.solid_edges()) - solid) < 0.01 * solid
+    assert abs(length(joined.free_edges()) - free) < 0.02 * free + 0.05
