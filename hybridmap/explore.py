@@ -37,6 +37,7 @@ from .occupancy import OccupancyParams
 from .safe_region import ring_edges
 
 MAX_REPLANS = 5  # goals at the robot's own position rejected per sensing operation before giving in
+BACK_OFF_M = 0.15  # m driven back after a collision
 
 __all__ = ["ExplorationResult", "ExplorationStep", "explore", "load_config_world", "snapshot_of"]
 
@@ -225,6 +226,16 @@ class _Session:
     def over_budget(self) -> bool:
         return time.perf_counter() - self.t_start > self.cfg.run.time_budget_s
 
+    def back_off(self, distance: float) -> None:
+        """The bumper's recovery (as ROS navigation's back-up behaviour): turn round and drive
+        ``distance`` straight back the way the robot came, by odometry."""
+        self._track(self.robot.turn(np.pi))
+        x, y, th = self.robot.odom_pose
+        motion = self.robot.move_along(np.array([[x + distance * np.cos(th), y + distance * np.sin(th)]]))
+        self._track(motion)
+        self.travelled += motion.distance
+        self.collisions += int(motion.collided)
+
     def move(self, path_map: np.ndarray, sense_after_turn: float | None = None):
         """Follow a path given in the map frame: the robot steers by odometry, so the waypoints are carried
         into its odometry frame through the current pose estimate. With ``sense_after_turn`` (rad), a
@@ -325,6 +336,8 @@ def explore(
         motion = run.move(leg[1:], sense_after_turn=np.deg2rad(cfg.run.sense_after_turn_deg))
         if motion.collided or (len(leg) == len(result.path) and motion.waypoints_reached < len(leg) - 1):
             blacklist.add(result.goal)  # a goal that proved unreachable is not tried again
+        if motion.collided:
+            run.back_off(BACK_OFF_M)  # a robot left touching a wall would bump into it at every start
     mapper.timings.seconds["plan"] += t_plan
     return run.result()
 

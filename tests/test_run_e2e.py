@@ -118,3 +118,20 @@ def test_snapshots_and_gif(tmp_path):
     frames = sorted((tmp_path / "s" / "snapshots").glob("*.png"))
     assert len(frames) >= 1
     assert (tmp_path / "s" / "run.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+
+
+def test_a_robot_that_bumps_into_a_wall_backs_off():
+    """After a collision the robot drives back (the bumper's recovery), so that the next path does not
+    start in contact with the wall (a robot left touching one bumped at every start and never moved)."""
+    from hybridmap.config import load_config
+    from hybridmap.explore import BACK_OFF_M, _Session
+
+    run = _Session(load_config(CONFIGS / "default.toml"), None)
+    run.sense()
+    x, y, th = run.robot.true_pose
+    # straight ahead far beyond the walls: the robot stops on contact
+    motion = run.move(np.array([[x + 30 * np.cos(th), y + 30 * np.sin(th)]]))
+    r = run.robot.radius
+    assert motion.collided and float(run.world.clearance(run.robot.true_pose[:2])) < r + 0.01
+    run.back_off(BACK_OFF_M)
+    assert float(run.world.clearance(run.robot.true_pose[:2])) > r + 0.5 * BACK_OFF_M
