@@ -33,6 +33,8 @@ STRATEGIES = {
     "nbv_pg": ["planner.strategy=nbv", "slam.pose_graph=true"],
     "frontier": ["planner.strategy=nearest_frontier", "slam.pose_graph=true"],
     "nbv_no_overlap": ["planner.strategy=nbv_no_overlap", "slam.pose_graph=true"],
+    # the paper's NBV with the graph and a five times larger lambda (motion weighs more in g(q))
+    "nbv_pg_lam1": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=1.0"],
 }
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
@@ -205,7 +207,6 @@ def _per_plan(rows: list[dict], strategies: list[str]) -> list[str]:
         f"| plan | area (m²) | {head} | final coverage ({', '.join(strategies)}) |",
         "|---|---|" + "---|" * len(strategies) + "---|",
     ]
-    ratios = {90: [], 95: []}
     for w in plans:
         cells, finals = [], []
         for st_ in strategies:
@@ -216,20 +217,26 @@ def _per_plan(rows: list[dict], strategies: list[str]) -> list[str]:
             cells.append(f"{f90} / {f95} ({k95}/{n})")
             finals.append(f"{med(w, st_, 'coverage')[0]:.2f}")
         out.append(f"| {w} | {area[w]:.0f} | " + " | ".join(cells) + f" | {' / '.join(finals)} |")
-        if "nbv" in strategies and "frontier" in strategies:
-            for goal in (90, 95):
-                a, ka, _ = med(w, "nbv", f"path_to_{goal}")
-                b, kb, _ = med(w, "frontier", f"path_to_{goal}")
-                if ka and kb and b > 0:
-                    ratios[goal].append(a / b)
-    if ratios[95]:
+    if "frontier" in strategies:
         out += [
             "",
-            "Path of the paper's NBV relative to nearest frontier, median over the plans where both reached "
-            f"the goal: **{np.median(ratios[90]):.2f}x** to 90 % ({len(ratios[90])} plans), "
-            f"**{np.median(ratios[95]):.2f}x** to 95 % ({len(ratios[95])} plans) "
-            "(the issue's goal: at most 0.75x at 95 %).",
+            "Path relative to nearest frontier, median over the plans where both reached the goal (the "
+            "issue's goal for the paper's NBV: at most 0.75x at 95 %):",
+            "",
+            "| strategy | to 90 % | to 95 % |",
+            "|---|---|---|",
         ]
+        for st_ in (s for s in strategies if s != "frontier"):
+            cells = []
+            for goal in (90, 95):
+                r = []
+                for w in plans:
+                    a, ka, _ = med(w, st_, f"path_to_{goal}")
+                    b, kb, _ = med(w, "frontier", f"path_to_{goal}")
+                    if ka and kb and b > 0:
+                        r.append(a / b)
+                cells.append(f"{np.median(r):.2f}x ({len(r)} plans)" if r else "-")
+            out.append(f"| {st_} | {cells[0]} | {cells[1]} |")
     return out
 
 
