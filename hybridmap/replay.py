@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,6 +30,7 @@ from nbv.sensor import SensorModel
 
 from .config import Config, ConfigError
 from .explore import ExplorationResult, ExplorationStep, build_mapper_for
+from .mapper import Mapper
 
 __all__ = ["ReplayResult", "replay_log"]
 
@@ -83,12 +84,7 @@ def replay_records(cfg: Config, reader, path, on_step: Callable | None, t_start:
     lim = cfg.log
     for rec in reader:
         if mapper is None:
-            sensor = SensorModel(
-                r_max=min(cfg.sensor.r_max, rec.scan.range_max),
-                tau=np.deg2rad(cfg.sensor.tau_deg),
-                fov=rec.scan.fov,
-            )
-            mapper = build_mapper_for(cfg, sensor, noise_bound=3 * cfg.sensor.range_sigma)
+            mapper = _mapper_for(cfg, rec)
         is_kf = last_kf_odom is None
         if not is_kf:
             d = between(last_kf_odom, rec.odom_pose)
@@ -120,39 +116,29 @@ def replay_records(cfg: Config, reader, path, on_step: Callable | None, t_start:
     counts = mapper.graph.factor_counts() if mapper.graph is not None else {}
     failed = int(sum(not k.align_ok for k in mapper.keyframes))
     termination = "end of log" if len(stamps) and mapper.n < cfg.run.max_views else "limit on keyframes"
-    return _result(
-        cfg,
-        reader,
-        path,
-        t_start,
-        mapper,
-        stamps,
-        stamp_text,
-        traj,
-        steps,
-        termination,
-        len(mapper.loop_closures),
-        counts,
-        failed,
-    )
+    loops = len(mapper.loop_closures)
+    done = _Replayed(mapper, stamps, stamp_text, traj, steps, termination, loops, counts, failed)
+    return _result(cfg, reader, path, t_start, done)
 
 
-def _result(
-    cfg,
-    reader,
-    path,
-    t_start,
-    mapper,
-    stamps,
-    stamp_text,
-    traj,
-    steps,
-    termination,
-    n_loops,
-    counts,
-    failed,
-    extra_timings=None,
-) -> ReplayResult:
+@dataclass
+class _Replayed:
+    """What a replay collected, for the report."""
+
+    mapper: object
+    stamps: list
+    stamp_text: list
+    traj: np.ndarray
+    steps: list
+    termination: str
+    n_loops: int
+    counts: dict
+    failed: int
+    extra_timings: dict = field(default_factory=dict)
+
+
+def _result(cfg, reader, path, t_start: float, r: _Replayed) -> ReplayResult:
+    mapper = r.mapper
     model = mapper.global_map()
     layers = mapper.layers()
     poses = mapper.poses
@@ -161,21 +147,30 @@ def _result(
         "mode": "log",
         "matcher": cfg.slam.matcher,
         "log": str(path),
-        "scans": len(stamps),
+        "scans": len(r.stamps),
         "sensing_operations": mapper.n,
         "keyframes": mapper.n,
-        "termination": termination,
+        "termination": r.termination,
         "path_length_m": float(np.hypot(*np.diff(poses[:, :2], axis=0).T).sum()),
-        "loop_closures": n_loops,
-        "factor_counts": counts,
-        "alignments_failed": failed,
+        "loop_closures": r.n_loops,
+        "factor_counts": r.counts,
+        "alignments_failed": r.failed,
         "safe_area_m2": float(model.region.area),
         "skipped_lines": int(getattr(reader, "skipped", 0) or 0),
-        "timings_s": {**dict(mapper.timings.seconds), **(extra_timings or {})},
+        "timings_s": {**dict(mapper.timings.seconds), **r.extra_timings},
     }
     report["timings_s"]["total"] = time.perf_counter() - t_start
     return ReplayResult(
-        model, layers, None, np.asarray(stamps), traj, np.zeros((0, 3)), report, steps, mapper, stamp_text
+        model,
+        layers,
+        None,
+        np.asarray(r.stamps),
+        r.traj,
+        np.zeros((0, 3)),
+        report,
+        r.steps,
+        mapper,
+        r.stamp_text,
     )
 
 
@@ -200,15 +195,10 @@ def _replay_points(cfg: Config, reader, path, t_start: float, on_step) -> Replay
     tracking = 0.0
     for rec in reader:
         if mapper is None:
-            sensor = SensorModel(
-                r_max=min(cfg.sensor.r_max, rec.scan.range_max),
-                tau=np.deg2rad(cfg.sensor.tau_deg),
-                fov=rec.scan.fov,
-            )
-            mapper = build_mapper_for(cfg, sensor, noise_bound=3 * cfg.sensor.range_sigma)
+            mapper = _mapper_for(cfg, rec)
             graph = ScanGraph(params)
         t0 = time.perf_counter()
-        est = graph.add_scan(scan_points(rec.scan, max_range=sensor.r_max), rec.odom_pose)
+        est = graph.add_scan(scan_points(rec.scan, max_range=mapper.sensor.r_max), rec.odom_pose)
         tracking += time.perf_counter() - t0
         estimates.append(est)
         stamps.append(rec.timestamp)
@@ -233,22 +223,11 @@ def _replay_points(cfg: Config, reader, path, t_start: float, on_step) -> Replay
         raise ConfigError(f"{cfg.source}: {_where(path)}: '{path}' holds no scan")
     mapper.set_poses(graph.keyframe_poses[map_nodes])
     traj = np.array([graph.scan_pose(e) for e in estimates])
-    return _result(
-        cfg,
-        reader,
-        path,
-        t_start,
-        mapper,
-        stamps,
-        stamp_text,
-        traj,
-        steps,
-        termination,
-        len(graph.loop_closures),
-        graph.graph.factor_counts(),
-        graph.failed_matches,
-        {"tracking_and_graph": tracking},
-    )
+    counts = graph.graph.factor_counts()
+    loops, failed = len(graph.loop_closures), graph.failed_matches
+    done = _Replayed(mapper, stamps, stamp_text, traj, steps, termination, loops, counts, failed)
+    done.extra_timings["tracking_and_graph"] = tracking
+    return _result(cfg, reader, path, t_start, done)
 
 
 def _far(a: np.ndarray, b: np.ndarray, step: tuple[float, float]) -> bool:
@@ -260,3 +239,13 @@ def _far(a: np.ndarray, b: np.ndarray, step: tuple[float, float]) -> bool:
 def _where(source) -> str:
     """The config key that named a record source, for error messages."""
     return "[tcp]" if str(source).startswith("tcp://") else "[log] path"
+
+
+def _mapper_for(cfg: Config, first) -> Mapper:
+    """The mapper for the log's laser (its range and field of view from the first record)."""
+    sensor = SensorModel(
+        r_max=min(cfg.sensor.r_max, first.scan.range_max),
+        tau=np.deg2rad(cfg.sensor.tau_deg),
+        fov=first.scan.fov,
+    )
+    return build_mapper_for(cfg, sensor, noise_bound=3 * cfg.sensor.range_sigma)

@@ -17,6 +17,7 @@ import pytest
 import shapely
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+from intel_excerpt import RELATIONS  # (i, j, x, y, yaw): scan j's pose in scan i's frame
 
 from drivers.laser import LaserModel
 from drivers.scan import Scan
@@ -35,36 +36,7 @@ SETTINGS = settings(
     suppress_health_check=[HealthCheck.too_slow],
 )
 
-# intel.relations lines whose two scans are both in the excerpt: (scan index i, scan index j, x, y, yaw),
-# the pose of scan j in the frame of scan i (timestamps 976055421.70 ... 976055451.35).
-RELATIONS = [
-    (87, 93, 0.348230, -0.002850, -0.020490),
-    (139, 146, 0.267260, 0.028360, 0.018780),
-    (146, 152, 0.343840, 0.000590, 0.029470),
-    (69, 75, 0.336380, -0.016290, -0.042310),
-    (21, 27, 0.327810, -0.011880, -0.007320),
-    (119, 126, -0.005360, 0.048520, 0.453160),
-    (75, 81, 0.349750, -0.001180, -0.010710),
-    (15, 21, 0.331360, 0.002880, 0.013770),
-    (93, 99, 0.337610, -0.000070, -0.019580),
-    (105, 111, 0.339850, 0.009220, 0.010200),
-    (133, 139, -0.022230, 0.044780, 0.523010),
-    (111, 119, 0.171020, 0.002980, -0.013210),
-    (51, 57, 0.341820, -0.004290, -0.044890),
-    (126, 133, 0.025090, 0.041460, 0.539920),
-    (3, 9, 0.322880, -0.005240, 0.011000),
-    (63, 69, 0.348100, -0.007210, -0.000460),
-    (27, 33, 0.344240, -0.020070, -0.045760),
-    (152, 158, 0.331050, 0.013710, 0.043550),
-    (39, 45, 0.330580, 0.008540, -0.007470),
-    (45, 51, 0.351900, -0.008950, -0.041510),
-    (158, 164, 0.341920, 0.004690, 0.039180),
-    (9, 15, 0.304660, 0.006960, 0.005880),
-    (33, 39, 0.336330, 0.001250, 0.001510),
-    (81, 87, 0.334040, 0.006740, 0.016200),
-    (57, 63, 0.349410, 0.001910, -0.006530),
-    (99, 105, 0.334520, -0.011300, 0.015550),
-]
+
 INTEL_EPS = 0.01  # polyline tolerance: the log's ranges have 1 cm resolution
 INTEL_TAU = np.deg2rad(80.0)
 INTEL_ROOMS = range(50, 169)  # scans of the excerpt taken in rooms; 0-49 are in a corridor
