@@ -61,8 +61,9 @@ class MapperSettings:
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
     rebuild_tol: float = 0.005  # m: poses that moved less keep their old place in the map (rad: /5)
     align_floor: np.ndarray = field(
-        default_factory=lambda: np.diag([0.01**2, 0.01**2, np.deg2rad(0.5) ** 2])
-    )  # added to ALIGN's covariance (m^2, m^2, rad^2)
+        default_factory=lambda: np.diag([0.005**2, 0.005**2, np.deg2rad(0.2) ** 2])
+    )  # added to ALIGN's covariance (m^2, m^2, rad^2); measured: 5 mm / 0.2 deg gives the apartment a
+    # median 0.40 % outside the free space (1 cm / 0.5 deg: 0.48 %), the office ATE 2.1 cm (7.2 cm)
 
 
 @dataclass

@@ -61,7 +61,7 @@ def _check_contract(out: Path, report: dict) -> None:
 
 
 # The goals, over five seeds (median): coverage >= 95 %, safe region outside the true free space
-# < 0.5 % of the mapped area (measured 0.26-1.2 %, median 0.38 %: the rest is pose error, the region
+# < 0.5 % of the mapped area (measured 0.18-0.90 %, median 0.40 %: the rest is pose error, the region
 # itself lies inside the walls at true poses, tests/test_outside_free_space.py). Every run must write the
 # whole contract.
 def test_exploration_of_the_apartment_over_seeds(tmp_path):
@@ -81,8 +81,7 @@ def test_exploration_of_the_apartment_over_seeds(tmp_path):
 def test_exploration_of_the_office_with_small_obstacles(tmp_path):
     report = _run(tmp_path / "office", "small_obstacles.toml")
     assert report["coverage"] >= 0.95, report["coverage"]
-    # held to what the pipeline achieves here (0.9 %, ATE 4.8 cm); the goal is 0.5 %
-    assert report["outside_free_space_fraction"] < 0.015, report["outside_free_space_fraction"]
+    assert report["outside_free_space_fraction"] < 0.005, report["outside_free_space_fraction"]
     assert report["small_obstacles"] >= 3
     _check_contract(tmp_path / "office", report)
 
