@@ -85,10 +85,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     r = result.report
     if not quiet:
+        # coverage needs the true world: a log or a live link has none; there the scans and loops count
+        measured = (
+            f"coverage {100 * r['coverage']:.1f} %"
+            if "coverage" in r
+            else f"{r.get('scans', 0)} scans, {r.get('loop_closures', 0)} loop closures"
+        )
         print(
             f"{r['termination']}; {r['sensing_operations']} sensing operations, "
-            f"path {r['path_length_m']:.1f} m, "
-            f"coverage {100 * r.get('coverage', 0):.1f} %; maps in {out}"
+            f"path {r['path_length_m']:.1f} m, {measured}; maps in {out}"
         )
     return 0
 
