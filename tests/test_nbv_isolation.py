@@ -59,3 +59,18 @@ def test_plan_only_env_script_is_valid_bash():
         pytest.skip("ci/plan_only_env.sh not present")
     out = subprocess.run(["bash", "-n", str(script)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
+
+
+def test_only_the_pose_graph_brings_gtsam():
+    """slam/ alone imports GTSAM, and only where the graph is: the mapper, ALIGN, the tracker and the
+    point matcher load without it; asking for the graph loads it."""
+    code = (
+        "import sys, hybridmap.mapper, slam.align, slam.pose_tracker, slam.scan_matcher; "
+        "before = 'gtsam' in sys.modules; import slam; slam.PoseGraph; "
+        "print(before, 'gtsam' in sys.modules); sys.exit(0 if (not before and 'gtsam' in sys.modules) else 1)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    for pkg in ("hybridmap", "drivers", "nbv"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            assert "import gtsam" not in path.read_text(), f"{path} imports gtsam"
