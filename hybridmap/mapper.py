@@ -395,6 +395,7 @@ class Mapper:
             recent,
             max_distance=3 * s.loop_search_radius,
             limit=1,
+            max_queries=10,
         )
         for cand in cands[:1]:
             i = cand.node

@@ -38,6 +38,7 @@ def loop_closure_candidates(
     n_sigma: float = 3.0,
     max_distance: float | None = None,
     limit: int | None = None,
+    max_queries: int | None = None,
 ) -> list[LoopCandidate]:
     """Earlier nodes whose estimated position may lie within ``search_radius`` of node ``current``.
 
@@ -51,7 +52,9 @@ def loop_closure_candidates(
     on a long graph the joint marginals are the expensive part.
     Candidates are sorted by estimated distance. With ``limit``, only the ``limit`` nearest are returned
     and nodes are examined nearest first, so the covariance (the expensive part) is queried only for those
-    examined beyond ``search_radius`` (a node within it is a candidate whatever its spread).
+    examined beyond ``search_radius`` (a node within it is a candidate whatever its spread); with
+    ``max_queries`` the search gives up after that many covariance queries (the nearest nodes are the
+    likeliest candidates: a long graph then costs O(1) queries per step, not O(k)).
     """
     estimate = np.asarray(estimate, dtype=float).reshape(-1, 3)
     if not 0 <= current < len(estimate):
@@ -63,11 +66,15 @@ def loop_closure_candidates(
     if max_distance is not None:
         order = order[dist[order] <= max_distance]
     candidates = []
+    queries = 0
     for k in order:
         i, distance = int(older[k]), float(dist[k])
         if distance <= search_radius and limit is not None:
             radius = search_radius  # a candidate whatever its spread: no covariance needed
         else:
+            if max_queries is not None and queries >= max_queries:
+                break
+            queries += 1
             spread = float(np.sqrt(max(np.linalg.eigvalsh(relative_cov(i, current)).max(), 0.0)))
             radius = search_radius + n_sigma * spread
         if distance <= radius:

@@ -364,6 +364,13 @@ def test_candidates_use_the_widened_radius_and_skip_recent_nodes(clean_runs):
     )
     assert [c.node for c in first] == [joint[0].node]
     assert len(queried) < (current - 10) / 4
+    # max_queries bounds the work: a zero radius and no sigma widening admit no node, so every node needs
+    # its covariance, and the search stops after the nearest three
+    queried.clear()
+    none = loop_closure_candidates(
+        estimate[:n], current, counting, 0.0, exclude_recent=10, n_sigma=0.0, limit=1, max_queries=3
+    )
+    assert none == [] and len(queried) == 3
 
 
 def test_uncertainty_widens_the_search_radius():
