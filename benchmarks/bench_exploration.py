@@ -35,6 +35,7 @@ STRATEGIES = {
     "nbv_no_overlap": ["planner.strategy=nbv_no_overlap", "slam.pose_graph=true"],
     # the paper's NBV with the graph and a five times larger lambda (motion weighs more in g(q))
     "nbv_pg_lam1": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=1.0"],
+    "nbv_pg_lam3": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=3.0"],
 }
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
