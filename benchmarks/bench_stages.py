@@ -332,20 +332,18 @@ def ensure_link(md: Path = DOCS / "benchmarks.md") -> None:
 
 #: what the measurements suggest for the stages outside nbv/ (not changed by this benchmark's issue)
 RECOMMENDATIONS = [
-    "## Recommendations for the stages outside `nbv/`",
+    "## The stages outside `nbv/`",
     "",
-    "* `loop_closure` (hybridmap/mapper.py, slam/loop_closure.py) grows fastest against the trajectory: "
-    "`loop_closure_candidates` asks the pose graph for a joint marginal covariance for every earlier node "
-    "within `max_distance`, each query itself growing with the graph, although the mapper then tries only "
-    "`cands[:1]`.  Sort the nodes by distance first (vectorised, or a KD-tree of the poses) and compute the "
-    "covariance lazily until the first node that passes, or use the per-node marginals of one "
-    "`marginalCovariance` call: O(1) covariance queries a step instead of O(k).",
-    "* `merge` (hybridmap/mapper.py `_merge`, hybridmap/global_map.py) re-unites all k local regions "
-    "whenever any pose moved by more than `rebuild_tol`, as the pose graph revises poses: its time per "
-    "step grows with k (table above), i.e. O(k) a step, O(k^2) a run.  "
-    "Keep cached partial unions over fixed blocks of consecutive keyframes (or "
-    "a binary tree of them); after a pose update re-unite only the blocks whose poses moved, then the "
-    "O(k / block) block results; and label with an STRtree over the block's solid edges only.",
+    "* `loop_closure` (hybridmap/mapper.py, slam/loop_closure.py) grew fastest against the trajectory "
+    "(k^2.1 per step): `loop_closure_candidates` asked the pose graph for a joint marginal covariance for "
+    "every earlier node within `max_distance`, although the mapper tries only the first candidate.  Now "
+    "the nodes are examined nearest first, a node within the search radius needs no covariance, and at "
+    "most 10 covariances are queried a step.  Its fit against k is noisy (R^2 below 0.1): the cost is "
+    "dominated by the steps that verify a closure (a neighbourhood merge and ALIGN).",
+    "* `merge` (hybridmap/mapper.py `_merge`, hybridmap/global_map.py) re-united all k local regions "
+    "whenever a pose moved by more than `rebuild_tol` (k^0.81 per step, O(k^2) a run).  Now the rebuild "
+    "unites cached partial unions of blocks of 16 consecutive keyframes, re-uniting only the blocks whose "
+    "poses moved (k^0.61 per step in this run); the final union and labelling of the blocks remain O(k).",
     "* `align` (hybridmap/mapper.py `_map_segments_near`) builds LineStrings for all solid edges of the "
     "global map and tests `dwithin` on each of them at every step (O(n)); cache an STRtree on the "
     "`GlobalMap` and query the `r_max + 1` box (O(log n + output)).",
