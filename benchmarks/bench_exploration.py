@@ -12,6 +12,8 @@ otherwise the repository's bundled worlds. Runs in parallel worker processes and
 runs are kept in the CSV and skipped on the next call.
 
     .venv/bin/python benchmarks/bench_exploration.py [--plans N] [--seeds K] [--workers 2] [--csv PATH]
+    .venv/bin/python benchmarks/bench_exploration.py --buildings --seeds 2 --max-views 150 \
+        --strategies nbv,nbv_pg_lam1,frontier --csv benchmarks/results/buildings.csv   # ipa building maps
     .venv/bin/python benchmarks/bench_exploration.py --report     # docs/benchmarks.md from the CSV
 """
 
@@ -61,6 +63,29 @@ FIELDS = [
     "termination",
     "curve",
 ]
+
+
+IPA = SHARED.parent / "ipa"
+#: ipa building maps of the benchmark (``--buildings``): clean single-building maps of 350-430 m2
+BUILDINGS = ("lab_c_scan", "lab_b_scan")
+
+
+def building_maps(out_dir: Path) -> list[str]:
+    """ROS map_server YAMLs (written to ``out_dir``) for the ipa building maps: 0.05 m per pixel, origin
+    (0, 0), grey >= 250 free (the ipa package's own rule; README of ../shared/data/worlds)."""
+    if not IPA.is_dir():
+        print("../shared ipa maps not found: no building maps", file=sys.stderr)
+        return []
+    out_dir.mkdir(parents=True, exist_ok=True)
+    out = []
+    for name in BUILDINGS:
+        y = out_dir / f"{name}.yaml"
+        y.write_text(
+            f"image: {IPA / (name + '.png')}\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+            "occupied_thresh: 0.65\nfree_thresh: 0.02\n"
+        )
+        out.append(str(y))
+    return out
 
 
 def plans(n: int) -> list[str]:
@@ -148,6 +173,7 @@ def main() -> int:
     ap.add_argument("--strategies", default=",".join(STRATEGIES))
     ap.add_argument("--csv", type=Path, default=REPO / "benchmarks" / "results" / "exploration.csv")
     ap.add_argument("--report", action="store_true", help="write docs/benchmarks.md from the CSV and stop")
+    ap.add_argument("--buildings", action="store_true", help="the ipa building maps instead of HouseExpo")
     args = ap.parse_args()
     if args.report:
         return report(args.csv)
@@ -155,7 +181,7 @@ def main() -> int:
     done = done_keys(args.csv)
     jobs = [
         (w, s, seed)
-        for w in plans(args.plans)
+        for w in (building_maps(args.csv.parent / "ipa_yaml") if args.buildings else plans(args.plans))
         for s in args.strategies.split(",")
         for seed in range(1, args.seeds + 1)
         if (Path(w).stem[:12], s, seed) not in done

@@ -95,11 +95,31 @@ def _start_pose(cfg: Config, world: World) -> np.ndarray:
     return pose
 
 
-def snapshot_of(model: GlobalMap, small_clearance: float = 0.05) -> nbv.MapSnapshot:
+def snapshot_of(
+    model: GlobalMap, small_clearance: float = 0.05, robot_disc: tuple[np.ndarray, float] | None = None
+) -> nbv.MapSnapshot:
     """The planner's view of the map: the safe region with its solid and free edges. Small obstacles
     (Section 5.5) are cut out as holes with solid boundaries, so that no path runs through a chair leg;
-    the cut region's boundary is labelled again (solid where it lies on a wall or on a cut)."""
+    the cut region's boundary is labelled again (solid where it lies on a wall or on a cut).
+
+    ``robot_disc = (xy, radius)`` adds the disc the robot stands on, whose boundary is free where it is not
+    a wall: the robot's own footprint is obstacle-free even when the safe region of Theorem 3.1 collapses
+    at the sensor (a shrinking spiral across a wide beam gap reaches it), which would leave the robot
+    outside the shrunk region with nowhere to go."""
     region, solid, free = model.region, model.solid_edges(), model.free_edges()
+    if robot_disc is not None:
+        xy, r = robot_disc
+        grown = shapely.union(region, shapely.Point(xy[0], xy[1]).buffer(r, 16), grid_size=1e-6)
+        if isinstance(grown, shapely.Polygon | shapely.MultiPolygon) and grown.is_valid:
+            rings = rings_of(grown)
+            if len(solid):
+                labels = label_boundary(rings, solid, tol=2e-3)
+            else:
+                labels = [np.zeros(len(q), bool) for q in rings]
+            edges = [ring_edges(q) for q in rings]
+            region = grown
+            solid = np.concatenate([e[lab] for e, lab in zip(edges, labels, strict=True)])
+            free = np.concatenate([e[~lab] for e, lab in zip(edges, labels, strict=True)])
     if model.small_obstacles:
         blobs = shapely.union_all(
             [shapely.MultiPoint(a).buffer(small_clearance, 8) for a in model.small_obstacles]
@@ -315,6 +335,10 @@ def explore(
             snap = snapshot_of(model)
             for _ in range(MAX_REPLANS):
                 result = planner.plan(snap, step.pose, sensor, plan_radius, blacklist=blacklist)
+                if result.stop_reason == nbv.StopReason.ROBOT_OUTSIDE:  # see snapshot_of(robot_disc)
+                    disc = (step.pose[:2], plan_radius + 0.02)
+                    snap = snapshot_of(model, robot_disc=disc)
+                    result = planner.plan(snap, step.pose, sensor, plan_radius, blacklist=blacklist)
                 # a goal where the robot already stands was just sensed from and did not resolve its
                 # frontier: it is blacklisted like an unreachable one, and the planner asked again
                 if result.stopped or np.hypot(*(np.asarray(result.goal) - step.pose[:2])) > cfg.robot.radius:

@@ -145,3 +145,31 @@ def test_exploration_of_the_loop_lab(tmp_path):
     assert report["outside_free_space_fraction"] < 0.02, report["outside_free_space_fraction"]
     assert report["trajectory_error"]["ate_max_m"] < 0.2
     _check_contract(tmp_path / "loop", report)
+
+
+def test_a_robot_on_the_edge_of_its_safe_region_plans_from_its_own_footprint():
+    """A safe region that collapses at the sensor (a shrinking spiral across a wide gap of the scan can
+    reach it) leaves the robot outside the shrunk region; the disc the robot stands on is free, and with
+    it the planner finds a goal instead of stopping the run."""
+    import nbv
+    from hybridmap.explore import snapshot_of
+    from hybridmap.global_map import GlobalMap
+
+    ring = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0], [0.0, 3.0]])  # counter-clockwise
+    solid = np.array([True, False, True, True])  # the right side (x = 4) is the frontier
+    model = GlobalMap(shapely.Polygon(ring), (ring,), (solid,))
+    robot = np.array([0.0, 1.5, 0.0])  # on the left wall: the region has no room around it
+    sensor = nbv.SensorModel(r_max=5.5, tau=np.deg2rad(85.0), fov=2 * np.pi)
+    planner = nbv.make_planner("nbv", nbv.PlannerConfig(min_overlap=0.5))
+    plain = planner.plan(snapshot_of(model), robot, sensor, 0.25)
+    assert plain.stop_reason == nbv.StopReason.ROBOT_OUTSIDE
+    snap = snapshot_of(model, robot_disc=(robot[:2], 0.27))
+    assert snap.region.contains(shapely.Point(robot[:2]).buffer(0.26))
+    # the walls stay walls; the disc's outer half is a frontier
+    walls = shapely.LineString([(4, 0), (0, 0), (0, 3), (4, 3)])
+    mids = shapely.points(snap.solid.mean(axis=1))
+    assert len(snap.solid) and (shapely.distance(mids, walls) < 1e-6).all()
+    free_mid = snap.free.mean(axis=1)
+    assert ((np.abs(free_mid[:, 0] - 4) < 1e-6) | (free_mid[:, 0] < 0)).all() and (free_mid[:, 0] < 0).any()
+    found = planner.plan(snap, robot, sensor, 0.25)
+    assert found.stop_reason is None and found.goal is not None
