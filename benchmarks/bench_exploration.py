@@ -242,7 +242,8 @@ def _per_plan(rows: list[dict], strategies: list[str]) -> list[str]:
             f90 = f"{p90:.0f}" if k90 else "-"
             f95 = f"{p95:.0f}" if k95 else "-"
             cells.append(f"{f90} / {f95} ({k95}/{n})")
-            finals.append(f"{med(w, st_, 'coverage')[0]:.2f}")
+            c, kc, _ = med(w, st_, "coverage")
+            finals.append(f"{c:.2f}" if kc else "-")
         out.append(f"| {w} | {area[w]:.0f} | " + " | ".join(cells) + f" | {' / '.join(finals)} |")
     if "frontier" in strategies:
         out += [
