@@ -125,7 +125,7 @@ def replay_records(cfg: Config, reader, path, on_step: Callable | None, t_start:
 class _Replayed:
     """What a replay collected, for the report."""
 
-    mapper: object
+    mapper: Mapper
     stamps: list
     stamp_text: list
     traj: np.ndarray

@@ -99,7 +99,7 @@ class ScanGraph:
     """Feed every scan with its odometry pose (:meth:`add_scan`); read the keyframe poses (graph
     estimates) and place every scan with :meth:`scan_pose`."""
 
-    def __init__(self, params: ScanGraphParams | None = None, first_pose=None) -> None:
+    def __init__(self, params: ScanGraphParams | None = None, first_pose: np.ndarray | None = None) -> None:
         self.params = params or ScanGraphParams()
         self.graph = PoseGraph()
         self.keyframe_points: list[np.ndarray] = []
@@ -143,7 +143,7 @@ class ScanGraph:
         return compose(self._estimate[est.keyframe], est.relative)
 
     # ------------------------------------------------------------------ the step
-    def add_scan(self, points: np.ndarray, odom_pose) -> ScanEstimate:
+    def add_scan(self, points: np.ndarray, odom_pose: np.ndarray) -> ScanEstimate:
         """Track one scan (sensor-frame points (k, 2), odometry pose of the sensor)."""
         p = self.params
         odom_pose = np.asarray(odom_pose, dtype=float)
