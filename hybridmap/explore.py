@@ -111,30 +111,29 @@ def snapshot_of(
         xy, r = robot_disc
         grown = shapely.union(region, shapely.Point(xy[0], xy[1]).buffer(r, 16), grid_size=1e-6)
         if isinstance(grown, shapely.Polygon | shapely.MultiPolygon) and grown.is_valid:
-            rings = rings_of(grown)
-            if len(solid):
-                labels = label_boundary(rings, solid, tol=2e-3)
-            else:
-                labels = [np.zeros(len(q), bool) for q in rings]
-            edges = [ring_edges(q) for q in rings]
-            region = grown
-            solid = np.concatenate([e[lab] for e, lab in zip(edges, labels, strict=True)])
-            free = np.concatenate([e[~lab] for e, lab in zip(edges, labels, strict=True)])
+            region, (solid, free) = grown, _relabelled(grown, solid)
     if model.small_obstacles:
         blobs = shapely.union_all(
             [shapely.MultiPoint(a).buffer(small_clearance, 8) for a in model.small_obstacles]
         )
         cut = region.difference(blobs, grid_size=1e-6)
         if isinstance(cut, shapely.Polygon | shapely.MultiPolygon) and not cut.is_empty and cut.is_valid:
-            rings = rings_of(cut)
             blob_edges = np.concatenate([ring_edges(r) for r in rings_of(blobs)])
             walls = np.concatenate((solid, blob_edges)) if len(solid) else blob_edges
-            labels = label_boundary(rings, walls, tol=2e-3)
-            edges = [ring_edges(r) for r in rings]
-            region = cut
-            solid = np.concatenate([e[lab] for e, lab in zip(edges, labels, strict=True)])
-            free = np.concatenate([e[~lab] for e, lab in zip(edges, labels, strict=True)])
+            region, (solid, free) = cut, _relabelled(cut, walls)
     return nbv.MapSnapshot(region, solid, free, tol=2e-3)
+
+
+def _relabelled(region, walls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(solid, free) edges of ``region``'s rings: solid where an edge lies on ``walls`` (2 mm)."""
+    rings = rings_of(region)
+    if len(walls):
+        labels = label_boundary(rings, walls, tol=2e-3)
+    else:
+        labels = [np.zeros(len(q), bool) for q in rings]
+    edges = [ring_edges(q) for q in rings]
+    solid = np.concatenate([e[lab] for e, lab in zip(edges, labels, strict=True)])
+    return solid, np.concatenate([e[~lab] for e, lab in zip(edges, labels, strict=True)])
 
 
 def _planner_config(cfg: Config) -> nbv.PlannerConfig:

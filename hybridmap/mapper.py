@@ -361,7 +361,7 @@ class Mapper:
             return len(self._poses) - 1
         return int(np.argmin(np.hypot(*(self._poses[:, :2] - pose[:2]).T)))
 
-    def _map_segments_near(self, xy, radius: float, exclude_from: int | None = None) -> np.ndarray:
+    def _map_segments_near(self, xy, radius: float) -> np.ndarray:
         """Solid edges of the global model within ``radius`` of ``xy`` (what ALIGN matches against)."""
         solid = self.global_map().solid_edges()
         if len(solid) == 0:

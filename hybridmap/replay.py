@@ -81,16 +81,11 @@ def replay_records(cfg: Config, reader, path, on_step: Callable | None, t_start:
     stamp_text: list[str] = []
     last_kf_odom = None
     steps: list[ExplorationStep] = []
-    lim = cfg.log
+    kf_step = (cfg.log.keyframe_distance, float(np.deg2rad(cfg.log.keyframe_turn_deg)))
     for rec in reader:
         if mapper is None:
             mapper = _mapper_for(cfg, rec)
-        is_kf = last_kf_odom is None
-        if not is_kf:
-            d = between(last_kf_odom, rec.odom_pose)
-            is_kf = np.hypot(d[0], d[1]) >= lim.keyframe_distance or abs(d[2]) >= np.deg2rad(
-                lim.keyframe_turn_deg
-            )
+        is_kf = last_kf_odom is None or _far(last_kf_odom, rec.odom_pose, kf_step)
         if is_kf and mapper.n < cfg.run.max_views:
             mapper.add(rec.scan, rec.odom_pose)
             last_kf_odom = rec.odom_pose

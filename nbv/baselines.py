@@ -76,7 +76,7 @@ class NearestFrontierPlanner:
         ctx = prepare(snapshot, pose, sensor, robot_radius, cfg, timer, self.name)
         if isinstance(ctx, PlanResult):
             return ctx
-        counts = {"free_curves": len(ctx.curves), "qualifying_curves": int(ctx.qualifying.size)}
+        counts = ctx.counts()
         with timer.step("candidates"):
             which = ctx.qualifying
             n = np.maximum(1, np.ceil(ctx.curves.lengths[which] / self.spacing)).astype(np.int64)

@@ -97,6 +97,10 @@ class PlanningContext:
     qualifying: Array
     notes: list[str]
 
+    def counts(self) -> dict[str, int]:
+        """The candidate counts every strategy's result starts with."""
+        return {"free_curves": len(self.curves), "qualifying_curves": int(self.qualifying.size)}
+
 
 def prepare(
     snapshot: MapSnapshot,
@@ -233,7 +237,7 @@ class NBVPlanner:
         ctx = prepare(snapshot, pose, sensor, robot_radius, cfg, timer, self.name)
         if isinstance(ctx, PlanResult):
             return ctx
-        counts = {"free_curves": len(ctx.curves), "qualifying_curves": int(ctx.qualifying.size)}
+        counts = ctx.counts()
 
         def stop(reason: StopReason = StopReason.NO_CANDIDATE) -> PlanResult:
             return PlanResult(None, None, [], reason, self.name, timer.done(), counts, ctx.start, ctx.notes)
