@@ -96,6 +96,9 @@ class SlamConfig:
     loop_search_radius: float = 3.0  # m
     loop_exclude_recent: int = 15  # keyframes: a loop closure ties places visited at different times
     align_window: int = 0  # pose graph: ALIGN matches the last N keyframes first (0: the whole map)
+    # pose graph: each new scan is matched (point-to-line ICP, slam.scan_links) against its N nearest
+    # earlier scans, one factor each; ALIGN's factor only where no link holds. 0: ALIGN's factors only
+    scan_links: int = 3
     # log replay: "segments" (the paper's ALIGN of line segments against the map, in the mapper) or
     # "points" (every scan matched against a submap of recent keyframes, slam.scan_graph; for real data)
     matcher: str = "segments"

@@ -170,6 +170,7 @@ def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -
         loop_search_radius=cfg.slam.loop_search_radius,
         loop_exclude_recent=cfg.slam.loop_exclude_recent,
         align_window=cfg.slam.align_window,
+        scan_links=cfg.slam.scan_links,
         resolution=cfg.mapping.resolution,
     )
     odo = cfg.odometry

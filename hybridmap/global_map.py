@@ -133,33 +133,35 @@ def rings_of(geom) -> list[np.ndarray]:
     return out
 
 
-def label_boundary(rings: Sequence[np.ndarray], solid_segments: np.ndarray, tol: float) -> list[np.ndarray]:
-    """Label every ring edge solid when it lies on one of ``solid_segments`` (within ``tol``), else free.
+LABEL_SAMPLE = 0.05  # m: spacing of the points at which a boundary edge is tested against solid edges
 
-    An edge lies on a solid segment when its midpoint and both endpoints are within ``tol`` of that
-    segment and it is parallel to it within ``tol`` over its length (vectorised with an STRtree).
+
+def label_boundary(rings: Sequence[np.ndarray], solid_segments: np.ndarray, tol: float) -> list[np.ndarray]:
+    """Label every ring edge solid when it lies on the solid segments (within ``tol``), else free.
+
+    An edge lies on them when points along it, at most ``LABEL_SAMPLE`` apart and its endpoints
+    included, are all within ``tol`` of some solid segment: not necessarily the same one, since an edge
+    of an extended model may be the fused edge of a base model that spans several local models' views
+    of one wall (testing only against single segments labelled 10 m of seen corridor wall free).
+    Vectorised: one STRtree query for all sample points.
     """
-    labels = []
     if len(solid_segments) == 0:
         return [np.zeros(len(r), dtype=bool) for r in rings]
-    lines = shapely.linestrings(solid_segments)
-    tree = shapely.STRtree(lines)
-    for ring in rings:
-        a = ring
-        b = np.roll(ring, -1, axis=0)
-        mid = 0.5 * (a + b)
-        pts = shapely.points(mid)
-        lab = np.zeros(len(ring), dtype=bool)
-        q = tree.query(pts, predicate="dwithin", distance=tol)
-        if q.size:
-            e_idx, s_idx = q
-            seg = solid_segments[s_idx]
-            d_a = _point_segment_distance(a[e_idx], seg)
-            d_b = _point_segment_distance(b[e_idx], seg)
-            ok = (d_a <= tol) & (d_b <= tol)
-            lab[np.unique(e_idx[ok])] = True
-        labels.append(lab)
-    return labels
+    if not rings:
+        return []
+    tree = shapely.STRtree(shapely.linestrings(solid_segments))
+    a = np.concatenate(rings)
+    b = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
+    n_samples = np.maximum(np.ceil(np.hypot(*(b - a).T) / LABEL_SAMPLE).astype(int), 1) + 1
+    edge = np.repeat(np.arange(len(a)), n_samples)
+    first = np.concatenate(([0], np.cumsum(n_samples)[:-1]))
+    t = (np.arange(edge.size) - first[edge]) / (n_samples[edge] - 1)
+    pts = a[edge] + t[:, None] * (b[edge] - a[edge])
+    hit = np.zeros(edge.size, dtype=bool)
+    q = tree.query(shapely.points(pts), predicate="dwithin", distance=tol)
+    hit[q[0]] = True
+    solid = np.logical_and.reduceat(hit, first)
+    return np.split(solid, np.cumsum([len(r) for r in rings])[:-1])
 
 
 def _point_segment_distance(p: np.ndarray, seg: np.ndarray) -> np.ndarray:

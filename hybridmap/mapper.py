@@ -29,6 +29,7 @@ from drivers.scan import Scan
 from drivers.se2 import between, transform_points
 from nbv.sensor import SensorModel
 from slam.pose_tracker import PoseTracker  # filterpy, no GTSAM
+from slam.scan_matcher import scan_points
 
 from .global_map import GlobalMap, merge_local_models
 from .local_model import LocalModel, LocalModelParams, build_local_model
@@ -57,6 +58,7 @@ class MapperSettings:
     # the view, the whole model is matched as with 0. Measured (benchmarks/bench_fig18.py): N = 10 lowers
     # the ATE of the Figure 18 tour, but loses the robot more often in NBV exploration, which revisits.
     align_window: int = 0
+    scan_links: int = 0  # pose graph: ICP links of each new scan to this many nearby earlier scans
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
     rebuild_tol: float = 0.005  # m: poses that moved less keep their old place in the map (rad: /5)
@@ -137,6 +139,11 @@ class Mapper:
             from slam.pose_graph import PoseGraph  # the only place GTSAM enters hybridmap
 
             self.graph = PoseGraph()
+        self.linker = None
+        if settings.pose_graph and settings.scan_links > 0:
+            from slam.scan_links import ScanLinker, ScanLinkParams
+
+            self.linker = ScanLinker(ScanLinkParams(neighbours=settings.scan_links))
 
     # ------------------------------------------------------------------ state
     @property
@@ -184,6 +191,8 @@ class Mapper:
         kf = Keyframe(
             len(self.keyframes), scan, local, odom_pose, None if true_pose is None else np.asarray(true_pose)
         )
+        if self.linker is not None:
+            self.linker.add(scan_points(scan))
         if not self.keyframes:
             pose = odom_pose if first_pose is None else np.asarray(first_pose, dtype=float)
             kf.align_ok = True
@@ -213,6 +222,11 @@ class Mapper:
                 anchor_recent = recent is not None and res.ok
                 if recent is not None and not res.ok:  # the window does not overlap: the whole map
                     res = self._align(local, prior, prior_cov)
+            if not res.ok and self.linker is not None:  # relocalise on the earlier scans' points
+                with self.timings.stage("relocalise"):
+                    reloc = self.linker.relocalise(self._poses, len(self._poses), prior, prior_cov)
+                if reloc.ok:
+                    res = replace(res, ok=True, pose=reloc.pose, covariance=reloc.covariance, reason="")
             kf.align_ok, kf.align_reason = bool(res.ok), res.reason
             if res.ok:
                 # ALIGN's covariance models the range noise of hundreds of points; the polyline fit and
@@ -222,13 +236,23 @@ class Mapper:
         if self.graph is None:  # the paper: the aligned pose is final
             self._poses = np.vstack((self._poses, pose))
         else:
+            # scan links from ALIGN's pose; ALIGN's own factor only where none holds: it matched the whole
+            # model, and tying it to one keyframe (the nearest) makes a factor that carries the errors of
+            # other keyframes' walls (measured: an office room held 6 cm off by one such factor)
+            anchor = self._align_anchor(pose, anchor_recent) if kf.align_ok else -1
+            self._poses = np.vstack((self._poses, pose))
+            j = len(self._poses) - 1
+            links = []
+            if self.linker is not None:
+                with self.timings.stage("scan_links"):
+                    links = self.linker.link(self._poses, j)
             with self.timings.stage("graph"):
-                j = self.graph.add_node(pose)
+                self.graph.add_node(pose)
                 self.graph.add_odometry(j - 1, j, delta, delta_cov)
-                if kf.align_ok:
-                    anchor = self._align_anchor(pose, anchor_recent)
+                for link in links:
+                    self.graph.add_scan_link(link.i, link.j, link.delta, link.covariance)
+                if kf.align_ok and not links:
                     self.graph.add_alignment(anchor, j, between(self._poses[anchor], pose), cov)
-                self._poses = np.vstack((self._poses, pose))
                 self._poses = self.graph.update()
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):

@@ -41,6 +41,7 @@ class FactorKind(StrEnum):
     ODOMETRY = "odometry"
     ALIGN = "align"
     LOOP = "loop"
+    SCAN = "scan"
 
 
 class UnderconstrainedGraphError(RuntimeError):
@@ -209,6 +210,15 @@ class PoseGraph:
         loop = gtsam.BetweenFactorPose2(pose_key(i), pose_key(j), _pose2(delta), robust_loop_noise)
         gaussian_loop = gtsam.BetweenFactorPose2(pose_key(i), pose_key(j), _pose2(delta), loop_noise)
         return self._add(FactorKind.LOOP, i, j, delta, cov, kernel, loop, gaussian_loop)
+
+    def add_scan_link(self, i: int, j: int, delta, cov) -> int:
+        """Scan-to-scan factor x_i^-1 x_j = delta (:mod:`slam.scan_links`) under a Cauchy kernel."""
+        cov = self._floor(cov)
+        link_noise = gtsam.noiseModel.Gaussian.Covariance(cov)
+        robust_noise = gtsam.noiseModel.Robust.Create(_robust_kernel("cauchy", None), link_noise)
+        link = gtsam.BetweenFactorPose2(pose_key(i), pose_key(j), _pose2(delta), robust_noise)
+        gaussian = gtsam.BetweenFactorPose2(pose_key(i), pose_key(j), _pose2(delta), link_noise)
+        return self._add(FactorKind.SCAN, i, j, delta, cov, "cauchy", link, gaussian)
 
     def remove_factors(self, factor_indices) -> None:
         """Drop factors (e.g. loop closures GNC rejected) from the graph and from iSAM2 at the next update."""

@@ -88,6 +88,8 @@ class MatchParams:
         covariance_scale: factor on the data part (1.0; see Censi 2007 on why the Hessian is optimistic).
         degenerate_ratio: scale-free eigenvalue ratio below which a direction is unconstrained (0.002;
             the Intel corridor scans give 2e-4 - 7e-4, its rooms 0.01 - 0.3).
+    Normal compatibility (when :func:`match_scan` is given the scan's normals):
+        max_normal_angle: a pair whose normals differ by more than this is not used (None: no check).
     """
 
     min_range: float = 0.05
@@ -117,6 +119,7 @@ class MatchParams:
     sigma_min: float = 0.01
     covariance_scale: float = 1.0
     degenerate_ratio: float = 0.002
+    max_normal_angle: float | None = None
 
     def __post_init__(self) -> None:
         if self.search not in ("always", "fallback", "never"):
@@ -326,12 +329,19 @@ def _weights(r: np.ndarray, p: MatchParams) -> np.ndarray:
     return np.where(a <= p.robust_scale, 1.0, p.robust_scale / np.maximum(a, 1e-12))
 
 
-def _linearise(pts: np.ndarray, pose: np.ndarray, sub: PointSubmap, gate: float):
-    """Pairs within ``gate``: (mask, residuals, Jacobian rows) of the point-to-line residuals."""
+def _linearise(pts: np.ndarray, pose: np.ndarray, sub: PointSubmap, gate: float, nq=None, cos_min=0.0):
+    """Pairs within ``gate``: (mask, residuals, Jacobian rows) of the point-to-line residuals. With the
+    scan's own normals ``nq`` (sensor frame), pairs whose normals differ by more than ``arccos(cos_min)``
+    are dropped (a wall's end seen end-on is not the face another scan saw)."""
     tree, mp, mn = sub.normal_tree
     q = transform_points(pose, pts)
     d, j = tree.query(q, distance_upper_bound=gate)
     m = np.isfinite(d)
+    if nq is not None:
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        jj = np.where(m, j, 0)
+        dot = (c * nq[:, 0] - s * nq[:, 1]) * mn[jj, 0] + (s * nq[:, 0] + c * nq[:, 1]) * mn[jj, 1]
+        m &= np.abs(dot) >= cos_min
     jm = j[m]
     nrm = mn[jm]
     r = np.einsum("ij,ij->i", q[m] - mp[jm], nrm)
@@ -350,12 +360,13 @@ def _split(H: np.ndarray, length: float, ratio: float):
     return S, lam, vec, lam <= ratio * top
 
 
-def _icp(pts: np.ndarray, sub: PointSubmap, start: np.ndarray, p: MatchParams) -> _Icp:
+def _icp(pts: np.ndarray, sub: PointSubmap, start: np.ndarray, p: MatchParams, nq=None) -> _Icp:
     pose = np.asarray(start, dtype=float).copy()
+    cos_min = float(np.cos(p.max_normal_angle)) if p.max_normal_angle is not None else 0.0
     it = 0
     for it in range(1, p.icp_iterations + 1):
         gate = max(p.min_corr_dist, p.max_corr_dist * p.gate_decay ** (it - 1))
-        m, r, J = _linearise(pts, pose, sub, gate)
+        m, r, J = _linearise(pts, pose, sub, gate, nq, cos_min)
         if r.size < 3:
             break
         w = _weights(r, p)
@@ -373,7 +384,7 @@ def _icp(pts: np.ndarray, sub: PointSubmap, start: np.ndarray, p: MatchParams) -
             and abs(xi[2]) < p.converge_theta
         ):
             break
-    m, r, J = _linearise(pts, pose, sub, p.min_corr_dist)
+    m, r, J = _linearise(pts, pose, sub, p.min_corr_dist, nq, cos_min)
     n_valid = pts.shape[0]
     if r.size < 3:
         return _Icp(pose, np.zeros((3, 3)), np.inf, 1.0, int(r.size), np.inf, it, n_valid)
@@ -451,6 +462,7 @@ def match_scan(
     prior_pose: np.ndarray,
     prior_cov: np.ndarray | None = None,
     params: MatchParams | None = None,
+    normals_sensor: np.ndarray | None = None,
 ) -> MatchResult:
     """Match a scan against a submap: correlative search (Olson 2009) as configured, then robust
     point-to-line ICP; covariance ``sigma^2 H^-1`` in GTSAM's Pose2 convention.
@@ -462,6 +474,8 @@ def match_scan(
         prior_cov: (3, 3) its covariance (GTSAM convention at ``prior_pose``): the variance given to
             unconstrained (degenerate) directions; None: the search window as one standard deviation.
         params: :class:`MatchParams`.
+        normals_sensor: optional (n, 2) unit normals of the scan points (sensor frame), for the normal
+            compatibility check of ``params.max_normal_angle``.
 
     Returns:
         :class:`MatchResult`. Bad input (no points, too few, empty submap) gives ``ok=False`` with a reason,
@@ -480,9 +494,17 @@ def match_scan(
 
     pts = np.asarray(points_sensor, dtype=float)
     pts = pts.reshape(-1, 2) if pts.size else np.zeros((0, 2))
-    pts = pts[np.isfinite(pts).all(axis=1)]
+    nq = None
+    if normals_sensor is not None:
+        nq = np.asarray(normals_sensor, dtype=float).reshape(-1, 2)
+        if nq.shape != pts.shape:
+            raise ValueError(f"normals_sensor must have the shape of the points {pts.shape}, got {nq.shape}")
+    keep = np.isfinite(pts).all(axis=1)
     rng = np.hypot(pts[:, 0], pts[:, 1])
-    pts = pts[(rng >= p.min_range) & (rng <= p.max_range)]
+    keep &= (rng >= p.min_range) & (rng <= p.max_range)
+    pts = pts[keep]
+    if nq is not None:
+        nq = nq[keep]
     if pts.shape[0] == 0:
         return fail("empty scan: no valid points")
     if pts.shape[0] < p.min_points:
@@ -495,7 +517,7 @@ def match_scan(
     best: _Icp | None = None
     searched, score = False, float("nan")
     if p.search in ("fallback", "never"):
-        best = _icp(pts, submap, prior, p)
+        best = _icp(pts, submap, prior, p, nq)
     need = p.search == "always" or (
         p.search == "fallback"
         and (_verdict(best, p) != "" or best.inlier_fraction < p.fallback_inlier_fraction)
@@ -514,7 +536,7 @@ def match_scan(
         )
         searched, score = True, sr.score
         if sr.score >= p.min_search_score:
-            cand = _icp(pts, submap, sr.pose, p)
+            cand = _icp(pts, submap, sr.pose, p, nq)
             if _better(cand, best, p):
                 best = cand
         elif best is None:

@@ -195,3 +195,24 @@ def test_uniting_partial_unions_of_blocks_gives_the_same_model():
     solid, free = length(whole.solid_edges()), length(whole.free_edges())
     assert abs(length(joined.solid_edges()) - solid) < 0.01 * solid
     assert abs(length(joined.free_edges()) - free) < 0.02 * free + 0.05
+
+
+def test_a_long_wall_seen_in_overlapping_pieces_stays_solid_when_the_model_is_extended():
+    """Each view sees 4 m of both walls of a straight corridor, the next one 1.5 m further on; the model is
+    extended view by view (the mapper's incremental merge). The fused wall of the base model spans
+    several views' solid edges and must stay solid: testing each edge against a single solid segment
+    labelled 10 m of seen wall in the loop lab a frontier, so exploration never ended there."""
+    items = []
+    for k in range(7):
+        x0 = 1.5 * k
+        ring = np.array([[x0, 0.0], [x0 + 4.0, 0.0], [x0 + 4.0, 1.0 + 0.002 * k], [x0, 1.0 + 0.002 * k]])
+        items.append((np.zeros(3), LocalSafeRegion(ring, np.array([True, False, True, False]))))
+    model = None
+    for item in items:
+        model = merge_local_models([item], 0.01, label_tol=0.02, base=model)
+    whole = merge_local_models(items, 0.01, label_tol=0.02)
+    for m in (model, whole):
+        walls = m.solid_edges()
+        top = walls[(walls[:, :, 1] > 0.9).all(axis=1)]
+        assert np.hypot(*np.diff(top, axis=1)[:, 0].T).sum() > 13.0  # the whole 13 m wall
+        assert m.longest_free_curve() < 1.1  # only the corridor's two ends stay free

@@ -13,7 +13,7 @@ from drivers.laser import LaserModel
 from drivers.se2 import transform_points
 from drivers.world import World, bundled_world
 from hybridmap.global_map import GlobalMap, merge_local_models
-from hybridmap.polylines import extract_polylines
+from hybridmap.polylines import _MIN_COS, extract_polylines
 from hybridmap.safe_region import NOISE_SIGMAS, local_safe_region
 
 EPS = 0.03  # the polyline tolerance the mapper uses for this laser (max(eps, noise bound))
@@ -112,4 +112,8 @@ def test_inset_moves_vertices_along_their_rays_to_the_confidence_bound(seed, sig
             depth = nrm @ a - q.vertices[m : m + 2] @ nrm
             need = margin * pl.fit_se[m]
             reachable = r0[m : m + 2] > need + 1e-6  # a vertex cannot go past the sensor
+            # at grazing incidence the move along the ray is capped (polylines._MIN_COS): not tested there
+            ends = pl.vertices[m : m + 2]
+            cos = np.abs(ends @ nrm) / np.hypot(*ends.T)
+            reachable &= cos >= _MIN_COS
             assert (depth[reachable] >= need[reachable] - 1e-9).all()

@@ -153,7 +153,7 @@ def test_isam2_agrees_with_batch_levenberg_marquardt(clean_runs):
 
 def test_factor_kinds_are_recorded(clean_runs):
     _, graph, _ = clean_runs[SEEDS[0]]
-    assert graph.factor_counts() == {"prior": 1, "odometry": 2 * LAP, "align": 0, "loop": 36}
+    assert graph.factor_counts() == {"prior": 1, "odometry": 2 * LAP, "align": 0, "loop": 36, "scan": 0}
     loops = [f for f in graph.factors if f.kind == FactorKind.LOOP]
     assert all(f.kernel == "cauchy" and f.j - f.i == LAP for f in loops)
     assert np.allclose(loops[0].covariance, LOOP_COV)

@@ -34,7 +34,6 @@ SETTINGS = settings(
 ROOMS = list(range(50, 169, 17))
 
 
-
 @lru_cache(maxsize=1)
 def _intel() -> tuple[list[np.ndarray], np.ndarray]:
     """Sensor-frame points and odometry of the excerpt's scans (the CARMEN reader: 81.83 m = no return)."""
