@@ -164,13 +164,6 @@ def label_boundary(rings: Sequence[np.ndarray], solid_segments: np.ndarray, tol:
     return np.split(solid, np.cumsum([len(r) for r in rings])[:-1])
 
 
-def _point_segment_distance(p: np.ndarray, seg: np.ndarray) -> np.ndarray:
-    a, b = seg[:, 0], seg[:, 1]
-    ab = b - a
-    t = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-24), 0.0, 1.0)
-    return np.hypot(*(p - (a + t[:, None] * ab)).T)
-
-
 def _fuse_collinear(
     ring: np.ndarray, solid: np.ndarray, tol: float, tol_out: float = OUTWARD_TOL
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -69,6 +69,13 @@ class ScanLink:
 _WIDE = np.diag([0.5, 0.5, np.deg2rad(10.0)]) ** 2  # variance of the directions a scan cannot see
 
 
+def _nearest(poses: np.ndarray, xy: np.ndarray, k: int, max_distance: float = np.inf) -> np.ndarray:
+    """Indices of the ``k`` poses nearest to ``xy`` (ties in index order) within ``max_distance``."""
+    d = np.hypot(*(poses[:, :2] - xy).T)
+    order = np.argsort(d, kind="stable")
+    return order[d[order] <= max_distance][:k]
+
+
 class ScanLinker:
     """Holds each keyframe's scan points (sensor frame) and links a new keyframe to its neighbours."""
 
@@ -86,9 +93,9 @@ class ScanLinker:
         )
 
     def add(self, points_sensor: np.ndarray) -> int:
-        """Register the next keyframe's scan points; returns its index."""
-        pts = np.asarray(points_sensor, dtype=float).reshape(-1, 2)
-        self._points.append(pts[np.isfinite(pts).all(axis=1)])
+        """Register the next keyframe's scan points (non-finite rows are dropped by its submap); returns
+        its index."""
+        self._points.append(np.asarray(points_sensor, dtype=float).reshape(-1, 2))
         return len(self._points) - 1
 
     def _submap(self, i: int) -> PointSubmap:
@@ -106,10 +113,7 @@ class ScanLinker:
 
     def neighbours(self, poses: np.ndarray, j: int) -> np.ndarray:
         """Earlier keyframes to link with ``j``: the nearest ``neighbours`` within ``max_distance``."""
-        d = np.hypot(*(poses[:j, :2] - poses[j, :2]).T)
-        order = np.argsort(d, kind="stable")
-        order = order[d[order] <= self.params.max_distance]
-        return order[: self.params.neighbours]
+        return _nearest(poses[:j], poses[j, :2], self.params.neighbours, self.params.max_distance)
 
     def relocalise(self, poses: np.ndarray, j: int, prior: np.ndarray, prior_cov: np.ndarray) -> MatchResult:
         """Where ALIGN failed: correlative search (Olson 2009) plus ICP of keyframe ``j``'s scan (already
@@ -117,8 +121,7 @@ class ScanLinker:
         of 4 standard deviations of the prior (at least 0.3 m / 5 deg, at most 1.5 m / 30 deg).
         ``poses``: the earlier keyframes' estimates."""
         p = self.params
-        d = np.hypot(*(poses[:, :2] - prior[:2]).T)
-        near = np.argsort(d, kind="stable")[: max(p.neighbours, 3)]
+        near = _nearest(poses, prior[:2], max(p.neighbours, 3))
         sub = PointSubmap(SubmapParams(voxel=self.params.voxel))
         for i in near:
             sub.add_keyframe(poses[i], self._points[i], key=int(i))
