@@ -32,7 +32,7 @@ from drivers.scan import Scan
 from drivers.se2 import between, compose, transform_points
 from drivers.world import bundled_world
 from hybridmap.polylines import extract_polylines
-from slam.align import AlignResult, align, segments_of_polylines
+from slam.align import AlignResult, align, crop_segments, segments_of_polylines
 
 FULL_LOG = Path("/work/shared/data/real/intel.clf")
 EXCERPT = Path(__file__).resolve().parents[1] / "tests" / "data" / "intel_sample.clf"
@@ -54,25 +54,6 @@ def read_flaser(path: Path) -> list[Scan]:
             r[r >= 80.0] = np.inf
             scans.append(Scan(r, -np.pi / 2, np.pi / n, 50.0, float(v[-3]), f"{path.name}:{lineno}"))
     return scans
-
-
-def crop(segments: np.ndarray, fraction: float, start: float) -> np.ndarray:
-    """The contiguous part (in scan order, wrapping around) holding ``fraction`` of the segment length,
-    starting at ``start`` (a fraction of the total)."""
-    length = np.hypot(*(segments[:, 1] - segments[:, 0]).T)
-    total = length.sum()
-    c1 = np.cumsum(length)
-    c0 = c1 - length
-    out = []
-    for shift in (0.0, total):
-        lo = np.maximum(c0 + shift, start * total)
-        hi = np.minimum(c1 + shift, (start + fraction) * total)
-        keep = hi > lo
-        t0 = ((lo - c0 - shift) / length)[keep, None]
-        t1 = ((hi - c0 - shift) / length)[keep, None]
-        a, d = segments[keep, 0], segments[keep, 1] - segments[keep, 0]
-        out.append(np.stack((a + t0 * d, a + t1 * d), axis=1))
-    return np.concatenate(out)
 
 
 def random_pose(rng: np.random.Generator, t: float, deg: float) -> np.ndarray:
@@ -104,7 +85,7 @@ def intel_trials(scans: list[Scan], fraction: float, n: int, rng: np.random.Gene
         if segs.shape[0] == 0:
             continue
         truth = np.array([rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(-np.pi, np.pi)])
-        map_segments = transform_points(truth, crop(segs, fraction, rng.uniform()))
+        map_segments = transform_points(truth, crop_segments(segs, fraction, rng.uniform()))
         r_noisy = np.where(s.valid, np.maximum(s.ranges + rng.normal(0, 0.01, s.n), 0.05), np.inf)
         noisy = Scan(r_noisy, s.angle_min, s.angle_increment, s.range_max)
         scan_segs = segments_of_polylines(extract_polylines(noisy, 0.01, 0.03, tau))
@@ -134,7 +115,8 @@ def sim_trials(fraction: float, n: int, rng: np.random.Generator, times, errors)
         b = compose(a, random_pose(rng, 0.5, 10.0))
         if not world.contains(b[:2]) or float(world.clearance(b[:2])) < 0.2:
             continue
-        map_segments = transform_points(a, crop(segs(laser.scan(world, a, rng)), fraction, rng.uniform()))
+        seen = crop_segments(segs(laser.scan(world, a, rng)), fraction, rng.uniform())
+        map_segments = transform_points(a, seen)
         scan = laser.scan(world, b, rng)
         r = timed_align(
             times, segs(scan), map_segments, compose(b, random_pose(rng, 0.3, 8.0)), scan_points=scan.points()

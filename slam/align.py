@@ -42,6 +42,7 @@ __all__ = [
     "AlignResult",
     "align",
     "body_to_map_covariance",
+    "crop_segments",
     "see_through_fraction",
     "segments_of_polylines",
 ]
@@ -197,6 +198,26 @@ def segments_of_polylines(polylines, min_length: float = 0.0) -> np.ndarray:
     if min_length > 0 and out.size:
         out = out[np.hypot(*(out[:, 1] - out[:, 0]).T) >= min_length]
     return out.reshape(-1, 2, 2)
+
+
+def crop_segments(segments: np.ndarray, fraction: float, start: float) -> np.ndarray:
+    """The contiguous part (in scan order, wrapping round) of ``segments`` (n, 2, 2) that holds
+    ``fraction`` of their total length, starting at ``start`` (a fraction of the total): a partial view
+    of a scan's walls, for overlap studies of ALIGN (Section 5.3)."""
+    length = np.hypot(*(segments[:, 1] - segments[:, 0]).T)
+    total = length.sum()
+    c1 = np.cumsum(length)
+    c0 = c1 - length
+    out = []
+    for shift in (0.0, total):
+        lo = np.maximum(c0 + shift, start * total)
+        hi = np.minimum(c1 + shift, (start + fraction) * total)
+        keep = hi > lo
+        t0 = ((lo - c0 - shift) / length)[keep, None]
+        t1 = ((hi - c0 - shift) / length)[keep, None]
+        a, d = segments[keep, 0], segments[keep, 1] - segments[keep, 0]
+        out.append(np.stack((a + t0 * d, a + t1 * d), axis=1))
+    return np.concatenate(out)
 
 
 def _adjoint(g: np.ndarray) -> np.ndarray:

@@ -24,7 +24,7 @@ from drivers.scan import Scan
 from drivers.se2 import between, compose, transform_points
 from drivers.world import World, bundled_world
 from hybridmap.polylines import extract_polylines
-from slam.align import AlignParams, AlignResult, align, segments_of_polylines
+from slam.align import AlignParams, AlignResult, align, crop_segments, segments_of_polylines
 from slam.icp import se2_exp
 
 DATA = Path(__file__).parent / "data" / "intel_sample.clf"
@@ -305,29 +305,12 @@ def test_map_of_another_place_is_rejected(seed, dx, dy, th) -> None:
         assert np.array_equal(r.pose, prior)
 
 
-def _crop(segments: np.ndarray, fraction: float, start: float) -> np.ndarray:
-    """A contiguous part (in scan order) of the segments holding ``fraction`` of their length."""
-    length = np.hypot(*(segments[:, 1] - segments[:, 0]).T)
-    total = length.sum()
-    c1 = np.cumsum(length)
-    c0 = c1 - length
-    lo_all, out = start * total, []
-    for shift in (0.0, total):
-        lo = np.maximum(c0 + shift, lo_all)
-        hi = np.minimum(c1 + shift, lo_all + fraction * total)
-        keep = hi > lo
-        t0 = ((lo - c0 - shift) / length)[keep, None]
-        t1 = ((hi - c0 - shift) / length)[keep, None]
-        a, d = segments[keep, 0], segments[keep, 1] - segments[keep, 0]
-        out.append(np.stack((a + t0 * d, a + t1 * d), axis=1))
-    return np.concatenate(out)
-
-
 def test_small_overlap_is_rejected_with_reason() -> None:
     scans, _ = _intel()
     truth = np.array([1.0, 2.0, 0.3])
     full = _intel_segments(scans[100])
-    small = _crop(full, 1.2 / np.hypot(*(full[:, 1] - full[:, 0]).T).sum(), 0.3)  # 1.2 m of the scan's walls
+    total = np.hypot(*(full[:, 1] - full[:, 0]).T).sum()
+    small = crop_segments(full, 1.2 / total, 0.3)  # 1.2 m of the scan's walls
     scan = _with_noise(scans[100], 0.01, 0)
     prior = compose(truth, [0.1, -0.1, 0.05])
     r = align(_intel_segments(scan), transform_points(truth, small), prior, scan_points=scan.points())
@@ -350,7 +333,7 @@ def test_partial_map_never_gives_a_confident_wrong_pose(k, fraction, start, err,
     error is explained by the reported covariance (no gross error hidden behind a tight covariance)."""
     scans, _ = _intel()
     truth = np.array([-3.0, 4.0, 2.0])
-    map_segments = transform_points(truth, _crop(_intel_segments(scans[k]), fraction, start))
+    map_segments = transform_points(truth, crop_segments(_intel_segments(scans[k]), fraction, start))
     scan = _with_noise(scans[k], 0.01, seed)
     r = align(_intel_segments(scan), map_segments, compose(truth, err), scan_points=scan.points())
     _assert_spd(r.covariance)
