@@ -35,7 +35,8 @@ STRATEGIES = {
     "nbv_pg": ["planner.strategy=nbv", "slam.pose_graph=true"],
     "frontier": ["planner.strategy=nearest_frontier", "slam.pose_graph=true"],
     "nbv_no_overlap": ["planner.strategy=nbv_no_overlap", "slam.pose_graph=true"],
-    # the paper's NBV with the graph and a five times larger lambda (motion weighs more in g(q))
+    # the paper's NBV with the graph and larger lambdas (motion weighs more in g(q))
+    "nbv_pg_lam05": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=0.5"],
     "nbv_pg_lam1": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=1.0"],
     "nbv_pg_lam3": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=3.0"],
 }
@@ -55,6 +56,7 @@ FIELDS = [
     "coverage",
     "outside_fraction",
     "ate_m",
+    "collisions",
     "decision_ms",
     "path_to_90",
     "views_to_90",
@@ -146,6 +148,7 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
         "coverage": round(r["coverage"], 4),
         "outside_fraction": round(r["outside_free_space_fraction"], 4),
         "ate_m": round(r["trajectory_error"]["ate_rmse_m"], 4),
+        "collisions": r["collisions"],
         "decision_ms": round(1e3 * r["timings_s"].get("plan", 0.0) / max(1, r["sensing_operations"]), 1),
         "termination": r["termination"],
         "curve": json.dumps(curve),
@@ -169,7 +172,7 @@ def main() -> int:
     ap.add_argument("--plans", type=int, default=6)
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--max-views", type=int, default=60)
+    ap.add_argument("--max-views", type=int, default=300)
     ap.add_argument("--strategies", default=",".join(STRATEGIES))
     ap.add_argument("--csv", type=Path, default=REPO / "benchmarks" / "results" / "exploration.csv")
     ap.add_argument("--report", action="store_true", help="write docs/benchmarks.md from the CSV and stop")
@@ -248,24 +251,52 @@ def _per_plan(rows: list[dict], strategies: list[str]) -> list[str]:
     if "frontier" in strategies:
         out += [
             "",
-            "Path relative to nearest frontier, median over the plans where both reached the goal (the "
-            "issue's goal for the paper's NBV: at most 0.75x at 95 %):",
+            "Path relative to nearest frontier on the median plan (the issue's goal for the paper's NBV: at "
+            "most 0.75x at 95 %). *All plans*: per plan the median over seeds, a seed that never reached the "
+            "coverage counting as an infinitely long path, over the plans where either strategy reached it "
+            "(a plan only the strategy reached counts 0x, one only frontier reached counts infinite). *Both "
+            "reached*: only the plans where both medians are finite.",
             "",
-            "| strategy | to 90 % | to 95 % |",
-            "|---|---|---|",
+            "| strategy | to 90 %, all plans | to 95 %, all plans | to 95 %, both reached |",
+            "|---|---|---|---|",
         ]
         for st_ in (s for s in strategies if s != "frontier"):
-            cells = []
-            for goal in (90, 95):
-                r = []
-                for w in plans:
-                    a, ka, _ = med(w, st_, f"path_to_{goal}")
-                    b, kb, _ = med(w, "frontier", f"path_to_{goal}")
-                    if ka and kb and b > 0:
-                        r.append(a / b)
-                cells.append(f"{np.median(r):.2f}x ({len(r)} plans)" if r else "-")
-            out.append(f"| {st_} | {cells[0]} | {cells[1]} |")
+            cells = [_ratio_cell(rows, plans, st_, goal, strict=False) for goal in (90, 95)]
+            cells.append(_ratio_cell(rows, plans, st_, 95, strict=True))
+            out.append(f"| {st_} | " + " | ".join(cells) + " |")
     return out
+
+
+def path_to(rows: list[dict], plan: str, strategy: str, goal: int) -> float:
+    """Median over seeds of the path to ``goal`` % coverage, a seed that never reached it counting as
+    infinite (NaN when the strategy has no run on the plan)."""
+    v = [
+        float(r[f"path_to_{goal}"]) if r[f"path_to_{goal}"] != "" else np.inf
+        for r in rows
+        if r["world"] == plan and r["strategy"] == strategy
+    ]
+    return float(np.median(v)) if v else float("nan")
+
+
+def path_ratios(rows: list[dict], plans: list[str], strategy: str, goal: int, strict: bool) -> list[float]:
+    """Per plan, ``strategy``'s path to ``goal`` % over nearest frontier's (see :func:`path_to`)."""
+    out = []
+    for w in plans:
+        a, b = path_to(rows, w, strategy, goal), path_to(rows, w, "frontier", goal)
+        if np.isnan(a) or np.isnan(b) or (np.isinf(a) and np.isinf(b)):
+            continue
+        if strict and not (np.isfinite(a) and np.isfinite(b)):
+            continue
+        out.append(0.0 if np.isinf(b) else a / b)
+    return out
+
+
+def _ratio_cell(rows: list[dict], plans: list[str], strategy: str, goal: int, strict: bool) -> str:
+    r = path_ratios(rows, plans, strategy, goal, strict)
+    if not r:
+        return "-"
+    wins = sum(x < 1.0 for x in r)
+    return f"{np.median(r):.2f}x ({len(r)} plans, shorter on {wins})"
 
 
 def report(path: Path) -> int:

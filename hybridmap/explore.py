@@ -14,7 +14,7 @@ robot fails to reach are blacklisted for the rest of the run.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,6 +38,8 @@ from .safe_region import ring_edges
 
 MAX_REPLANS = 5  # goals at the robot's own position rejected per sensing operation before giving in
 BACK_OFF_M = 0.15  # m driven back after a collision
+BUMP_RADIUS_M = 0.1  # a contact point is kept out of the planner's free space by this much
+MAX_COLLISIONS_IN_A_ROW = 5  # consecutive moves ending on contact before the run stops as stuck
 
 __all__ = ["ExplorationResult", "ExplorationStep", "explore", "load_config_world", "snapshot_of"]
 
@@ -96,7 +98,10 @@ def _start_pose(cfg: Config, world: World) -> np.ndarray:
 
 
 def snapshot_of(
-    model: GlobalMap, small_clearance: float = 0.05, robot_disc: tuple[np.ndarray, float] | None = None
+    model: GlobalMap,
+    small_clearance: float = 0.05,
+    robot_disc: tuple[np.ndarray, float] | None = None,
+    bumps: Sequence[np.ndarray] = (),
 ) -> nbv.MapSnapshot:
     """The planner's view of the map: the safe region with its solid and free edges. Small obstacles
     (Section 5.5) are cut out as holes with solid boundaries, so that no path runs through a chair leg;
@@ -105,16 +110,20 @@ def snapshot_of(
     ``robot_disc = (xy, radius)`` adds the disc the robot stands on, whose boundary is free where it is not
     a wall: the robot's own footprint is obstacle-free even when the safe region of Theorem 3.1 collapses
     at the sensor (a shrinking spiral across a wide beam gap reaches it), which would leave the robot
-    outside the shrunk region with nowhere to go."""
+    outside the shrunk region with nowhere to go.
+
+    ``bumps``: points (map frame) where the robot touched an obstacle; each is cut out like a small
+    obstacle, a disc of ``BUMP_RADIUS_M`` (the bumper's obstacle layer)."""
     region, solid, free = model.region, model.solid_edges(), model.free_edges()
     if robot_disc is not None:
         xy, r = robot_disc
         grown = shapely.union(region, shapely.Point(xy[0], xy[1]).buffer(r, 16), grid_size=1e-6)
         if isinstance(grown, shapely.Polygon | shapely.MultiPolygon) and grown.is_valid:
             region, (solid, free) = grown, _relabelled(grown, solid)
-    if model.small_obstacles:
+    if model.small_obstacles or len(bumps):
         blobs = shapely.union_all(
             [shapely.MultiPoint(a).buffer(small_clearance, 8) for a in model.small_obstacles]
+            + [shapely.Point(*b).buffer(BUMP_RADIUS_M, 8) for b in bumps]
         )
         cut = region.difference(blobs, grid_size=1e-6)
         if isinstance(cut, shapely.Polygon | shapely.MultiPolygon) and not cut.is_empty and cut.is_valid:
@@ -216,6 +225,10 @@ class _Session:
         self.truth: list[np.ndarray] = []
         self.travelled = 0.0
         self.collisions = 0
+        self.collisions_in_a_row = 0
+        # contact points (map frame, by the pose estimate): the bumper's obstacle layer, as ROS
+        # navigation's costmaps mark bumper hits, so that no later path is planned through them again
+        self.bumps: list[np.ndarray] = []
         self.reason = "limit on sensing operations"
 
     def _track(self, motion) -> None:
@@ -278,6 +291,11 @@ class _Session:
         self._track(motion)
         self.travelled += motion.distance
         self.collisions += int(motion.collided)
+        self.collisions_in_a_row = self.collisions_in_a_row + 1 if motion.collided else 0
+        if motion.collided:
+            x, y, th = robot_pose_in_map(self.mapper, self.robot)
+            r = self.robot.radius
+            self.bumps.append(np.array([x + r * np.cos(th), y + r * np.sin(th)]))
         return motion
 
     def result(self) -> ExplorationResult:
@@ -330,14 +348,17 @@ def explore(
         if run.over_budget():
             run.stop(step, "time budget")
             break
+        if run.collisions_in_a_row >= MAX_COLLISIONS_IN_A_ROW:
+            run.stop(step, f"stuck: {run.collisions_in_a_row} moves in a row ended on contact (robot lost?)")
+            break
         t0 = time.perf_counter()
         try:
-            snap = snapshot_of(model)
+            snap = snapshot_of(model, bumps=run.bumps)
             for _ in range(MAX_REPLANS):
                 result = planner.plan(snap, step.pose, sensor, plan_radius, blacklist=blacklist)
                 if result.stop_reason == nbv.StopReason.ROBOT_OUTSIDE:  # see snapshot_of(robot_disc)
                     disc = (step.pose[:2], plan_radius + 0.02)
-                    snap = snapshot_of(model, robot_disc=disc)
+                    snap = snapshot_of(model, robot_disc=disc, bumps=run.bumps)
                     result = planner.plan(snap, step.pose, sensor, plan_radius, blacklist=blacklist)
                 # a goal where the robot already stands was just sensed from and did not resolve its
                 # frontier: it is blacklisted like an unreachable one, and the planner asked again
@@ -441,6 +462,7 @@ def _report(cfg, world, start, model, mapper, est, truth, travelled, reason, col
         "sensing_operations": mapper.n,
         "path_length_m": float(travelled),
         "termination": reason,
+        "collisions": int(collisions),
         "loop_closures": len(mapper.loop_closures),
         "factor_counts": counts,
         "alignments_failed": int(sum(not k.align_ok for k in mapper.keyframes)),

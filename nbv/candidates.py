@@ -87,6 +87,68 @@ def inward_normals(snapshot: MapSnapshot, piece: Array) -> Array:
     return np.stack([-d[:, 1], d[:, 0]], axis=1) / np.hypot(d[:, 0], d[:, 1])[:, None]
 
 
+@dataclass(frozen=True, eq=False)
+class VisibilityStars:
+    """The set ``B`` of Section 6.1 step 1 with the visibility region ``V(p)`` of each point (step 2).
+
+    Attributes:
+        base: ``(b, 2)`` points picked on the free curves.
+        origin: ``(b, 2)`` the same points nudged into the region (where their rays start).
+        radii: ``(b, n_rays)`` the star-shaped ``V(p)``: free distance along each ray, at most ``r_max``.
+        area: ``(b,)`` area (m^2) of each ``V(p)``.
+    """
+
+    base: Array
+    origin: Array
+    radii: Array
+    area: Array
+
+
+def visibility_stars(
+    snapshot: MapSnapshot,
+    curves: FreeCurves,
+    which: Array,
+    r_max: float,
+    sigma: float,
+    n_rays: int,
+    rng: np.random.Generator,
+) -> VisibilityStars:
+    """Section 6.1 step 1 and the regions of step 2: ``sigma`` points per metre on the free curves
+    ``which`` (at least one per curve) and the visibility region of each inside the safe region."""
+    base, piece = points_on_free_curves(snapshot, curves, which, sigma, rng)
+    if len(base) == 0:
+        return VisibilityStars(base, base, np.zeros((0, n_rays)), np.zeros(0))
+    origin = base + INWARD_OFFSET * inward_normals(snapshot, piece)
+    region = prepared_region(snapshot)
+    inside = shapely.contains_xy(region, origin[:, 0], origin[:, 1])
+    base, origin = base[inside], origin[inside]
+    radii = visibility_radii(snapshot, origin, n_rays, r_max)
+    return VisibilityStars(base, origin, radii, star_areas(radii))
+
+
+def draw_candidates(
+    snapshot: MapSnapshot,
+    stars: VisibilityStars,
+    rho: float,
+    rng: np.random.Generator,
+    max_draws: int | None = None,
+) -> CandidateSamples:
+    """Section 6.1 step 2: ``rho * area[V(p)]`` uniform random points in every ``V(p)`` (stochastically
+    rounded), kept where they lie inside the safe region.
+
+    ``max_draws``: when ``rho * sum(area)`` exceeds it, every ``V(p)`` gets proportionally fewer points,
+    which draws a uniform subsample of the same distribution for less work.
+    """
+    expected = rho * stars.area
+    if max_draws is not None and expected.sum() > max_draws:
+        expected = expected * (max_draws / expected.sum())
+    counts = np.floor(expected + rng.random(len(expected))).astype(np.int64)
+    pts, parent = sample_in_stars(stars.origin, stars.radii, counts, rng)
+    region = prepared_region(snapshot)
+    keep = shapely.contains_xy(region, pts[:, 0], pts[:, 1])
+    return CandidateSamples(base=stars.base, base_area=stars.area, points=pts[keep], parent=parent[keep])
+
+
 def generate_candidates(
     snapshot: MapSnapshot,
     curves: FreeCurves,
@@ -98,24 +160,9 @@ def generate_candidates(
     rng: np.random.Generator,
     max_draws: int | None = None,
 ) -> CandidateSamples:
-    """Section 6.1: candidates drawn in the visibility regions of random points on the free curves.
-
-    ``max_draws``: when ``rho * sum(area)`` exceeds it, every ``V(p)`` gets proportionally fewer points
-    (stochastically rounded), which draws a uniform subsample of the same distribution for less work.
-    """
-    base, piece = points_on_free_curves(snapshot, curves, which, sigma, rng)
-    if len(base) == 0:
-        return CandidateSamples(base, np.zeros(0), np.zeros((0, 2)), np.zeros(0, np.int64))
-    origin = base + INWARD_OFFSET * inward_normals(snapshot, piece)
-    region = prepared_region(snapshot)
-    inside = shapely.contains_xy(region, origin[:, 0], origin[:, 1])
-    base, origin = base[inside], origin[inside]
-    radii = visibility_radii(snapshot, origin, n_rays, r_max)
-    area = star_areas(radii)
-    expected = rho * area
-    if max_draws is not None and expected.sum() > max_draws:
-        expected *= max_draws / expected.sum()
-    counts = np.floor(expected + rng.random(len(expected))).astype(np.int64)
-    pts, parent = sample_in_stars(origin, radii, counts, rng)
-    keep = shapely.contains_xy(region, pts[:, 0], pts[:, 1])
-    return CandidateSamples(base=base, base_area=area, points=pts[keep], parent=parent[keep])
+    """Section 6.1: candidates drawn in the visibility regions of random points on the free curves
+    (:func:`visibility_stars` then :func:`draw_candidates`)."""
+    stars = visibility_stars(snapshot, curves, which, r_max, sigma, n_rays, rng)
+    if len(stars.base) == 0:
+        return CandidateSamples(stars.base, np.zeros(0), np.zeros((0, 2)), np.zeros(0, np.int64))
+    return draw_candidates(snapshot, stars, rho, rng, max_draws)

@@ -25,7 +25,13 @@ class PlannerConfig:
             longer than this (m).  Only curves longer than it are sampled for candidates.
         n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``
             and for line-of-sight in the overlap test.
-        max_candidates: cap on the candidates evaluated per decision (a uniform random subset is kept).
+        max_candidates: cap on the candidates evaluated per sampling round (a uniform random subset is
+            kept).
+        min_candidates: the ``m`` of Section 4.5 step 3 ("repeat until N_sam contains m candidates"): while
+            fewer candidates pass the shrunk-region, overlap and path tests, another round draws four
+            times as densely in the same visibility regions (a narrow room whose ``V(p)`` hardly meets
+            the shrunk region gets candidates instead of ending the exploration).
+        max_rounds: at most this many such further rounds (0: the single draw of Section 6.1).
         seed: seed of the planner's random generator (None: fresh entropy).
         overlap_step: sampling step (m) along solid curves when measuring ``zeta``.
         fuse_angle: consecutive free pieces whose directions differ by less than this (rad) count as one
@@ -45,6 +51,8 @@ class PlannerConfig:
     free_edge_threshold: float = 0.5
     n_rays: int = 360
     max_candidates: int = 300
+    min_candidates: int = 20
+    max_rounds: int = 4
     seed: int | None = None
     overlap_step: float = 0.05
     fuse_angle: float = float(np.deg2rad(179.0))
@@ -64,6 +72,10 @@ class PlannerConfig:
             raise ValueError(f"n_rays must be an integer >= 8, got {self.n_rays}")
         if int(self.max_candidates) != self.max_candidates or self.max_candidates < 1:
             raise ValueError(f"max_candidates must be an integer >= 1, got {self.max_candidates}")
+        for name in ("min_candidates", "max_rounds"):
+            v = getattr(self, name)
+            if int(v) != v or v < 0:
+                raise ValueError(f"{name} must be an integer >= 0, got {v}")
         if self.gain_form not in ("area", "length"):
             raise ValueError(f"gain_form must be 'area' or 'length', got {self.gain_form!r}")
         if self.max_start_offset is not None and not (self.max_start_offset >= 0):

@@ -3,7 +3,8 @@
 One decision, given the map ``M_g(q_k)`` and the robot at ``q_k``:
 
 1. termination (4.4): stop when no free curve is longer than ``free_edge_threshold``;
-2. candidates (6.1): random points on the free curves, then random points in their visibility regions;
+2. candidates (6.1): random points on the free curves, then random points in their visibility regions,
+   drawn again more densely while fewer than ``min_candidates`` qualify (the ``m`` of 4.5 step 3);
 3. overlap (4.2 step 2): drop candidates that see less than ``min_overlap`` m of solid curve;
 4. paths (6.2): drop candidates outside the shrunk region or unreachable, get ``L(q)``;
 5. gain (6.3): ``A(q)`` by ray casting, free curves transparent;
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from nbv.blacklist import Blacklist
-from nbv.candidates import generate_candidates
+from nbv.candidates import draw_candidates, visibility_stars
 from nbv.config import PlannerConfig
 from nbv.frontiers import FreeCurves, free_curves
 from nbv.gain import visibility_gain
@@ -33,6 +34,9 @@ from nbv.snapshot import MapSnapshot
 from nbv.visibility import boundary_tree
 
 Array = np.ndarray
+
+#: how many times more densely each further round of candidate sampling draws (Section 4.5 step 3)
+RESAMPLE_FACTOR = 4.0
 
 
 class Timer:
@@ -243,30 +247,57 @@ class NBVPlanner:
             return PlanResult(None, None, [], reason, self.name, timer.done(), counts, ctx.start, ctx.notes)
 
         with timer.step("candidates"):
-            samples = generate_candidates(
-                snapshot,
-                ctx.curves,
-                ctx.qualifying,
-                sensor.r_max,
-                cfg.sigma,
-                cfg.rho,
-                cfg.n_rays,
-                self.rng,
-                max_draws=4 * cfg.max_candidates,
+            stars = visibility_stars(
+                snapshot, ctx.curves, ctx.qualifying, sensor.r_max, cfg.sigma, cfg.n_rays, self.rng
             )
-            pts = samples.points
-            counts["free_curve_points"] = len(samples.base)
-            counts["sampled"] = len(pts)
-            pts = pts[ctx.space.part_of(pts) == ctx.start.part]
-            counts["in_shrunk_region"] = len(pts)
-            if blacklist is not None and len(blacklist):
-                pts = pts[~blacklist.blocked(pts)]
-            counts["not_blacklisted"] = len(pts)
-            if len(pts) > cfg.max_candidates:
-                pts = pts[np.sort(self.rng.choice(len(pts), cfg.max_candidates, replace=False))]
-            counts["evaluated"] = len(pts)
-        if len(pts) == 0:
+            counts["free_curve_points"] = len(stars.base)
+        tree = None
+        found: list[tuple[Array, Array, Array, Array, Array]] = []
+        n_found = 0
+        # Section 4.5 step 3: sample "until N_sam contains m candidates"; a round that leaves fewer than
+        # m qualifying ones is followed by one drawing RESAMPLE_FACTOR times as densely, at most max_rounds
+        for k in range(cfg.max_rounds + 1):
+            counts["rounds"] = k + 1
+            rho = cfg.rho * RESAMPLE_FACTOR**k
+            with timer.step("candidates"):
+                pts = draw_candidates(snapshot, stars, rho, self.rng, max_draws=4 * cfg.max_candidates).points
+                counts["sampled"] = counts.get("sampled", 0) + len(pts)
+                pts = pts[ctx.space.part_of(pts) == ctx.start.part]
+                counts["in_shrunk_region"] = counts.get("in_shrunk_region", 0) + len(pts)
+                if blacklist is not None and len(blacklist):
+                    pts = pts[~blacklist.blocked(pts)]
+                counts["not_blacklisted"] = counts.get("not_blacklisted", 0) + len(pts)
+                if len(pts) > cfg.max_candidates:
+                    pts = pts[np.sort(self.rng.choice(len(pts), cfg.max_candidates, replace=False))]
+                counts["evaluated"] = counts.get("evaluated", 0) + len(pts)
+            if len(pts):
+                if tree is None:
+                    with timer.step("paths"):
+                        tree = shortest_paths(ctx.space, ctx.start)
+                got = self._evaluate(snapshot, pts, sensor, tree, timer, counts)
+                found.append(got)
+                n_found += len(got[0])
+            if n_found >= cfg.min_candidates or len(stars.base) == 0:
+                break
+        if n_found == 0:
             return stop()
+        pts, A, zeta, L, via = (np.concatenate(a) for a in zip(*found, strict=True))
+        g = A * np.exp(-cfg.lam * L)
+        return finish(pts, A, zeta, L, g, via, tree, ctx, timer, counts, self.name)
+
+    def _evaluate(
+        self,
+        snapshot: MapSnapshot,
+        pts: Array,
+        sensor: SensorModel,
+        tree: ShortestPathTree,
+        timer: Timer,
+        counts: dict[str, int],
+    ) -> tuple[Array, Array, Array, Array, Array]:
+        """Steps 3(b)-(d) of Section 4.5 for one round of candidates: overlap ``zeta`` (dropped below
+        ``min_overlap``), path length ``L`` (dropped when unreachable) and gain ``A``.  Returns the
+        qualifying ``(points, A, zeta, L, via)``."""
+        cfg = self.config
         with timer.step("raycast"):
             hits = cast_from(snapshot, pts, sensor, cfg.n_rays)
         with timer.step("overlap"):
@@ -274,18 +305,14 @@ class NBVPlanner:
             zeta = overlap_of(snapshot, sight, sensor, cfg.overlap_step)
             keep = zeta >= cfg.min_overlap if self.use_overlap else np.ones(len(pts), bool)
             rows = np.flatnonzero(keep)
-            counts["enough_overlap"] = int(rows.size)
+            counts["enough_overlap"] = counts.get("enough_overlap", 0) + int(rows.size)
         if rows.size == 0:
-            return stop()
+            return pts[:0], np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64)
         with timer.step("paths"):
-            tree = shortest_paths(ctx.space, ctx.start)
             L, via = tree.connect(pts[rows], sight.subset(rows))
             ok = np.isfinite(L)
             rows, L, via = rows[ok], L[ok], via[ok]
-            counts["reachable"] = int(rows.size)
-        if rows.size == 0:
-            return stop()
+            counts["reachable"] = counts.get("reachable", 0) + int(rows.size)
         with timer.step("gain"):
             A = visibility_gain(hits, snapshot.boundary.is_solid, cfg.gain_form)[rows]
-        g = A * np.exp(-cfg.lam * L)
-        return finish(pts[rows], A, zeta[rows], L, g, via, tree, ctx, timer, counts, self.name)
+        return pts[rows], A, zeta[rows], L, via

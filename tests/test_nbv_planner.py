@@ -192,3 +192,26 @@ def test_candidates_lie_in_visibility_regions_of_free_curve_points():
     # rho * area(V(p)) points per free-curve point, area of a corridor end seen from its frontier ~ 2 x 6 m
     assert s.base_area == pytest.approx(np.full(4, 12.0), rel=0.1)
     assert len(s.points) == pytest.approx(3.0 * s.base_area.sum(), abs=4)
+
+
+def test_sampling_goes_on_until_enough_candidates_qualify():
+    """Section 4.5 step 3 samples "until N_sam contains m candidates". In a corridor 0.7 m wide the
+    shrunk region (R = 0.3) is a strip 0.1 m wide, so one draw of Section 6.1 (rho per m^2 of V(p))
+    rarely puts a candidate in it and the exploration would end there; further, denser rounds find them."""
+    ring = [(0, 0), (6, 0), (6, 0.7), (0, 0.7)]
+    snap = nbv.MapSnapshot.from_labelled_rings([ring], [[True, False, True, True]])
+    once, rounds = [], []
+    for seed in range(10):
+        single = nbv.PlannerConfig(seed=seed, rho=0.5, sigma=2.0, max_rounds=0)
+        res = nbv.make_planner("nbv", single).plan(snap, (0.5, 0.35, 0.0), SENSOR, R)
+        once.append(res.goal is not None)
+        assert res.counts["rounds"] == 1
+        res = nbv.make_planner("nbv", nbv.PlannerConfig(seed=seed, rho=0.5, sigma=2.0)).plan(
+            snap, (0.5, 0.35, 0.0), SENSOR, R
+        )
+        rounds.append(res.goal is not None)
+        assert res.goal is not None, res.counts
+        assert res.counts["rounds"] > 1
+        assert len(res.candidates) == res.counts["reachable"] >= 20 or res.counts["rounds"] == 5
+        assert abs(res.goal[1] - 0.35) <= 0.05 + 1e-9  # in the strip
+    assert sum(once) <= 5 and all(rounds), (once, rounds)  # measured: a single draw failed on 6 of 10

@@ -178,3 +178,28 @@ def test_a_robot_on_the_edge_of_its_safe_region_plans_from_its_own_footprint():
     assert ((np.abs(free_mid[:, 0] - 4) < 1e-6) | (free_mid[:, 0] < 0)).all() and (free_mid[:, 0] < 0).any()
     found = planner.plan(snap, robot, sensor, 0.25)
     assert found.stop_reason is None and found.goal is not None
+
+
+def test_a_contact_point_is_kept_out_of_later_paths():
+    """A bump is cut out of the planner's free space (the bumper's obstacle layer): a corridor 1 m wide
+    blocked by a contact point in its middle leaves the far end unreachable."""
+    import nbv
+    from hybridmap.explore import BUMP_RADIUS_M, snapshot_of
+    from hybridmap.global_map import GlobalMap
+
+    ring = np.array([[0.0, 0.0], [8.0, 0.0], [8.0, 1.0], [0.0, 1.0]])
+    model = GlobalMap(shapely.Polygon(ring), (ring,), (np.array([True, False, True, True]),))
+    sensor = nbv.SensorModel(r_max=5.5, tau=np.deg2rad(85.0), fov=2 * np.pi)
+    planner = nbv.make_planner("nbv", nbv.PlannerConfig(seed=1, min_overlap=0.5))
+    robot = np.array([0.5, 0.5, 0.0])
+    free = planner.plan(snapshot_of(model), robot, sensor, 0.25)
+    assert free.goal is not None and free.goal[0] > 3.0
+    bump = np.array([4.0, 0.5])
+    snap = snapshot_of(model, bumps=[bump])
+    assert not snap.region.contains(shapely.Point(bump).buffer(0.99 * BUMP_RADIUS_M))
+    assert snap.region.area == pytest.approx(8.0 - np.pi * BUMP_RADIUS_M**2, rel=1e-2)
+    # the bump's rim is solid: a wall the robot touched
+    rim = shapely.distance(shapely.points(snap.solid.mean(axis=1)), shapely.Point(bump))
+    assert (np.abs(rim - BUMP_RADIUS_M) < 0.01).any()
+    res = planner.plan(snap, robot, sensor, 0.25)
+    assert res.goal is None or (np.asarray(res.path)[:, 0] < 4.0).all()
