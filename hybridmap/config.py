@@ -83,6 +83,9 @@ class PlannerConfig:
     rho: float = 0.5  # candidates per square metre of visibility region (6.1)
     lam: float = 0.2  # 1/m, the lambda of g(q) = A(q) exp(-lambda L(q))
     min_overlap: float = 1.5  # m of visible solid edge required for alignment (4.2)
+    # m of visible solid edge across the least constrained direction (smallest eigenvalue of sum l n n^T):
+    # ALIGN pairs non-parallel segments (5.3); a view of parallel walls only lets it slide. 0: off
+    min_cross_overlap: float = 0.0
     free_edge_threshold: float = 0.5  # m (4.4)
     n_rays: int = 180
     max_candidates: int = 300
@@ -190,6 +193,14 @@ _POSITIVE = {
     ("planner", "n_rays"),
     ("planner", "max_candidates"),
     ("planner", "free_edge_threshold"),
+    ("planner", "sigma"),
+    ("planner", "rho"),
+}
+_NON_NEGATIVE = {
+    ("planner", "lam"),
+    ("planner", "min_overlap"),
+    ("planner", "min_cross_overlap"),
+    ("robot", "safety_margin"),
 }
 
 
@@ -250,6 +261,8 @@ def _apply(cfg: Config, section: str, key: str, value, source: str) -> None:
         raise ConfigError(f"{where}: must be one of {', '.join(_CHOICES[(section, key)])}, got {v!r}")
     if (section, key) in _POSITIVE and v <= 0:
         raise ConfigError(f"{where}: must be > 0, got {v!r}")
+    if (section, key) in _NON_NEGATIVE and v < 0:
+        raise ConfigError(f"{where}: must be >= 0, got {v!r}")
     setattr(obj, key, v)
 
 

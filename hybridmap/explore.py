@@ -39,6 +39,7 @@ from .safe_region import ring_edges
 MAX_REPLANS = 5  # goals at the robot's own position rejected per sensing operation before giving in
 BACK_OFF_M = 0.15  # m driven back after a collision
 BUMP_RADIUS_M = 0.1  # a contact point is kept out of the planner's free space by this much
+UNPRODUCTIVE_M2 = 0.25  # m2: a goal whose sensing operation grew the safe region less is blacklisted
 MAX_COLLISIONS_IN_A_ROW = 5  # consecutive moves ending on contact before the run stops as stuck
 
 __all__ = ["ExplorationResult", "ExplorationStep", "explore", "load_config_world", "snapshot_of"]
@@ -152,6 +153,7 @@ def _planner_config(cfg: Config) -> nbv.PlannerConfig:
         rho=p.rho,
         lam=p.lam,
         min_overlap=p.min_overlap,
+        min_cross_overlap=p.min_cross_overlap,
         free_edge_threshold=p.free_edge_threshold,
         n_rays=p.n_rays,
         max_candidates=p.max_candidates,
@@ -336,9 +338,16 @@ def explore(
     plan_radius = cfg.robot.radius + cfg.robot.safety_margin
     sensor = run.laser.sensor_model()
     t_plan = 0.0
+    reached = None  # (goal, safe area before its sensing operation) when the robot got to its goal
     while mapper.n < cfg.run.max_views:
         step = run.sense()
         model = mapper.global_map()
+        # a goal reached whose view added (almost) nothing is not chosen again: its gain was an artefact
+        # (a frontier seen at grazing incidence, or one that only a view from elsewhere resolves), and
+        # the planner, whose map did not change, would send the robot back and forth round it forever
+        if reached is not None and model.region.area - reached[1] < UNPRODUCTIVE_M2:
+            blacklist.add(reached[0])
+        reached = None
         if model.region.is_empty:
             run.stop(step, "empty safe region (nothing seen)")
             break
@@ -381,6 +390,8 @@ def explore(
         motion = run.move(leg[1:], sense_after_turn=np.deg2rad(cfg.run.sense_after_turn_deg))
         if motion.collided or (len(leg) == len(result.path) and motion.waypoints_reached < len(leg) - 1):
             blacklist.add(result.goal)  # a goal that proved unreachable is not tried again
+        elif len(leg) == len(result.path):
+            reached = (result.goal, model.region.area)
         if motion.collided:
             run.back_off(BACK_OFF_M)  # a robot left touching a wall would bump into it at every start
     mapper.timings.seconds["plan"] += t_plan

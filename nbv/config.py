@@ -21,6 +21,10 @@ class PlannerConfig:
             vanish for any motion of more than a millimetre.  The default ``0.2 /m`` halves the score for
             every ~3.5 m of path, which trades gain against motion as Section 4.3 describes.
         min_overlap: ``zeta`` threshold (m of visible solid curve) required by ALIGN (4.2 step 2).
+        min_cross_overlap: threshold (m) on the smallest eigenvalue of ``sum l n n^T`` over the visible
+            solid curves (:func:`nbv.overlap.weakest_overlap`): ALIGN matches pairs of non-parallel
+            segments (5.3), and a view of one wall or of a corridor's parallel walls leaves it sliding
+            along them; 0 disables the test (the paper's ``zeta`` alone).
         free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is
             longer than this (m).  Only curves longer than it are sampled for candidates.
         n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``
@@ -48,6 +52,7 @@ class PlannerConfig:
     rho: float = 2.0
     lam: float = 0.2
     min_overlap: float = 2.0
+    min_cross_overlap: float = 0.0
     free_edge_threshold: float = 0.5
     n_rays: int = 360
     max_candidates: int = 300
@@ -64,7 +69,7 @@ class PlannerConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v}")
-        for name in ("lam", "min_overlap", "free_edge_threshold", "fuse_angle"):
+        for name in ("lam", "min_overlap", "min_cross_overlap", "free_edge_threshold", "fuse_angle"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v}")

@@ -95,6 +95,55 @@ def _sample_range(
     return i_a.astype(np.int64), count.astype(np.int64), length / n_sub
 
 
+def _visible_pieces(
+    snapshot: MapSnapshot,
+    q_all: Array,
+    r_max: float,
+    tau: float,
+    first_piece: Array,
+    step: float,
+    chunk: int,
+) -> tuple[Array, Array, Array]:
+    """The visible solid length as ``(candidate, piece, length)`` contributions (several per pair)."""
+    b = snapshot.boundary
+    segs = b.segments
+    n_rays = first_piece.shape[1]
+    solid = np.r_[b.is_solid, False]  # index -1 (no hit) -> not solid
+    args = (n_rays, r_max, tau, step)
+    out_c, out_p, out_w = [], [], []
+
+    # runs of rays hitting the same solid piece first: all its samples between them are visible
+    c, k_s, k_e, piece = _runs(first_piece, solid)
+    _, count, weight = _sample_range(snapshot, q_all[c], piece, k_s, k_e, *args)
+    out_c.append(c), out_p.append(piece), out_w.append(count * weight)
+
+    # occlusion boundaries: cells whose two rays hit different pieces P, O first; the samples of a solid P
+    # in the cell are visible unless O (the only occluder the cast found there) blocks them
+    nxt = np.roll(first_piece, -1, axis=1)
+    cell = np.flatnonzero(first_piece != nxt)
+    f0, f1 = first_piece.ravel()[cell], nxt.ravel()[cell]
+    c, k = np.divmod(cell, n_rays)
+    sel0, sel1 = solid[f0], solid[f1]
+    c = np.r_[c[sel0], c[sel1]]
+    k = np.r_[k[sel0], k[sel1]]
+    piece = np.r_[f0[sel0], f1[sel1]]
+    other = np.r_[f1[sel0], f0[sel1]]
+    i_a, count, weight = _sample_range(snapshot, q_all[c], piece, k, k + 1, *args)
+    clear = other < 0
+    out_c.append(c[clear]), out_p.append(piece[clear]), out_w.append((count * weight)[clear])
+    edge = np.flatnonzero(~clear & (count > 0))
+    for lo, hi in chunk_bounds(count[edge], chunk):
+        own, i = ragged_arange(i_a[edge[lo:hi]], count[edge[lo:hi]])
+        t = edge[lo:hi][own]
+        p = piece[t]
+        f = ((i + 0.5) / np.maximum(1.0, np.ceil(b.lengths[p] / step)))[:, None]
+        w = segs[p, 0] + (segs[p, 1] - segs[p, 0]) * f
+        o = other[t]
+        vis = ~sight_blocked(q_all[c[t]], w, segs[o, 0], segs[o, 1])
+        out_c.append(c[t][vis]), out_p.append(p[vis]), out_w.append(weight[t][vis])
+    return np.concatenate(out_c), np.concatenate(out_p), np.concatenate(out_w)
+
+
 def visible_solid_length(
     snapshot: MapSnapshot,
     candidates: Array,
@@ -115,43 +164,40 @@ def visible_solid_length(
         step: sampling step along the solid pieces (m).
         chunk: maximum number of samples tested at once.
     """
+    return visible_solid_scatter(snapshot, candidates, r_max, tau, first_piece, step, chunk)[:, [0, 2]].sum(1)
+
+
+def visible_solid_scatter(
+    snapshot: MapSnapshot,
+    candidates: Array,
+    r_max: float,
+    tau: float,
+    first_piece: Array,
+    step: float = 0.05,
+    chunk: int = 1 << 16,
+) -> Array:
+    """``(C, 3)``: ``(Sxx, Sxy, Syy)`` of ``S(q) = sum l n n^T`` over the visible solid length ``l`` with
+    unit normal ``n`` (arguments as :func:`visible_solid_length`).
+
+    ``trace S = zeta``.  ``S`` is the translational information of a point-to-line alignment against the
+    visible walls (per unit of point density), so its smallest eigenvalue (:func:`weakest_overlap`) is
+    the wall length that constrains the least constrained direction: zero for one straight wall or a
+    corridor's two parallel walls, where an alignment slides.
+    """
     q_all = np.asarray(candidates, dtype=float).reshape(-1, 2)
-    zeta = np.zeros(len(q_all))
+    out = np.zeros((len(q_all), 3))
     if len(q_all) == 0:
-        return zeta
-    b = snapshot.boundary
-    segs = b.segments
-    n_rays = first_piece.shape[1]
-    solid = np.r_[b.is_solid, False]  # index -1 (no hit) -> not solid
-    args = (n_rays, r_max, tau, step)
+        return out
+    c, p, w = _visible_pieces(snapshot, q_all, r_max, tau, first_piece, step, chunk)
+    d = snapshot.boundary.segments[:, 1] - snapshot.boundary.segments[:, 0]
+    u = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-300)[:, None]  # n = (-u_y, u_x): n n^T from u
+    ux, uy = u[p, 0], u[p, 1]
+    for k, f in enumerate((uy * uy, -ux * uy, ux * ux)):
+        out[:, k] = np.bincount(c, weights=w * f, minlength=len(q_all))
+    return out
 
-    # runs of rays hitting the same solid piece first: all its samples between them are visible
-    c, k_s, k_e, piece = _runs(first_piece, solid)
-    _, count, weight = _sample_range(snapshot, q_all[c], piece, k_s, k_e, *args)
-    zeta += np.bincount(c, weights=count * weight, minlength=len(q_all))
 
-    # occlusion boundaries: cells whose two rays hit different pieces P, O first; the samples of a solid P
-    # in the cell are visible unless O (the only occluder the cast found there) blocks them
-    nxt = np.roll(first_piece, -1, axis=1)
-    cell = np.flatnonzero(first_piece != nxt)
-    f0, f1 = first_piece.ravel()[cell], nxt.ravel()[cell]
-    c, k = np.divmod(cell, n_rays)
-    sel0, sel1 = solid[f0], solid[f1]
-    c = np.r_[c[sel0], c[sel1]]
-    k = np.r_[k[sel0], k[sel1]]
-    piece = np.r_[f0[sel0], f1[sel1]]
-    other = np.r_[f1[sel0], f0[sel1]]
-    i_a, count, weight = _sample_range(snapshot, q_all[c], piece, k, k + 1, *args)
-    clear = other < 0
-    zeta += np.bincount(c[clear], weights=(count * weight)[clear], minlength=len(q_all))
-    edge = np.flatnonzero(~clear & (count > 0))
-    for lo, hi in chunk_bounds(count[edge], chunk):
-        own, i = ragged_arange(i_a[edge[lo:hi]], count[edge[lo:hi]])
-        t = edge[lo:hi][own]
-        p = piece[t]
-        f = ((i + 0.5) / np.maximum(1.0, np.ceil(b.lengths[p] / step)))[:, None]
-        w = segs[p, 0] + (segs[p, 1] - segs[p, 0]) * f
-        o = other[t]
-        vis = ~sight_blocked(q_all[c[t]], w, segs[o, 0], segs[o, 1])
-        zeta += np.bincount(c[t][vis], weights=weight[t][vis], minlength=len(q_all))
-    return zeta
+def weakest_overlap(scatter: Array) -> Array:
+    """Smallest eigenvalue (m) of each ``S`` of :func:`visible_solid_scatter`."""
+    a, b, c = np.asarray(scatter, dtype=float).reshape(-1, 3).T
+    return np.maximum(0.5 * (a + c) - np.hypot(0.5 * (a - c), b), 0.0)

@@ -5,7 +5,8 @@ One decision, given the map ``M_g(q_k)`` and the robot at ``q_k``:
 1. termination (4.4): stop when no free curve is longer than ``free_edge_threshold``;
 2. candidates (6.1): random points on the free curves, then random points in their visibility regions,
    drawn again more densely while fewer than ``min_candidates`` qualify (the ``m`` of 4.5 step 3);
-3. overlap (4.2 step 2): drop candidates that see less than ``min_overlap`` m of solid curve;
+3. overlap (4.2 step 2): drop candidates that see less than ``min_overlap`` m of solid curve (and,
+   with ``min_cross_overlap``, less than that across its least constrained direction);
 4. paths (6.2): drop candidates outside the shrunk region or unreachable, get ``L(q)``;
 5. gain (6.3): ``A(q)`` by ray casting, free curves transparent;
 6. score (4.3, eq. 1): ``g(q) = A(q) exp(-lambda L(q))``; the best candidate is the goal.
@@ -25,7 +26,7 @@ from nbv.candidates import draw_candidates, visibility_stars
 from nbv.config import PlannerConfig
 from nbv.frontiers import FreeCurves, free_curves
 from nbv.gain import visibility_gain
-from nbv.overlap import visible_solid_length
+from nbv.overlap import visible_solid_length, visible_solid_scatter, weakest_overlap
 from nbv.paths import FreeSpace, ShortestPathTree, Start, free_space, locate_start, shortest_paths
 from nbv.raycast import FirstHits, RayHits, cast_rays
 from nbv.result import Candidate, PlanResult, StopReason
@@ -302,8 +303,13 @@ class NBVPlanner:
             hits = cast_from(snapshot, pts, sensor, cfg.n_rays)
         with timer.step("overlap"):
             sight = first_hits(snapshot, pts, hits)
-            zeta = overlap_of(snapshot, sight, sensor, cfg.overlap_step)
+            scatter = visible_solid_scatter(
+                snapshot, sight.origins, sensor.r_max, sensor.tau, sight.piece, cfg.overlap_step
+            )
+            zeta = scatter[:, 0] + scatter[:, 2]
             keep = zeta >= cfg.min_overlap if self.use_overlap else np.ones(len(pts), bool)
+            if self.use_overlap and cfg.min_cross_overlap > 0:
+                keep &= weakest_overlap(scatter) >= cfg.min_cross_overlap
             rows = np.flatnonzero(keep)
             counts["enough_overlap"] = counts.get("enough_overlap", 0) + int(rows.size)
         if rows.size == 0:

@@ -27,6 +27,8 @@ def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
         ("[sensor]\nr_max = 'far'\n", "[sensor] r_max: expected a number"),
         ("[sensors]\nr_max = 5\n", "unknown section [sensors]"),
         ("[sensor]\nr_max = -1\n", "[sensor] r_max: must be > 0"),
+        ("[planner]\nlam = -0.5\n", "[planner] lam: must be >= 0"),
+        ("[planner]\nrho = 0\n", "[planner] rho: must be > 0"),
         ("[sensor]\ntau_deg = 95\n", "[sensor] tau_deg: must be in (0, 90)"),
         ("[planner]\nstrategy = 'random'\n", "[planner] strategy: must be one of"),
         ("[world]\nstart = [1, 2]\n", "[world] start: expected [x, y, heading_deg]"),

@@ -215,3 +215,25 @@ def test_sampling_goes_on_until_enough_candidates_qualify():
         assert len(res.candidates) == res.counts["reachable"] >= 20 or res.counts["rounds"] == 5
         assert abs(res.goal[1] - 0.35) <= 0.05 + 1e-9  # in the strip
     assert sum(once) <= 5 and all(rounds), (once, rounds)  # measured: a single draw failed on 6 of 10
+
+
+def test_cross_overlap_keeps_candidates_whose_walls_pin_both_directions():
+    """A corridor 9 m long, closed at x = 0 and open at x = 9: out of range of the closed end a view sees
+    only the two parallel walls (ALIGN would slide along them), so ``min_cross_overlap`` drops it."""
+    from nbv.overlap import visible_solid_scatter, weakest_overlap
+
+    ring = [(0, 0), (9, 0), (9, 1.5), (0, 1.5)]
+    snap = nbv.MapSnapshot.from_labelled_rings([ring], [[True, False, True, True]])
+    plain = nbv.make_planner("nbv", nbv.PlannerConfig(seed=4, min_overlap=1.0)).plan(
+        snap, (1.0, 0.75, 0.0), SENSOR, R
+    )
+    cross = nbv.make_planner("nbv", nbv.PlannerConfig(seed=4, min_overlap=1.0, min_cross_overlap=0.5)).plan(
+        snap, (1.0, 0.75, 0.0), SENSOR, R
+    )
+    assert plain.goal is not None and cross.goal is not None
+    pos = np.array([c.position for c in cross.candidates])
+    first = nbv.cast_rays(pos, snap.boundary.segments, 360, SENSOR.r_max).first()[1]
+    weak = weakest_overlap(visible_solid_scatter(snap, pos, SENSOR.r_max, SENSOR.tau, first))
+    assert (weak >= 0.5 - 0.05).all()
+    assert pos[:, 0].max() < SENSOR.r_max  # the end wall x = 0 must be in range
+    assert max(c.position[0] for c in plain.candidates) > SENSOR.r_max

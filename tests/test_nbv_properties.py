@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 import nbv
 from nbv.gain import gain_per_ray
-from nbv.overlap import visible_solid_length
+from nbv.overlap import visible_solid_length, visible_solid_scatter, weakest_overlap
 from nbv.raycast import cast_rays, ray_directions
 
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -186,6 +186,38 @@ def test_overlap_matches_per_sample_shapely_reference(m, r_max, tau):
         # discretisation: a sample within one ray spacing of an occlusion boundary may be misjudged
         # (over many random maps ~98% agree exactly and the worst case is about one sample)
         assert mine[i] == pytest.approx(ref, abs=3 * step), (q[i], mine[i], ref)
+
+
+@SETTINGS
+@given(maps, st.floats(3.0, 10.0), st.floats(np.deg2rad(40), np.deg2rad(85)))
+def test_overlap_scatter_is_the_visible_walls_normal_moment(m, r_max, tau):
+    """``S = sum l n n^T``: its trace is ``zeta``, it is positive semi-definite, and its weakest
+    direction carries no more wall than the least-seen of any two orthogonal directions."""
+    snap, seed = m
+    rng = np.random.default_rng(seed)
+    q = random_points(snap.region, 4, rng)
+    first = cast_rays(q, snap.boundary.segments, 360, r_max).first()[1]
+    S = visible_solid_scatter(snap, q, r_max, tau, first, 0.05)
+    zeta = visible_solid_length(snap, q, r_max, tau, first, 0.05)
+    np.testing.assert_allclose(S[:, 0] + S[:, 2], zeta, rtol=1e-9, atol=1e-9)
+    assert (S[:, 0] * S[:, 2] - S[:, 1] ** 2 >= -1e-9).all()
+    weak = weakest_overlap(S)
+    assert (weak >= 0).all() and (weak <= np.minimum(S[:, 0], S[:, 2]) + 1e-9).all()
+    assert (2 * weak <= zeta + 1e-9).all()
+
+
+def test_weakest_overlap_of_parallel_walls_is_zero_and_of_a_corner_the_shorter_wall():
+    sensor = nbv.SensorModel.from_degrees(10.0, 89.0)
+    corridor = nbv.MapSnapshot.from_labelled_rings(
+        [[(0, 0), (6, 0), (6, 1), (0, 1)]], [[True, False, True, False]]
+    )
+    room = nbv.MapSnapshot.from_labelled_rings(
+        [[(0, 0), (4, 0), (4, 3), (0, 3)]], [[True, False, False, True]]
+    )
+    for snap, q, expect in ((corridor, (3.0, 0.5), 0.0), (room, (2.0, 1.5), 3.0)):
+        first = cast_rays(np.array([q]), snap.boundary.segments, 720, sensor.r_max).first()[1]
+        S = visible_solid_scatter(snap, np.array([q]), sensor.r_max, sensor.tau, first, 0.02)
+        assert weakest_overlap(S)[0] == pytest.approx(expect, abs=0.05)
 
 
 @SETTINGS

@@ -203,3 +203,34 @@ def test_a_contact_point_is_kept_out_of_later_paths():
     assert (np.abs(rim - BUMP_RADIUS_M) < 0.01).any()
     res = planner.plan(snap, robot, sensor, 0.25)
     assert res.goal is None or (np.asarray(res.path)[:, 0] < 4.0).all()
+
+
+def test_a_goal_whose_view_added_nothing_is_not_chosen_again():
+    """In the office with the cross-overlap test on, the rooms beyond a door can be seen into but not
+    entered (their walls are not mapped yet), and the robot used to dither at the door for the rest of
+    the run, each view adding a few cm^2. A reached goal whose view grew the safe region by less than
+    UNPRODUCTIVE_M2 is blacklisted: no later goal lies within the blacklist radius of it."""
+    from hybridmap.config import load_config
+    from hybridmap.explore import UNPRODUCTIVE_M2, explore
+
+    cfg = load_config(
+        CONFIGS / "small_obstacles.toml", ["planner.min_cross_overlap=0.5", "run.progress=false"]
+    )
+    planned = []  # (goal, safe area when it was chosen, estimated pose at the notification)
+
+    def on_step(step, mapper):
+        area = mapper.global_map().region.area
+        planned.append((None if step.goal is None else np.asarray(step.goal), area, step.pose[:2].copy()))
+
+    explore(cfg, on_step)
+    goals = [(k, g, a) for k, (g, a, _) in enumerate(planned) if g is not None]
+    unproductive = []
+    for (_, g, a), (k2, _, _) in zip(goals, [*goals[1:], (len(planned) - 1, None, None)], strict=True):
+        _, a_after, pose_after = planned[k2]
+        if np.hypot(*(pose_after - g)) < 0.1 and a_after - a < UNPRODUCTIVE_M2:
+            unproductive.append((k2, g))
+    assert unproductive, "the scenario no longer produces an unproductive goal"
+    for k2, g in unproductive:
+        later = np.array([g2 for k, g2, _ in goals if k >= k2])
+        if len(later):
+            assert np.hypot(*(later - g).T).min() >= 0.4 - 1e-6
