@@ -35,8 +35,8 @@ STRATEGIES = {
     "nbv_pg": ["planner.strategy=nbv", "slam.pose_graph=true"],
     "frontier": ["planner.strategy=nearest_frontier", "slam.pose_graph=true"],
     "nbv_no_overlap": ["planner.strategy=nbv_no_overlap", "slam.pose_graph=true"],
-    # the paper's NBV with the graph and larger lambdas (motion weighs more in g(q))
-    "nbv_pg_lam05": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=0.5"],
+    # the paper's NBV with the graph and other lambdas than the default 0.5 /m (how much motion weighs)
+    "nbv_pg_lam02": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=0.2"],
     "nbv_pg_lam1": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=1.0"],
     "nbv_pg_lam3": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=3.0"],
 }
@@ -326,9 +326,14 @@ def report(path: Path) -> int:
         "Medians over the runs of each strategy; path and views to 95 % are medians over the runs that "
         "reached 95 % (their number is given). Coverage: share of the reachable true free space covered.",
         "",
-        "| strategy | final coverage | path to 95 % (m) | views to 95 % | path (m) | outside free space | "
-        "ATE (m) | decision (ms) |",
-        "|---|---|---|---|---|---|---|---|",
+        "Safety: *outside* is the share of the safe region lying outside the true free space (the "
+        "guarantee of Theorem 3.1 holds in the map frame, so this measures the map's misregistration); "
+        "*runs > 0.5 %* counts the runs above the run issue's limit; *contact* counts the runs in which the "
+        "robot touched a wall (it follows each leg by odometry, blind until the next sensing operation).",
+        "",
+        "| strategy | final coverage | path to 95 % (m) | views to 95 % | path (m) | "
+        "outside (median / max) | runs > 0.5 % | runs with contact | ATE (m) | decision (ms) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in strategies:
         c, _ = med("coverage", s)
@@ -338,9 +343,13 @@ def report(path: Path) -> int:
         o, _ = med("outside_fraction", s)
         a, _ = med("ate_m", s)
         d, _ = med("decision_ms", s)
+        runs = [r for r in rows if r["strategy"] == s]
+        out = [float(r["outside_fraction"]) for r in runs]
+        over = sum(o > 0.005 for o in out)
+        touched = sum(int(r.get("collisions") or 0) > 0 for r in runs)
         lines.append(
-            f"| {s} | {c:.3f} | {p95:.1f} ({n95} runs reached 95 %) | {v95:.0f} | {p:.1f} | {o:.3f} |"
-            f" {a:.3f} | {d:.0f} |"
+            f"| {s} | {c:.3f} | {p95:.1f} ({n95} of {len(runs)} runs reached 95 %) | {v95:.0f} | {p:.1f} |"
+            f" {100 * o:.2f} / {100 * max(out):.1f} % | {over} | {touched} | {a:.3f} | {d:.0f} |"
         )
     lines += _per_plan(rows, strategies)
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)

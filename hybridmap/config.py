@@ -81,7 +81,7 @@ class PlannerConfig:
     strategy: str = "nbv"  # "nbv" | "nbv_no_overlap" | "nearest_frontier"
     sigma: float = 2.0  # candidates per metre of free edge (6.1)
     rho: float = 0.5  # candidates per square metre of visibility region (6.1)
-    lam: float = 0.2  # 1/m, the lambda of g(q) = A(q) exp(-lambda L(q))
+    lam: float = 0.5  # 1/m, the lambda of g(q) = A(q) exp(-lambda L(q)); see docs/benchmarks.md
     min_overlap: float = 1.5  # m of visible solid edge required for alignment (4.2)
     # m of visible solid edge across the least constrained direction (smallest eigenvalue of sum l n n^T):
     # ALIGN pairs non-parallel segments (5.3); a view of parallel walls only lets it slide. 0: off

@@ -39,6 +39,7 @@ from .safe_region import ring_edges
 MAX_REPLANS = 5  # goals at the robot's own position rejected per sensing operation before giving in
 BACK_OFF_M = 0.15  # m driven back after a collision
 BUMP_RADIUS_M = 0.1  # a contact point is kept out of the planner's free space by this much
+COMPLETE = "complete: no free curve longer than the threshold"  # the termination of Section 4.4
 UNPRODUCTIVE_M2 = 0.25  # m2: a goal whose sensing operation grew the safe region less is blacklisted
 MAX_COLLISIONS_IN_A_ROW = 5  # consecutive moves ending on contact before the run stops as stuck
 
@@ -352,7 +353,7 @@ def explore(
             run.stop(step, "empty safe region (nothing seen)")
             break
         if model.longest_free_curve() <= cfg.planner.free_edge_threshold:
-            run.stop(step, "complete: no free curve longer than the threshold")
+            run.stop(step, COMPLETE)
             break
         if run.over_budget():
             run.stop(step, "time budget")
@@ -380,7 +381,9 @@ def explore(
         finally:
             t_plan += time.perf_counter() - t0
         if result.stopped:
-            run.stop(step, str(result.stop_reason))
+            # the planner's own test of 4.4 (its free curves fuse collinear pieces) is the same ending
+            done = result.stop_reason == nbv.StopReason.NO_FREE_EDGE
+            run.stop(step, COMPLETE if done else str(result.stop_reason))
             break
         step.goal, step.path = np.asarray(result.goal), np.asarray(result.path)
         _notify(on_step, step, mapper)

@@ -48,8 +48,11 @@ class NearestFrontierPlanner:
 
     Points are spaced ``spacing`` m apart along every free curve longer than the threshold and pulled to
     the nearest point of the robot's component of the shrunk region (at most ``max_pull`` m away, default
-    ``2 R``, and in sight of the frontier point); the goal is the one with the shortest path.  Candidates
-    are ranked by path length (``g = -L``); their ``A`` and ``zeta`` are reported for comparison only.
+    ``2 R``, and in sight of the frontier point); the goal is the one with the shortest path.  Only when
+    no such point is reachable (a frontier in a gap narrower than the robot) are frontier points looked at
+    from farther, up to ``r_max`` and in sight, as a range-sensor frontier explorer would; without this
+    the baseline ended runs at 40 % coverage where the NBV went on.  Candidates are ranked by path length
+    (``g = -L``, near ones first); their ``A`` and ``zeta`` are reported for comparison only.
     """
 
     name = "nearest_frontier"
@@ -94,11 +97,13 @@ class NearestFrontierPlanner:
             probe = frontier + INWARD_OFFSET * inward_normals(snapshot, piece)
             region = prepared_region(snapshot)
             in_sight = shapely.covers(region, shapely.linestrings(np.stack([pulled, probe], axis=1)))
-            keep = (pull <= max_pull) & (in_sight | (pull <= SLACK))
-            pts = pulled[keep]
+            keep = (pull <= sensor.r_max) & (in_sight | (pull <= SLACK))
+            pts, far = pulled[keep], pull[keep] > max_pull
             counts["pulled_inside"] = len(pts)
+            counts["pulled_near"] = int((~far).sum())
             if blacklist is not None and len(blacklist):
-                pts = pts[~blacklist.blocked(pts)]
+                free = ~blacklist.blocked(pts)
+                pts, far = pts[free], far[free]
             counts["not_blacklisted"] = len(pts)
         if len(pts) == 0:
             return PlanResult(
@@ -116,6 +121,8 @@ class NearestFrontierPlanner:
             others = np.setdiff1d(np.arange(len(pts)), rows)
             L[others], via[others] = tree.connect(pts[others])
             ok = np.flatnonzero(np.isfinite(L))
+            if (~far[ok]).any():  # a reachable point next to a frontier: the far ones are not needed
+                ok = ok[~far[ok]]
             ok = ok[np.argsort(L[ok], kind="stable")][: cfg.max_candidates]
             counts["reachable"] = len(ok)
         if len(ok) == 0:

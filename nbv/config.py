@@ -18,8 +18,9 @@ class PlannerConfig:
         rho: candidates per m^2 of visibility region ``V(p)`` of each free-curve point (6.1 step 2).
         lam: the ``lambda`` of ``g(q) = A(q) exp(-lambda L(q))`` (eq. 1), per metre of path.  The paper
             says "20 cm^-1" (Section 6.3), which is evidently a typo: it would make ``exp(-lambda L)``
-            vanish for any motion of more than a millimetre.  The default ``0.2 /m`` halves the score for
-            every ~3.5 m of path, which trades gain against motion as Section 4.3 describes.
+            vanish for any motion of more than a millimetre.  The default ``0.5 /m`` halves the score for
+            every ~1.4 m of path; it is the best of 0.2, 0.5, 1 and 3 in ``benchmarks/bench_exploration.py``
+            (path to 95 % coverage on the median plan, docs/benchmarks.md).
         min_overlap: ``zeta`` threshold (m of visible solid curve) required by ALIGN (4.2 step 2).
         min_cross_overlap: threshold (m) on the smallest eigenvalue of ``sum l n n^T`` over the visible
             solid curves (:func:`nbv.overlap.weakest_overlap`): ALIGN matches pairs of non-parallel
@@ -50,7 +51,7 @@ class PlannerConfig:
 
     sigma: float = 1.0
     rho: float = 2.0
-    lam: float = 0.2
+    lam: float = 0.5
     min_overlap: float = 2.0
     min_cross_overlap: float = 0.0
     free_edge_threshold: float = 0.5

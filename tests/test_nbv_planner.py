@@ -39,7 +39,7 @@ def test_corridor_candidates_gather_at_the_frontier_and_path_turns_the_corner():
     assert nbv.free_space(snap, R).shrunk.buffer(1e-6).covers(shapely.LineString(res.path))
     best = res.candidates[0]
     assert pytest.approx(np.hypot(*np.diff(res.path, axis=0).T).sum()) == best.L
-    assert best.g == pytest.approx(best.A * np.exp(-0.2 * best.L))
+    assert best.g == pytest.approx(best.A * np.exp(-nbv.PlannerConfig().lam * best.L))
     assert set(res.timings) >= {"termination", "candidates", "overlap", "paths", "gain", "total"}
 
 
@@ -90,6 +90,21 @@ def test_nearest_frontier_goes_to_the_closest_frontier():
     assert pytest.approx(np.hypot(x - 2, y - 2)) == res.candidates[0].L
     assert max(c.position[0] for c in res.candidates) > 19  # the far frontier was a candidate too
     assert all(c.g == -c.L for c in res.candidates)
+
+
+def test_nearest_frontier_looks_into_a_gap_it_cannot_enter():
+    """A 4 x 4 m room with a slot 0.55 m wide and 1.5 m deep in its east wall, open at the far end: the
+    robot (R = 0.3) gets no nearer than 1.5 m to that frontier, so it views it from the room, in line
+    with the slot, instead of ending the exploration."""
+    ring = [(0, 0), (4, 0), (4, 1.725), (5.5, 1.725), (5.5, 2.275), (4, 2.275), (4, 4), (0, 4)]
+    labels = [True, True, True, False, True, True, True, True]
+    snap = nbv.MapSnapshot.from_labelled_rings([ring], [labels])
+    res = nbv.make_planner("nearest_frontier").plan(snap, (1, 2, 0), SENSOR, R)
+    assert res.stop_reason is None
+    x, y = res.goal
+    # on the shrunk region's rim at the slot's mouth (the erosion bulges 0.18 m into it there)
+    assert 4 - R - 1e-3 <= x <= 4 - np.sqrt(R**2 - 0.275**2) + 1e-3 and 1.725 <= y <= 2.275
+    assert res.counts["pulled_near"] == 0
 
 
 def test_blacklisted_goals_are_not_proposed_again():
