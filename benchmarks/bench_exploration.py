@@ -178,13 +178,18 @@ def main() -> int:
     ap.add_argument("--report", action="store_true", help="write docs/benchmarks.md from the CSV and stop")
     ap.add_argument("--buildings", action="store_true", help="the ipa building maps instead of HouseExpo")
     args = ap.parse_args()
+    args.csv = args.csv.resolve()
     if args.report:
         return report(args.csv)
     args.csv.parent.mkdir(parents=True, exist_ok=True)
     done = done_keys(args.csv)
     jobs = [
         (w, s, seed)
-        for w in (building_maps(args.csv.parent / "ipa_yaml") if args.buildings else plans(args.plans))
+        for w in (
+            building_maps(REPO / "benchmarks" / "results" / "ipa_yaml")
+            if args.buildings
+            else plans(args.plans)
+        )
         for s in args.strategies.split(",")
         for seed in range(1, args.seeds + 1)
         if (Path(w).stem[:12], s, seed) not in done
@@ -299,6 +304,32 @@ def _ratio_cell(rows: list[dict], plans: list[str], strategy: str, goal: int, st
     return f"{np.median(r):.2f}x ({len(r)} plans, shorter on {wins})"
 
 
+def _verdict(rows: list[dict], strategies: list[str]) -> list[str]:
+    """The issue's goal, checked on the results: the paper's NBV reaches 95 % with at least 25 % shorter
+    paths than nearest frontier on the median plan, with no safety violation."""
+    if "frontier" not in strategies:
+        return []
+    plans = sorted({r["world"] for r in rows})
+    out = ["", "## The goal, checked", ""]
+    for s in (s for s in ("nbv", "nbv_pg") if s in strategies):
+        runs = [r for r in rows if r["strategy"] == s]
+        all_plans = path_ratios(rows, plans, s, 95, strict=False)
+        both = path_ratios(rows, plans, s, 95, strict=True)
+        over = sum(float(r["outside_fraction"]) > 0.005 for r in runs)
+        touched = sum(int(r.get("collisions") or 0) > 0 for r in runs)
+        m_all = float(np.median(all_plans)) if all_plans else float("nan")
+        m_both = float(np.median(both)) if both else float("nan")
+        verdict = {True: "met", False: "not met"}
+        safe = "no safety violation" if over + touched == 0 else "safety: not met"
+        out.append(
+            f"* `{s}`: path to 95 % {m_all:.2f}x frontier's on the median plan with unreached counted "
+            f"infinite ({verdict[m_all <= 0.75]}), {m_both:.2f}x where both reached it "
+            f"({verdict[m_both <= 0.75]}); {over} of {len(runs)} runs over 0.5 % outside the free space, "
+            f"{touched} with a contact ({safe})."
+        )
+    return out
+
+
 def report(path: Path) -> int:
     """docs/benchmarks.md: medians per strategy and a coverage-against-path plot."""
     import matplotlib
@@ -352,6 +383,7 @@ def report(path: Path) -> int:
             f" {100 * o:.2f} / {100 * max(out):.1f} % | {over} | {touched} | {a:.3f} | {d:.0f} |"
         )
     lines += _per_plan(rows, strategies)
+    lines += _verdict(rows, strategies)
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
     for s in strategies:
         for r in (r for r in rows if r["strategy"] == s):
