@@ -9,7 +9,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[test,bags]"
 	touch $(STAMP)
 
-.PHONY: run test bench
+.PHONY: run test bench exploration-benchmark
 run: $(STAMP)  ## explore the bundled default world and write the maps to out/default
 	$(VENV)/bin/hybridmap run configs/default.toml --out out/default
 
@@ -19,3 +19,10 @@ test: $(STAMP)  ## lint and run the whole test suite
 
 bench: $(STAMP)  ## the benchmarks (some read ../shared/data when it exists)
 	$(PY) benchmarks/run_all.py
+
+EXPLORATION_CSV := docs/exploration_results.csv
+exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../shared plans (about 1 h on 2 cores; resumable)
+	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 --csv $(EXPLORATION_CSV)
+	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
+		--strategies nbv,nbv_pg,frontier,nbv_no_overlap --csv $(EXPLORATION_CSV)
+	$(PY) benchmarks/bench_exploration.py --report --csv $(EXPLORATION_CSV)
