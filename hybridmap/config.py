@@ -29,6 +29,9 @@ class RunConfig:
     seed: int = 1
     max_views: int = 80  # limit on sensing operations
     max_leg_m: float = 2.0  # m: longer paths are driven in legs, sensing after each (short ALIGN priors)
+    # m: on the way, a scan every this many metres corrects the pose estimate (pose tracking, no keyframe),
+    # so a leg is not driven blind by odometry; 0: the paper's robot, which senses only at its goals
+    track_every_m: float = 0.5
     sense_after_turn_deg: float = 45.0  # a larger first turn is made on the spot, then a sensing operation
     time_budget_s: float = 900.0
     snapshots: bool = False  # snapshots/NNN.png after every sensing operation, and an animated GIF
@@ -201,6 +204,7 @@ _NON_NEGATIVE = {
     ("planner", "min_overlap"),
     ("planner", "min_cross_overlap"),
     ("robot", "safety_margin"),
+    ("run", "track_every_m"),
 }
 
 

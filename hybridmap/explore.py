@@ -276,30 +276,42 @@ class _Session:
         """Follow a path given in the map frame: the robot steers by odometry, so the waypoints are carried
         into its odometry frame through the current pose estimate. With ``sense_after_turn`` (rad), a
         first turn larger than that is made on the spot and followed by a sensing operation, so that the
-        heading error of a large turn is aligned away before it is multiplied by the distance driven."""
-        odom_from_map = compose(self.robot.odom_pose, inverse(robot_pose_in_map(self.mapper, self.robot)))
-        path_odom = transform_points(odom_from_map, path_map)
-        if sense_after_turn is not None and len(path_odom):
-            d = path_odom[0] - self.robot.odom_pose[:2]
-            turn = float((np.arctan2(d[1], d[0]) - self.robot.odom_pose[2] + np.pi) % (2 * np.pi) - np.pi)
+        heading error of a large turn is aligned away before it is multiplied by the distance driven.
+        With ``[run] track_every_m`` > 0 the path is driven in pieces of that length, and after each a
+        scan on the way corrects the pose estimate (:meth:`Mapper.localise`) before the rest of the path
+        is carried into the odometry frame again: the robot no longer drives its legs blind."""
+        if sense_after_turn is not None and len(path_map):
+            est = robot_pose_in_map(self.mapper, self.robot)
+            d = path_map[0] - est[:2]
+            turn = float((np.arctan2(d[1], d[0]) - est[2] + np.pi) % (2 * np.pi) - np.pi)
             if abs(turn) > sense_after_turn and np.hypot(*d) > 1e-6:
                 self._track(self.robot.turn(turn))
                 step = self.sense()
                 _notify(self.on_step, step, self.mapper)
-                odom_from_map = compose(
-                    self.robot.odom_pose, inverse(robot_pose_in_map(self.mapper, self.robot))
-                )
-                path_odom = transform_points(odom_from_map, path_map)
-        motion = self.robot.move_along(path_odom)
-        self._track(motion)
-        self.travelled += motion.distance
-        self.collisions += int(motion.collided)
-        self.collisions_in_a_row = self.collisions_in_a_row + 1 if motion.collided else 0
-        if motion.collided:
+        pieces = split_path(
+            np.vstack((robot_pose_in_map(self.mapper, self.robot)[:2], path_map)), self.cfg.run.track_every_m
+        )
+        distance = 0.0
+        collided = reached_end = False
+        for k, piece in enumerate(pieces):
+            if k and self.robot.sensing == "full":
+                self.mapper.localise(self.robot.sense()[0].scan)
+            odom_from_map = compose(self.robot.odom_pose, inverse(robot_pose_in_map(self.mapper, self.robot)))
+            motion = self.robot.move_along(transform_points(odom_from_map, piece[1:]))
+            self._track(motion)
+            distance += motion.distance
+            collided = motion.collided
+            if collided:
+                break
+            reached_end = k == len(pieces) - 1 and motion.waypoints_reached == len(piece) - 1
+        self.travelled += distance
+        self.collisions += int(collided)
+        self.collisions_in_a_row = self.collisions_in_a_row + 1 if collided else 0
+        if collided:
             x, y, th = robot_pose_in_map(self.mapper, self.robot)
             r = self.robot.radius
             self.bumps.append(np.array([x + r * np.cos(th), y + r * np.sin(th)]))
-        return motion
+        return Moved(collided, reached_end, distance)
 
     def result(self) -> ExplorationResult:
         mapper = self.mapper
@@ -391,7 +403,7 @@ def explore(
         # odometry prior of every alignment stays short, so ALIGN's window stays small (Section 5.3)
         leg = truncate_path(result.path, cfg.run.max_leg_m)
         motion = run.move(leg[1:], sense_after_turn=np.deg2rad(cfg.run.sense_after_turn_deg))
-        if motion.collided or (len(leg) == len(result.path) and motion.waypoints_reached < len(leg) - 1):
+        if motion.collided or (len(leg) == len(result.path) and not motion.reached_end):
             blacklist.add(result.goal)  # a goal that proved unreachable is not tried again
         elif len(leg) == len(result.path):
             reached = (result.goal, model.region.area)
@@ -426,6 +438,39 @@ def drive_route(cfg: Config, on_step=None) -> ExplorationResult:
         step = run.sense()
         _notify(on_step, step, run.mapper)
     return run.result()
+
+
+@dataclass(frozen=True)
+class Moved:
+    """How a path was driven: ``collided`` (stopped on contact), ``reached_end`` (got to its last
+    waypoint) and the true ``distance`` driven (m)."""
+
+    collided: bool
+    reached_end: bool
+    distance: float
+
+
+def split_path(path: np.ndarray, step: float) -> list[np.ndarray]:
+    """A polyline cut into consecutive pieces of at most ``step`` metres (each starts where the previous
+    ended; the last holds the path's end). ``step <= 0``: the whole path as one piece."""
+    path = np.asarray(path, dtype=float).reshape(-1, 2)
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    cum = np.concatenate(([0.0], np.cumsum(seg)))
+    if step <= 0 or cum[-1] <= step:
+        return [path]
+    cuts = np.arange(step, cum[-1] - 1e-9, step)
+    at = np.column_stack([np.interp(cuts, cum, path[:, i]) for i in range(2)])
+    # vertices and cut points in order of arc length; a cut that falls on a vertex is kept once
+    s_all = np.concatenate((cum, cuts))
+    order = np.argsort(s_all, kind="stable")
+    pts = np.vstack((path, at))[order]
+    is_cut = order >= len(path)
+    pieces, start = [], 0
+    for i in np.flatnonzero(is_cut):
+        pieces.append(pts[start : i + 1])
+        start = i
+    pieces.append(pts[start:])
+    return [p[np.r_[True, np.hypot(*np.diff(p, axis=0).T) > 1e-12]] for p in pieces if len(p) >= 2] or [path]
 
 
 def truncate_path(path: np.ndarray, max_length: float) -> np.ndarray:

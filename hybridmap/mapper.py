@@ -263,6 +263,20 @@ class Mapper:
         self._invalidate()
         return kf
 
+    def localise(self, scan: Scan) -> bool:
+        """Pose tracking between sensing operations: ALIGN (5.3) of a scan taken on the way against the
+        map, as a measurement of the pose tracker (slam.pose_tracker); no keyframe, the map is unchanged.
+        Returns whether the alignment held (the tracker keeps its odometry prediction otherwise)."""
+        if self.tracker is None or not self.settings.align:
+            return False
+        with self.timings.stage("track"):
+            local = build_local_model(scan, self.sensor, self.local_params)
+            prior, prior_cov = self.tracker.align_prior()
+            res = self._align(local, prior, prior_cov)
+            if res.ok:
+                self.tracker.update_pose(res.pose, res.covariance + self.settings.align_floor)
+        return bool(res.ok)
+
     def predict(self, increment, covariance=None) -> None:
         """An odometry reading between sensing operations (sensor frame increment ``x <- x * u`` and its
         covariance, default the motion model's): the pose tracker follows at odometry rate (issue: pose

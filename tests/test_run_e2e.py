@@ -3,6 +3,7 @@ free space, writes every file of the run contract, and is reproducible from its 
 
 from __future__ import annotations
 
+import itertools
 import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -61,8 +62,8 @@ def _check_contract(out: Path, report: dict) -> None:
 
 
 # The issue's goals on every one of five seeds: coverage >= 95 %, safe region outside the true free space
-# < 0.5 % of the mapped area (measured, lambda 0.5 /m: 0.04-0.12 %, ATE 2-7 mm; before the scan links
-# 0.18-0.90 %).
+# < 0.5 % of the mapped area (measured, lambda 0.5 /m, pose tracking on the way: 0.02-0.18 %, ATE 3-8 mm;
+# before the scan links 0.18-0.90 %), and no contact with a wall.
 # Every run must write the whole contract and end by itself, not at the limit on sensing operations.
 def test_exploration_of_the_apartment_over_seeds(tmp_path):
     reports = []
@@ -78,13 +79,17 @@ def test_exploration_of_the_apartment_over_seeds(tmp_path):
     assert all(r["termination"] != "limit on sensing operations" for r in reports)
     assert sum(r["termination"].startswith("complete") for r in reports) >= 3
     assert max(r["trajectory_error"]["ate_rmse_m"] for r in reports) < 0.02
+    assert sum(r["collisions"] for r in reports) == 0
 
 
-def test_exploration_of_the_office_with_small_obstacles(tmp_path):
-    report = _run(tmp_path / "office", "small_obstacles.toml")
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_exploration_of_the_office_with_small_obstacles(tmp_path, seed):
+    """Measured over seeds 1-5: outside 0.10-0.20 %, ATE 0.9-1.9 cm (blind legs: 0.05-0.65 %, 2-4 cm)."""
+    report = _run(tmp_path / "office", "small_obstacles.toml", f"run.seed={seed}")
     assert report["coverage"] >= 0.95, report["coverage"]
     assert report["outside_free_space_fraction"] < 0.005, report["outside_free_space_fraction"]
     assert report["small_obstacles"] >= 3
+    assert report["collisions"] == 0
     _check_contract(tmp_path / "office", report)
 
 
@@ -138,19 +143,21 @@ def test_a_robot_that_bumps_into_a_wall_backs_off():
     assert float(run.world.clearance(run.robot.true_pose[:2])) > r + 0.5 * BACK_OFF_M
 
 
-def test_exploration_of_the_loop_lab(tmp_path):
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_exploration_of_the_loop_lab(tmp_path, seed):
     """NBV exploration of the Figure 18 lab, whose long corridors are featureless (ALIGN and the scan
-    links degenerate along them). Measured (lambda 0.5 /m, 150-view limit), all complete: seed 1 in 79
-    views, coverage 99.3 %, outside 0.49 % (ATE 4.0 cm); seed 2 in 107 views, 99.5 %, outside 0.35 %
-    (ATE 3.0 cm); seed 3 in 98 views, 98.9 %, outside 0.82 % (ATE 3.9 cm: drift along a featureless
-    corridor). The test runs seed 2: the 0.5 % goal holds on two of three seeds, not on all."""
-    report = _run(tmp_path / "loop", "default.toml", "world.path=loop_lab", "run.max_views=150", "run.seed=2")
+    links degenerate along them). Measured (lambda 0.5 /m, pose tracking every 0.5 m on the way, 150-view
+    limit), all complete: seed 1 in 102 views, coverage 99.5 %, outside 0.24 % (ATE 1.4 cm); seed 2 in
+    108 views, 99.4 %, 0.39 % (2.1 cm); seed 3 in 78 views, 99.5 %, 0.28 % (1.6 cm). Before the pose
+    tracking the legs were driven blind and the outside share was 0.35-0.82 % (ATE 3-4 cm)."""
+    out = tmp_path / "loop"
+    report = _run(out, "default.toml", "world.path=loop_lab", "run.max_views=150", f"run.seed={seed}")
     assert report["coverage"] >= 0.95, report["coverage"]
     assert report["outside_free_space_fraction"] < 0.005, report["outside_free_space_fraction"]
     assert report["termination"].startswith("complete"), report["termination"]
-    assert report["trajectory_error"]["ate_max_m"] < 0.2
-    assert report["trajectory_error"]["ate_rmse_m"] < 0.05
-    _check_contract(tmp_path / "loop", report)
+    assert report["trajectory_error"]["ate_max_m"] < 0.15
+    assert report["trajectory_error"]["ate_rmse_m"] < 0.04
+    _check_contract(out, report)
 
 
 def test_a_robot_on_the_edge_of_its_safe_region_plans_from_its_own_footprint():
@@ -235,3 +242,41 @@ def test_a_goal_whose_view_added_nothing_is_not_chosen_again():
         later = np.array([g2 for k, g2, _ in goals if k >= k2])
         if len(later):
             assert np.hypot(*(later - g).T).min() >= 0.4 - 1e-6
+
+
+def test_a_scan_on_the_way_corrects_the_pose_estimate():
+    """Pose tracking between sensing operations (Mapper.localise): an estimate pushed 6 cm and 1 deg off
+    by a bad odometry increment is pulled back onto the robot by ALIGN of one scan against the map."""
+    from hybridmap.config import load_config
+    from hybridmap.explore import _Session
+
+    run = _Session(load_config(CONFIGS / "default.toml"), None)
+    run.sense()
+    truth = run.robot.true_pose
+    run.mapper.predict(np.array([0.05, -0.035, np.deg2rad(1.0)]), np.diag([0.05, 0.05, 0.03]) ** 2)
+    off = run.mapper.tracker.pose
+    assert np.hypot(*(off[:2] - truth[:2])) > 0.05
+    assert run.mapper.localise(run.robot.sense()[0].scan)
+    fixed = run.mapper.tracker.pose
+    assert np.hypot(*(fixed[:2] - truth[:2])) < 0.01
+    assert abs(fixed[2] - truth[2]) < np.deg2rad(0.2)
+    assert run.mapper.n == 1  # no keyframe was added
+
+
+def test_split_path_cuts_a_polyline_into_pieces_of_bounded_length():
+    from hybridmap.explore import split_path
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        path = np.cumsum(rng.normal(size=(int(rng.integers(2, 8)), 2)), axis=0)
+        step = float(rng.uniform(0.2, 2.0))
+        pieces = split_path(path, step)
+        lengths = [np.hypot(*np.diff(p, axis=0).T).sum() for p in pieces]
+        total = np.hypot(*np.diff(path, axis=0).T).sum()
+        assert sum(lengths) == pytest.approx(total)
+        assert max(lengths) <= step + 1e-9
+        assert all(np.allclose(a[-1], b[0]) for a, b in itertools.pairwise(pieces))
+        assert np.allclose(pieces[0][0], path[0]) and np.allclose(pieces[-1][-1], path[-1])
+        # every vertex of the path is a vertex of some piece (the robot turns where the path turns)
+        verts = np.vstack(pieces)
+        assert all(np.hypot(*(verts - v).T).min() < 1e-9 for v in path)
