@@ -26,7 +26,7 @@ import shapely
 
 from drivers.odometry import OdometryModel
 from drivers.scan import Scan
-from drivers.se2 import between, transform_points
+from drivers.se2 import between, compose, transform_points
 from nbv.sensor import SensorModel
 from slam.pose_tracker import PoseTracker  # filterpy, no GTSAM
 from slam.scan_matcher import scan_points
@@ -264,14 +264,23 @@ class Mapper:
         return kf
 
     def localise(self, scan: Scan) -> bool:
-        """Pose tracking between sensing operations: ALIGN (5.3) of a scan taken on the way against the
-        map, as a measurement of the pose tracker (slam.pose_tracker); no keyframe, the map is unchanged.
-        Returns whether the alignment held (the tracker keeps its odometry prediction otherwise)."""
+        """Pose tracking between sensing operations: a scan taken on the way, matched against the map, is
+        a measurement of the pose tracker (slam.pose_tracker); no keyframe, the map is unchanged. With
+        the pose graph, point-to-line ICP against the nearest keyframe's scan (the scan links' matcher,
+        a few ms); without it, ALIGN (5.3) against the map. Returns whether the match held (the tracker
+        keeps its odometry prediction otherwise)."""
         if self.tracker is None or not self.settings.align:
             return False
         with self.timings.stage("track"):
-            local = build_local_model(scan, self.sensor, self.local_params)
             prior, prior_cov = self.tracker.align_prior()
+            if self.linker is not None:
+                i = int(np.argmin(np.hypot(*(self._poses[:, :2] - prior[:2]).T)))
+                link = self.linker.match_points(scan_points(scan), i, between(self._poses[i], prior))
+                if link is None:
+                    return False
+                self.tracker.update_pose(compose(self._poses[i], link.delta), link.covariance)
+                return True
+            local = build_local_model(scan, self.sensor, self.local_params)
             res = self._align(local, prior, prior_cov)
             if res.ok:
                 self.tracker.update_pose(res.pose, res.covariance + self.settings.align_floor)

@@ -140,8 +140,20 @@ class ScanLinker:
     def link_pair(self, i: int, j: int, guess: np.ndarray) -> ScanLink | None:
         """Match keyframe ``j``'s scan against keyframe ``i``'s from the relative pose ``guess``
         (``between(pose_i, pose_j)``); None when the match fails or leaves the gate."""
+        return self._gated(i, j, guess, *self._query(j))
+
+    def match_points(self, points_sensor: np.ndarray, i: int, guess: np.ndarray) -> ScanLink | None:
+        """A scan that is not a keyframe (pose tracking on the way) matched against keyframe ``i``'s from
+        ``guess`` (``between(pose_i, pose_scan)``); its link has ``j = -1``."""
+        sub = PointSubmap(SubmapParams(voxel=self.params.voxel))
+        sub.add_keyframe(np.zeros(3), np.asarray(points_sensor, dtype=float).reshape(-1, 2), key=-1)
+        _, pts, normals = sub.normal_tree
+        return self._gated(i, -1, guess, pts, normals)
+
+    def _gated(
+        self, i: int, j: int, guess: np.ndarray, pts: np.ndarray, normals: np.ndarray
+    ) -> ScanLink | None:
         p = self.params
-        pts, normals = self._query(j)
         res = match_scan(pts, self._submap(i), guess, _WIDE, self._match, normals)
         if not res.ok:
             return None

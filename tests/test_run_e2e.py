@@ -62,7 +62,7 @@ def _check_contract(out: Path, report: dict) -> None:
 
 
 # The issue's goals on every one of five seeds: coverage >= 95 %, safe region outside the true free space
-# < 0.5 % of the mapped area (measured, lambda 0.5 /m, pose tracking on the way: 0.02-0.18 %, ATE 3-8 mm;
+# < 0.5 % of the mapped area (measured, lambda 0.5 /m, pose tracking on the way: 0.02-0.16 %, ATE 3-8 mm;
 # before the scan links 0.18-0.90 %), and no contact with a wall.
 # Every run must write the whole contract and end by itself, not at the limit on sensing operations.
 def test_exploration_of_the_apartment_over_seeds(tmp_path):
@@ -84,7 +84,7 @@ def test_exploration_of_the_apartment_over_seeds(tmp_path):
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_exploration_of_the_office_with_small_obstacles(tmp_path, seed):
-    """Measured over seeds 1-5: outside 0.10-0.20 %, ATE 0.9-1.9 cm (blind legs: 0.05-0.65 %, 2-4 cm)."""
+    """Measured over seeds 1-5: outside 0.06-0.20 %, ATE 0.5-1.9 cm (blind legs: 0.05-0.65 %, 2-4 cm)."""
     report = _run(tmp_path / "office", "small_obstacles.toml", f"run.seed={seed}")
     assert report["coverage"] >= 0.95, report["coverage"]
     assert report["outside_free_space_fraction"] < 0.005, report["outside_free_space_fraction"]
@@ -147,9 +147,9 @@ def test_a_robot_that_bumps_into_a_wall_backs_off():
 def test_exploration_of_the_loop_lab(tmp_path, seed):
     """NBV exploration of the Figure 18 lab, whose long corridors are featureless (ALIGN and the scan
     links degenerate along them). Measured (lambda 0.5 /m, pose tracking every 0.5 m on the way, 150-view
-    limit), all complete: seed 1 in 102 views, coverage 99.5 %, outside 0.24 % (ATE 1.4 cm); seed 2 in
-    108 views, 99.4 %, 0.39 % (2.1 cm); seed 3 in 78 views, 99.5 %, 0.28 % (1.6 cm). Before the pose
-    tracking the legs were driven blind and the outside share was 0.35-0.82 % (ATE 3-4 cm)."""
+    limit), all complete, no contact: seed 1 in 87 views, coverage 99.5 %, outside 0.24 % (ATE 1.4 cm);
+    seed 2 in 125 views, 99.5 %, 0.26 % (1.7 cm); seed 3 in 80 views, 99.5 %, 0.35 % (2.2 cm). Before the
+    pose tracking the legs were driven blind and the outside share was 0.35-0.82 % (ATE 3-4 cm)."""
     out = tmp_path / "loop"
     report = _run(out, "default.toml", "world.path=loop_lab", "run.max_views=150", f"run.seed={seed}")
     assert report["coverage"] >= 0.95, report["coverage"]
@@ -245,17 +245,23 @@ def test_a_goal_whose_view_added_nothing_is_not_chosen_again():
 
 
 def test_a_scan_on_the_way_corrects_the_pose_estimate():
-    """Pose tracking between sensing operations (Mapper.localise): an estimate pushed 6 cm and 1 deg off
-    by a bad odometry increment is pulled back onto the robot by ALIGN of one scan against the map."""
+    """Pose tracking between sensing operations (Mapper.localise): an estimate pushed 3.6 cm and 0.6 deg
+    off (within the scan links' 5 cm / 1 deg gate) by a bad odometry increment is pulled back onto the
+    robot by one scan matched against the map (ICP against the keyframe's scan with the pose graph,
+    ALIGN without)."""
     from hybridmap.config import load_config
     from hybridmap.explore import _Session
 
-    run = _Session(load_config(CONFIGS / "default.toml"), None)
+    for graph in ("true", "false"):
+        _check_tracking(_Session(load_config(CONFIGS / "default.toml", [f"slam.pose_graph={graph}"]), None))
+
+
+def _check_tracking(run) -> None:
     run.sense()
     truth = run.robot.true_pose
-    run.mapper.predict(np.array([0.05, -0.035, np.deg2rad(1.0)]), np.diag([0.05, 0.05, 0.03]) ** 2)
+    run.mapper.predict(np.array([0.03, -0.02, np.deg2rad(0.6)]), np.diag([0.05, 0.05, 0.03]) ** 2)
     off = run.mapper.tracker.pose
-    assert np.hypot(*(off[:2] - truth[:2])) > 0.05
+    assert np.hypot(*(off[:2] - truth[:2])) > 0.03
     assert run.mapper.localise(run.robot.sense()[0].scan)
     fixed = run.mapper.tracker.pose
     assert np.hypot(*(fixed[:2] - truth[:2])) < 0.01
