@@ -278,8 +278,10 @@ class _Session:
         first turn larger than that is made on the spot and followed by a sensing operation, so that the
         heading error of a large turn is aligned away before it is multiplied by the distance driven.
         With ``[run] track_every_m`` > 0 the path is driven in pieces of that length, and after each a
-        scan on the way corrects the pose estimate (:meth:`Mapper.localise`) before the rest of the path
-        is carried into the odometry frame again: the robot no longer drives its legs blind."""
+        scan on the way updates the pose tracker (:meth:`Mapper.localise`), whose estimate is the prior of
+        the next sensing operation's alignment. The waypoints themselves are still carried through the
+        last keyframe's odometry (steering by the tracker removed contacts but cost the loop lab 0.6 %
+        outside on one seed: branch ``wip/tracker-motion``)."""
         if sense_after_turn is not None and len(path_map):
             est = robot_pose_in_map(self.mapper, self.robot)
             d = path_map[0] - est[:2]

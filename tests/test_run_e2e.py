@@ -84,7 +84,7 @@ def test_exploration_of_the_apartment_over_seeds(tmp_path):
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_exploration_of_the_office_with_small_obstacles(tmp_path, seed):
-    """Measured over seeds 1-5: outside 0.06-0.20 %, ATE 0.5-1.9 cm (blind legs: 0.05-0.65 %, 2-4 cm)."""
+    """Measured over seeds 1-5: outside 0.06-0.20 %, ATE 0.5-1.9 cm (no tracking: 0.05-0.65 %, 2-4 cm)."""
     report = _run(tmp_path / "office", "small_obstacles.toml", f"run.seed={seed}")
     assert report["coverage"] >= 0.95, report["coverage"]
     assert report["outside_free_space_fraction"] < 0.005, report["outside_free_space_fraction"]
@@ -149,7 +149,7 @@ def test_exploration_of_the_loop_lab(tmp_path, seed):
     links degenerate along them). Measured (lambda 0.5 /m, pose tracking every 0.5 m on the way, 150-view
     limit), all complete, no contact: seed 1 in 87 views, coverage 99.5 %, outside 0.24 % (ATE 1.4 cm);
     seed 2 in 125 views, 99.5 %, 0.26 % (1.7 cm); seed 3 in 80 views, 99.5 %, 0.35 % (2.2 cm). Before the
-    pose tracking the legs were driven blind and the outside share was 0.35-0.82 % (ATE 3-4 cm)."""
+    pose tracking on the way the outside share was 0.35-0.82 % (ATE 3-4 cm)."""
     out = tmp_path / "loop"
     report = _run(out, "default.toml", "world.path=loop_lab", "run.max_views=150", f"run.seed={seed}")
     assert report["coverage"] >= 0.95, report["coverage"]
