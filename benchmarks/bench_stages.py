@@ -8,8 +8,10 @@ keyframes, road-map nodes) and the time each stage took for that operation:
 * ``polylines`` (5.1) and ``safe_region`` (5.2): the two parts of the mapper's ``local_model`` stage, timed
   by wrapping ``extract_polylines`` and ``local_safe_region``; ``local_rest`` is the remainder (small
   obstacles, 5.5);
-* ``align`` (5.3), ``graph`` (pose-graph update), ``loop_closure`` (search and verification), ``merge``
-  (5.4): deltas of ``Mapper.timings.seconds`` between sensing operations;
+* ``align`` (5.3), ``relocalise`` (correlative search where ALIGN failed), ``scan_links`` (ICP to the
+  nearest keyframes), ``graph`` (pose-graph update), ``loop_closure`` (search and verification), ``merge``
+  (5.4), ``track`` (pose tracking on the way): deltas of ``Mapper.timings.seconds`` between sensing
+  operations;
 * ``snapshot``: the planner's view of the map (``hybridmap.explore.snapshot_of``);
 * ``nbv``: the planning decision (all ``plan`` calls of the step), split into ``nbv_roadmap`` (shrunk
   region and reduced visibility graph, 6.2), ``nbv_candidates`` (6.1), ``nbv_raycast``, ``nbv_overlap``,
@@ -62,7 +64,16 @@ QUICK = {"apartment": 12, "house": 12}
 BUNDLED = ("apartment", "house", "large_house", "freiburg52")
 
 #: the mapper's stages (deltas of Mapper.timings.seconds) and the planner's steps (PlanResult.timings)
-MAPPER_STAGES = ("local_model", "align", "graph", "loop_closure", "merge")
+MAPPER_STAGES = (
+    "local_model",
+    "align",
+    "relocalise",
+    "scan_links",
+    "graph",
+    "loop_closure",
+    "merge",
+    "track",
+)
 NBV_STEPS = {
     "free_space": "nbv_roadmap",
     "candidates": "nbv_candidates",
@@ -78,9 +89,12 @@ STAGES = (
     "safe_region",
     "local_rest",
     "align",
+    "relocalise",
+    "scan_links",
     "graph",
     "loop_closure",
     "merge",
+    "track",
     "snapshot",
     "nbv",
     *NBV_STEPS.values(),
