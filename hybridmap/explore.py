@@ -13,6 +13,7 @@ robot fails to reach are blacklisted for the rest of the run.
 
 from __future__ import annotations
 
+import itertools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -42,6 +43,7 @@ BUMP_RADIUS_M = 0.1  # a contact point is kept out of the planner's free space b
 COMPLETE = "complete: no free curve longer than the threshold"  # the termination of Section 4.4
 UNPRODUCTIVE_M2 = 0.25  # m2: a goal whose sensing operation grew the safe region less is blacklisted
 MAX_COLLISIONS_IN_A_ROW = 5  # consecutive moves ending on contact before the run stops as stuck
+TRACK_AFTER_TURN = np.deg2rad(10.0)  # pose tracking: a turn larger than this is measured before driving
 
 __all__ = ["ExplorationResult", "ExplorationStep", "explore", "load_config_world", "snapshot_of"]
 
@@ -290,22 +292,35 @@ class _Session:
                 self._track(self.robot.turn(turn))
                 step = self.sense()
                 _notify(self.on_step, step, self.mapper)
-        pieces = split_path(
-            np.vstack((robot_pose_in_map(self.mapper, self.robot)[:2], path_map)), self.cfg.run.track_every_m
-        )
+        tracking = self.cfg.run.track_every_m > 0 and self.robot.sensing == "full"
+        start = robot_pose_in_map(self.mapper, self.robot)[:2]
+        # straight pieces: cut at every vertex of the path and every track_every_m metres
+        pieces = [
+            p
+            for seg in split_path(np.vstack((start, path_map)), np.inf, at_vertices=True)
+            for p in split_path(seg, self.cfg.run.track_every_m)
+        ]
         distance = 0.0
         collided = reached_end = False
         for k, piece in enumerate(pieces):
-            if k and self.robot.sensing == "full":
+            if tracking and k:
                 self.mapper.localise(self.robot.sense()[0].scan)
-            odom_from_map = compose(self.robot.odom_pose, inverse(robot_pose_in_map(self.mapper, self.robot)))
-            motion = self.robot.move_along(transform_points(odom_from_map, piece[1:]))
+            est = robot_pose_in_map(self.mapper, self.robot)
+            d = piece[-1] - est[:2]
+            turn = float((np.arctan2(d[1], d[0]) - est[2] + np.pi) % (2 * np.pi) - np.pi)
+            if tracking and abs(turn) > TRACK_AFTER_TURN and np.hypot(*d) > 1e-6:
+                # the heading error of a turn grows with it (alpha1): measured before it is driven on
+                self._track(self.robot.turn(turn))
+                self.mapper.localise(self.robot.sense()[0].scan)
+                est = robot_pose_in_map(self.mapper, self.robot)
+            odom_from_map = compose(self.robot.odom_pose, inverse(est))
+            motion = self.robot.move_along(transform_points(odom_from_map, piece[-1:]))
             self._track(motion)
             distance += motion.distance
             collided = motion.collided
             if collided:
                 break
-            reached_end = k == len(pieces) - 1 and motion.waypoints_reached == len(piece) - 1
+            reached_end = k == len(pieces) - 1 and motion.waypoints_reached == 1
         self.travelled += distance
         self.collisions += int(collided)
         self.collisions_in_a_row = self.collisions_in_a_row + 1 if collided else 0
@@ -452,10 +467,17 @@ class Moved:
     distance: float
 
 
-def split_path(path: np.ndarray, step: float) -> list[np.ndarray]:
+def split_path(path: np.ndarray, step: float, at_vertices: bool = False) -> list[np.ndarray]:
     """A polyline cut into consecutive pieces of at most ``step`` metres (each starts where the previous
-    ended; the last holds the path's end). ``step <= 0``: the whole path as one piece."""
+    ended; the last holds the path's end). ``step <= 0``: the whole path as one piece. ``at_vertices``:
+    also cut at every vertex (straight pieces)."""
     path = np.asarray(path, dtype=float).reshape(-1, 2)
+    if at_vertices:
+        keep = np.r_[True, np.hypot(*np.diff(path, axis=0).T) > 1e-12]
+        path = path[keep]
+        if len(path) < 2:
+            return [path]
+        return [q for a, b in itertools.pairwise(path) for q in split_path(np.vstack((a, b)), step)]
     seg = np.hypot(*np.diff(path, axis=0).T)
     cum = np.concatenate(([0.0], np.cumsum(seg)))
     if step <= 0 or cum[-1] <= step:
@@ -488,7 +510,11 @@ def truncate_path(path: np.ndarray, max_length: float) -> np.ndarray:
 
 
 def robot_pose_in_map(mapper: Mapper, robot: SimulatedRobot) -> np.ndarray:
-    """The robot's current odometry pose carried into the map frame through the last keyframe."""
+    """The robot's current pose estimate in the map frame: the pose tracker's (the last keyframe moved by
+    the odometry since, corrected by the scans on the way), else the odometry carried through the last
+    keyframe."""
+    if mapper.tracker is not None:
+        return compose(mapper.tracker.pose, inverse(robot.laser_offset))
     kf = mapper.keyframes[-1]
     return compose(mapper.poses[-1], compose(inverse(kf.odom_pose), robot.odom_pose))
 

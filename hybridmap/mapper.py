@@ -274,8 +274,17 @@ class Mapper:
         with self.timings.stage("track"):
             prior, prior_cov = self.tracker.align_prior()
             if self.linker is not None:
+                pts = scan_points(scan)
+                sd = np.sqrt(np.clip(np.diag(prior_cov), 0.0, None))
+                gate = self.linker.params
+                if max(sd[0], sd[1]) > gate.gate_xy / 3 or sd[2] > gate.gate_theta / 3:
+                    # after a large turn (alpha1) the refinement's gate would refuse the true correction
+                    found = self.linker.relocalise_points(self._poses, pts, prior, prior_cov)
+                    if found.ok:
+                        self.tracker.update_pose(found.pose, found.covariance + self.settings.align_floor)
+                    return bool(found.ok)
                 i = int(np.argmin(np.hypot(*(self._poses[:, :2] - prior[:2]).T)))
-                link = self.linker.match_points(scan_points(scan), i, between(self._poses[i], prior))
+                link = self.linker.match_points(pts, i, between(self._poses[i], prior))
                 if link is None:
                     return False
                 self.tracker.update_pose(compose(self._poses[i], link.delta), link.covariance)

@@ -120,6 +120,22 @@ class ScanLinker:
         added) against the points of the ``neighbours`` earlier keyframes nearest the prior, over a window
         of 4 standard deviations of the prior (at least 0.3 m / 5 deg, at most 1.5 m / 30 deg).
         ``poses``: the earlier keyframes' estimates."""
+        return self._relocalise(poses, prior, prior_cov, *self._query(j))
+
+    def relocalise_points(
+        self, poses: np.ndarray, points_sensor: np.ndarray, prior: np.ndarray, prior_cov: np.ndarray
+    ) -> MatchResult:
+        """:meth:`relocalise` for a scan that is not a keyframe (pose tracking after a large turn)."""
+        return self._relocalise(poses, prior, prior_cov, *self._points_with_normals(points_sensor))
+
+    def _relocalise(
+        self,
+        poses: np.ndarray,
+        prior: np.ndarray,
+        prior_cov: np.ndarray,
+        pts: np.ndarray,
+        normals: np.ndarray,
+    ) -> MatchResult:
         p = self.params
         near = _nearest(poses, prior[:2], max(p.neighbours, 3))
         sub = PointSubmap(SubmapParams(voxel=self.params.voxel))
@@ -134,8 +150,13 @@ class ScanLinker:
             covariance_scale=p.covariance_scale,
             max_normal_angle=p.max_normal_angle,
         )
-        pts, normals = self._query(j)
         return match_scan(pts, sub, prior, prior_cov, params, normals)
+
+    def _points_with_normals(self, points_sensor: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        sub = PointSubmap(SubmapParams(voxel=self.params.voxel))
+        sub.add_keyframe(np.zeros(3), np.asarray(points_sensor, dtype=float).reshape(-1, 2), key=-1)
+        _, pts, normals = sub.normal_tree
+        return pts, normals
 
     def link_pair(self, i: int, j: int, guess: np.ndarray) -> ScanLink | None:
         """Match keyframe ``j``'s scan against keyframe ``i``'s from the relative pose ``guess``
@@ -145,10 +166,7 @@ class ScanLinker:
     def match_points(self, points_sensor: np.ndarray, i: int, guess: np.ndarray) -> ScanLink | None:
         """A scan that is not a keyframe (pose tracking on the way) matched against keyframe ``i``'s from
         ``guess`` (``between(pose_i, pose_scan)``); its link has ``j = -1``."""
-        sub = PointSubmap(SubmapParams(voxel=self.params.voxel))
-        sub.add_keyframe(np.zeros(3), np.asarray(points_sensor, dtype=float).reshape(-1, 2), key=-1)
-        _, pts, normals = sub.normal_tree
-        return self._gated(i, -1, guess, pts, normals)
+        return self._gated(i, -1, guess, *self._points_with_normals(points_sensor))
 
     def _gated(
         self, i: int, j: int, guess: np.ndarray, pts: np.ndarray, normals: np.ndarray
