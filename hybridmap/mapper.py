@@ -94,6 +94,10 @@ class _Timings:
             self.seconds[name] += time.perf_counter() - t0
 
 
+#: pose tracking: the widest correction (m, rad) point-to-line ICP refines from its guess; beyond, a search
+TRACK_ICP_BASIN = (0.15, float(np.deg2rad(6.0)))
+
+
 def _free_standing(apexes, layout: GlobalMap, clearance: float = 0.1) -> list[np.ndarray]:
     """Small obstacles stand free (Section 5.5): an isolated short polyline within ``clearance`` of a wall
     of the layout is the end of that wall (a door jamb seen end-on), not a chair leg."""
@@ -276,15 +280,19 @@ class Mapper:
             if self.linker is not None:
                 pts = scan_points(scan)
                 sd = np.sqrt(np.clip(np.diag(prior_cov), 0.0, None))
-                gate = self.linker.params
-                if max(sd[0], sd[1]) > gate.gate_xy / 3 or sd[2] > gate.gate_theta / 3:
-                    # after a large turn (alpha1) the refinement's gate would refuse the true correction
+                p = self.linker.params
+                # the refinement's gate, widened to 3 sigma of the prior (a turn's heading error, alpha1)
+                gate = (max(p.gate_xy, 3 * max(sd[0], sd[1])), max(p.gate_theta, 3 * sd[2]))
+                if gate[0] > TRACK_ICP_BASIN[0] or gate[1] > TRACK_ICP_BASIN[1]:
+                    # beyond ICP's basin: correlative search, its answer kept only within 3 sigma
                     found = self.linker.relocalise_points(self._poses, pts, prior, prior_cov)
-                    if found.ok:
+                    corr = between(prior, found.pose)
+                    if found.ok and np.hypot(corr[0], corr[1]) <= gate[0] and abs(corr[2]) <= gate[1]:
                         self.tracker.update_pose(found.pose, found.covariance + self.settings.align_floor)
-                    return bool(found.ok)
+                        return True
+                    return False
                 i = int(np.argmin(np.hypot(*(self._poses[:, :2] - prior[:2]).T)))
-                link = self.linker.match_points(pts, i, between(self._poses[i], prior))
+                link = self.linker.match_points(pts, i, between(self._poses[i], prior), gate)
                 if link is None:
                     return False
                 self.tracker.update_pose(compose(self._poses[i], link.delta), link.covariance)

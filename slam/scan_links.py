@@ -163,20 +163,30 @@ class ScanLinker:
         (``between(pose_i, pose_j)``); None when the match fails or leaves the gate."""
         return self._gated(i, j, guess, *self._query(j))
 
-    def match_points(self, points_sensor: np.ndarray, i: int, guess: np.ndarray) -> ScanLink | None:
+    def match_points(
+        self, points_sensor: np.ndarray, i: int, guess: np.ndarray, gate: tuple[float, float] | None = None
+    ) -> ScanLink | None:
         """A scan that is not a keyframe (pose tracking on the way) matched against keyframe ``i``'s from
-        ``guess`` (``between(pose_i, pose_scan)``); its link has ``j = -1``."""
-        return self._gated(i, -1, guess, *self._points_with_normals(points_sensor))
+        ``guess`` (``between(pose_i, pose_scan)``); its link has ``j = -1``. ``gate``: (m, rad) instead of
+        the parameters' gate (a wider one after a turn, whose heading error is larger)."""
+        return self._gated(i, -1, guess, *self._points_with_normals(points_sensor), gate=gate)
 
     def _gated(
-        self, i: int, j: int, guess: np.ndarray, pts: np.ndarray, normals: np.ndarray
+        self,
+        i: int,
+        j: int,
+        guess: np.ndarray,
+        pts: np.ndarray,
+        normals: np.ndarray,
+        gate: tuple[float, float] | None = None,
     ) -> ScanLink | None:
         p = self.params
+        gate_xy, gate_theta = (p.gate_xy, p.gate_theta) if gate is None else gate
         res = match_scan(pts, self._submap(i), guess, _WIDE, self._match, normals)
         if not res.ok:
             return None
         corr = between(guess, res.pose)
-        if np.hypot(corr[0], corr[1]) > p.gate_xy or abs(wrap_angle(corr[2])) > p.gate_theta:
+        if np.hypot(corr[0], corr[1]) > gate_xy or abs(wrap_angle(corr[2])) > gate_theta:
             return None
         return ScanLink(i, j, res.pose.copy(), res.covariance + np.diag(np.square(p.floor)), res)
 
