@@ -366,7 +366,7 @@ def report(path: Path) -> int:
         "Safety: *outside* is the share of the safe region lying outside the true free space (the "
         "guarantee of Theorem 3.1 holds in the map frame, so this measures the map's misregistration); "
         "*runs > 0.5 %* counts the runs above the run issue's limit; *contact* counts the runs in which the "
-        "robot touched a wall (it steers each leg by the odometry since the last sensing operation).",
+        "robot touched a wall.",
         "",
         "| strategy | final coverage | path to 95 % (m) | views to 95 % | path (m) | "
         "outside (median / max) | runs > 0.5 % | runs with contact | ATE (m) | decision (ms) |",

@@ -29,8 +29,8 @@ class RunConfig:
     seed: int = 1
     max_views: int = 80  # limit on sensing operations
     max_leg_m: float = 2.0  # m: longer paths are driven in legs, sensing after each (short ALIGN priors)
-    # m: on the way, a scan every this many metres updates the pose tracker (no keyframe), the prior of the
-    # next alignment; 0: the paper's robot, which senses only at its goals
+    # m: on the way, a scan every this many metres (and after every turn over 10 deg) updates the pose
+    # tracker (no keyframe), which the robot steers by; 0: the paper's robot, blind between its goals
     track_every_m: float = 0.5
     sense_after_turn_deg: float = 45.0  # a larger first turn is made on the spot, then a sensing operation
     time_budget_s: float = 900.0

@@ -279,11 +279,10 @@ class _Session:
         into its odometry frame through the current pose estimate. With ``sense_after_turn`` (rad), a
         first turn larger than that is made on the spot and followed by a sensing operation, so that the
         heading error of a large turn is aligned away before it is multiplied by the distance driven.
-        With ``[run] track_every_m`` > 0 the path is driven in pieces of that length, and after each a
-        scan on the way updates the pose tracker (:meth:`Mapper.localise`), whose estimate is the prior of
-        the next sensing operation's alignment. The waypoints themselves are still carried through the
-        last keyframe's odometry (steering by the tracker removed contacts but cost the loop lab 0.6 %
-        outside on one seed: branch ``wip/tracker-motion``)."""
+        With ``[run] track_every_m`` > 0 the path is driven in straight pieces of at most that length (cut
+        at its vertices too); after each piece, and after every turn over ``TRACK_AFTER_TURN``, a scan
+        updates the pose tracker (:meth:`Mapper.localise`), and the rest of the path is steered by the
+        tracker's estimate: the heading error of a turn (alpha1) is measured before it is driven on."""
         if sense_after_turn is not None and len(path_map):
             est = robot_pose_in_map(self.mapper, self.robot)
             d = path_map[0] - est[:2]

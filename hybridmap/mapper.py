@@ -295,7 +295,9 @@ class Mapper:
                 link = self.linker.match_points(pts, i, between(self._poses[i], prior), gate)
                 if link is None:
                     return False
-                self.tracker.update_pose(compose(self._poses[i], link.delta), link.covariance + self.settings.align_floor)
+                self.tracker.update_pose(
+                    compose(self._poses[i], link.delta), link.covariance + self.settings.align_floor
+                )
                 return True
             local = build_local_model(scan, self.sensor, self.local_params)
             res = self._align(local, prior, prior_cov)

@@ -62,7 +62,7 @@ def _check_contract(out: Path, report: dict) -> None:
 
 
 # The issue's goals on every one of five seeds: coverage >= 95 %, safe region outside the true free space
-# < 0.5 % of the mapped area (measured, lambda 0.5 /m, pose tracking on the way: 0.02-0.16 %, ATE 3-8 mm;
+# < 0.5 % of the mapped area (measured, lambda 0.5 /m, pose tracking on the way: 0.03-0.28 %, ATE 2-12 mm;
 # before the scan links 0.18-0.90 %), and no contact with a wall.
 # Every run must write the whole contract and end by itself, not at the limit on sensing operations.
 def test_exploration_of_the_apartment_over_seeds(tmp_path):
@@ -84,7 +84,7 @@ def test_exploration_of_the_apartment_over_seeds(tmp_path):
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_exploration_of_the_office_with_small_obstacles(tmp_path, seed):
-    """Measured over seeds 1-5: outside 0.06-0.20 %, ATE 0.5-1.9 cm (no tracking: 0.05-0.65 %, 2-4 cm)."""
+    """Measured over seeds 1-3: outside 0.05-0.26 %, ATE 0.4-1.5 cm (no tracking: 0.05-0.65 %, 2-4 cm)."""
     report = _run(tmp_path / "office", "small_obstacles.toml", f"run.seed={seed}")
     assert report["coverage"] >= 0.95, report["coverage"]
     assert report["outside_free_space_fraction"] < 0.005, report["outside_free_space_fraction"]
@@ -147,9 +147,9 @@ def test_a_robot_that_bumps_into_a_wall_backs_off():
 def test_exploration_of_the_loop_lab(tmp_path, seed):
     """NBV exploration of the Figure 18 lab, whose long corridors are featureless (ALIGN and the scan
     links degenerate along them). Measured (lambda 0.5 /m, pose tracking every 0.5 m on the way, 150-view
-    limit), all complete, no contact: seed 1 in 87 views, coverage 99.5 %, outside 0.24 % (ATE 1.4 cm);
-    seed 2 in 125 views, 99.5 %, 0.26 % (1.7 cm); seed 3 in 80 views, 99.5 %, 0.35 % (2.2 cm). Before the
-    pose tracking on the way the outside share was 0.35-0.82 % (ATE 3-4 cm)."""
+    limit, steering by the tracker), all complete, no contact: seed 1 in 104 views, coverage 99.6 %,
+    outside 0.12 % (ATE 1.1 cm); seed 2 in 105 views, 99.5 %, 0.23 % (1.7 cm); seed 3 in 88 views,
+    99.4 %, 0.38 % (2.8 cm). Without pose tracking on the way: 0.35-0.82 % (ATE 3-4 cm)."""
     out = tmp_path / "loop"
     report = _run(out, "default.toml", "world.path=loop_lab", "run.max_views=150", f"run.seed={seed}")
     assert report["coverage"] >= 0.95, report["coverage"]
