@@ -25,7 +25,7 @@ import nbv
 from drivers.laser import LaserModel
 from drivers.odometry import OdometryModel
 from drivers.robot import SimulatedRobot
-from drivers.se2 import compose, inverse, transform_points
+from drivers.se2 import compose, inverse, transform_points, wrap_angle
 from drivers.world import World, bundled_world, bundled_world_names, load_world
 
 from .config import Config, ConfigError
@@ -285,9 +285,8 @@ class _Session:
         tracker's estimate: the heading error of a turn (alpha1) is measured before it is driven on."""
         if sense_after_turn is not None and len(path_map):
             est = robot_pose_in_map(self.mapper, self.robot)
-            d = path_map[0] - est[:2]
-            turn = float((np.arctan2(d[1], d[0]) - est[2] + np.pi) % (2 * np.pi) - np.pi)
-            if abs(turn) > sense_after_turn and np.hypot(*d) > 1e-6:
+            turn = _turn_towards(est, path_map[0])
+            if abs(turn) > sense_after_turn:
                 self._track(self.robot.turn(turn))
                 step = self.sense()
                 _notify(self.on_step, step, self.mapper)
@@ -305,11 +304,9 @@ class _Session:
             if tracking and k:
                 self.mapper.localise(self.robot.sense()[0].scan)
             est = robot_pose_in_map(self.mapper, self.robot)
-            d = piece[-1] - est[:2]
-            turn = float((np.arctan2(d[1], d[0]) - est[2] + np.pi) % (2 * np.pi) - np.pi)
-            if tracking and abs(turn) > TRACK_AFTER_TURN and np.hypot(*d) > 1e-6:
+            if tracking and abs(_turn_towards(est, piece[-1])) > TRACK_AFTER_TURN:
                 # the heading error of a turn grows with it (alpha1): measured before it is driven on
-                self._track(self.robot.turn(turn))
+                self._track(self.robot.turn(_turn_towards(est, piece[-1])))
                 self.mapper.localise(self.robot.sense()[0].scan)
                 est = robot_pose_in_map(self.mapper, self.robot)
             odom_from_map = compose(self.robot.odom_pose, inverse(est))
@@ -454,6 +451,14 @@ def drive_route(cfg: Config, on_step=None) -> ExplorationResult:
         step = run.sense()
         _notify(on_step, step, run.mapper)
     return run.result()
+
+
+def _turn_towards(pose: np.ndarray, target: np.ndarray) -> float:
+    """The turn on the spot (rad, in [-pi, pi)) that heads ``pose`` at ``target``; 0 when it is there."""
+    d = np.asarray(target, dtype=float) - pose[:2]
+    if np.hypot(*d) <= 1e-6:
+        return 0.0
+    return float(wrap_angle(np.arctan2(d[1], d[0]) - pose[2]))
 
 
 @dataclass(frozen=True)

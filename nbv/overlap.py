@@ -164,7 +164,11 @@ def visible_solid_length(
         step: sampling step along the solid pieces (m).
         chunk: maximum number of samples tested at once.
     """
-    return visible_solid_scatter(snapshot, candidates, r_max, tau, first_piece, step, chunk)[:, [0, 2]].sum(1)
+    q_all = np.asarray(candidates, dtype=float).reshape(-1, 2)
+    if len(q_all) == 0:
+        return np.zeros(0)
+    c, _, w = _visible_pieces(snapshot, q_all, r_max, tau, first_piece, step, chunk)
+    return np.bincount(c, weights=w, minlength=len(q_all)).astype(float)
 
 
 def visible_solid_scatter(

@@ -303,12 +303,12 @@ class NBVPlanner:
             hits = cast_from(snapshot, pts, sensor, cfg.n_rays)
         with timer.step("overlap"):
             sight = first_hits(snapshot, pts, hits)
-            scatter = visible_solid_scatter(
-                snapshot, sight.origins, sensor.r_max, sensor.tau, sight.piece, cfg.overlap_step
-            )
-            zeta = scatter[:, 0] + scatter[:, 2]
+            zeta = overlap_of(snapshot, sight, sensor, cfg.overlap_step)
             keep = zeta >= cfg.min_overlap if self.use_overlap else np.ones(len(pts), bool)
             if self.use_overlap and cfg.min_cross_overlap > 0:
+                scatter = visible_solid_scatter(
+                    snapshot, sight.origins, sensor.r_max, sensor.tau, sight.piece, cfg.overlap_step
+                )
                 keep &= weakest_overlap(scatter) >= cfg.min_cross_overlap
             rows = np.flatnonzero(keep)
             counts["enough_overlap"] = counts.get("enough_overlap", 0) + int(rows.size)
