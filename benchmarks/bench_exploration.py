@@ -2,9 +2,10 @@
 
 Strategies (same sensor and robot, several seeds): ``nbv`` (the paper's NBV, local alignment only),
 ``nbv_pg`` (NBV with the GTSAM pose graph), ``frontier`` (nearest frontier, Yamauchi 1997, with the pose
-graph), ``nbv_no_overlap`` (NBV without the overlap constraint, with the pose graph), and
-``nbv_pg_lam02`` / ``_lam1`` / ``_lam3``: ``nbv_pg`` with lambda 0.2, 1 and 3 /m instead of the default
-0.5 (the sweep the default was chosen from). Every run records its
+graph), ``nbv_no_overlap`` (NBV without the overlap constraint, with the pose graph), ``nbv_pg_zeta``
+(``nbv_pg`` with the paper's overlap length alone: no angle of known wall, no relaxing), and on request
+(``--strategies``) ``nbv_pg_lam02`` / ``_lam1`` / ``_lam3``: ``nbv_pg`` with lambda 0.2, 1 and 3 /m
+instead of the default 0.5 (the sweep the default was chosen from). Every run records its
 coverage against path length after each sensing operation; the table reports path length and sensing
 operations to reach 90 % and 95 % coverage, final coverage, the safe area outside the true free space, the
 trajectory error and the decision time.
@@ -39,11 +40,21 @@ STRATEGIES = {
     "nbv_pg": ["planner.strategy=nbv", "slam.pose_graph=true"],
     "frontier": ["planner.strategy=nearest_frontier", "slam.pose_graph=true"],
     "nbv_no_overlap": ["planner.strategy=nbv_no_overlap", "slam.pose_graph=true"],
-    # the paper's NBV with the graph and other lambdas than the default 0.5 /m (how much motion weighs)
-    "nbv_pg_lam02": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=0.2"],
-    "nbv_pg_lam1": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=1.0"],
-    "nbv_pg_lam3": ["planner.strategy=nbv", "slam.pose_graph=true", "planner.lam=3.0"],
+    # the paper's overlap test alone (zeta, a length), without the angle of known wall in view and
+    # without relaxing it when no candidate qualifies: what the 30 deg angle buys
+    "nbv_pg_zeta": [
+        "planner.strategy=nbv",
+        "slam.pose_graph=true",
+        "planner.min_overlap_angle_deg=0",
+        "planner.relax_overlap=false",
+    ],
 }
+#: run only when asked for with --strategies: nbv_pg with other lambdas than the default 0.5 /m
+SWEEP = {
+    f"nbv_pg_lam{name}": ["planner.strategy=nbv", "slam.pose_graph=true", f"planner.lam={lam}"]
+    for name, lam in (("02", 0.2), ("1", 1.0), ("3", 3.0))
+}
+STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
     "## Cost and scale\n\n"
@@ -122,7 +133,7 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
         f"run.max_views={max_views}",
         "run.time_budget_s=600",
         "run.progress=false",
-        *STRATEGIES[strategy],
+        *STRATEGIES_ALL[strategy],
     ]
     cfg = load_config(REPO / "configs" / "default.toml", overrides)
     w = load_config_world(cfg)
@@ -334,6 +345,26 @@ def _verdict(rows: list[dict], strategies: list[str]) -> list[str]:
     return out
 
 
+def _losses(rows: list[dict], strategies: list[str]) -> list[str]:
+    """Where the paper's NBV (with the graph) loses to nearest frontier: the plans whose median path to
+    95 % is longer, or that only frontier reached."""
+    if "frontier" not in strategies or "nbv_pg" not in strategies:
+        return []
+    out = ["", "### Where `nbv_pg` loses", ""]
+    area = {r["world"]: float(r["area_m2"]) for r in rows}
+    for plan in sorted(area, key=area.get):
+        f, n = path_to(rows, plan, "frontier", 95), path_to(rows, plan, "nbv_pg", 95)
+        if np.isnan(f) or np.isnan(n):
+            continue
+        if n > f:  # also a plan only frontier reached (infinite against finite)
+            nb = "never (median)" if np.isinf(n) else f"{n:.1f} m"
+            fr = "never (median)" if np.isinf(f) else f"{f:.1f} m"
+            out.append(f"* {plan} ({area[plan]:.0f} m²): nbv_pg {nb} against frontier's {fr} to 95 %.")
+    if len(out) == 3:
+        out.append("* nowhere.")
+    return out
+
+
 def report(path: Path) -> int:
     """docs/benchmarks.md: medians per strategy and a coverage-against-path plot."""
     import matplotlib
@@ -368,6 +399,17 @@ def report(path: Path) -> int:
         "*runs > 0.5 %* counts the runs above the run issue's limit; *contact* counts the runs in which the "
         "robot touched a wall.",
         "",
+        "Overlap (Section 4.2 step 2): every NBV strategy except `nbv_pg_zeta` and `nbv_no_overlap` asks "
+        "for both the paper's 1.5 m of visible known wall and known walls filling 30 deg of the view "
+        "(`planner.min_overlap_angle_deg`: the beams that fall on mapped walls, ALIGN's point-to-line "
+        "pairs, which a length does not count: 1.5 m of wall seen at 5 m and grazing incidence fills 3 "
+        "deg), relaxed to a half, then a quarter, when no candidate qualifies (`planner.relax_overlap`). "
+        "Every strategy's mapper measures a turn on the spot from the scans before and after it "
+        "(`slam.turn_match`), where ALIGN finds too few pairs. lambda = 0.5 /m was chosen from a sweep "
+        "(0.2 / 0.5 / 1 / 3 /m: 0.99x / 0.89x / 0.99x / 0.93x frontier's path to 95 %) run before those "
+        "two changes; its 264 runs are kept in `exploration_results_s5.csv` (`--strategies "
+        "nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3` runs the sweep again).",
+        "",
         "| strategy | final coverage | path to 95 % (m) | views to 95 % | path (m) | "
         "outside (median / max) | runs > 0.5 % | runs with contact | ATE (m) | decision (ms) |",
         "|---|---|---|---|---|---|---|---|---|---|",
@@ -390,6 +432,7 @@ def report(path: Path) -> int:
         )
     lines += _per_plan(rows, strategies)
     lines += _verdict(rows, strategies)
+    lines += _losses(rows, strategies)
     fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
     for s in strategies:
         for r in (r for r in rows if r["strategy"] == s):

@@ -89,6 +89,11 @@ class PlannerConfig:
     # m of visible solid edge across the least constrained direction (smallest eigenvalue of sum l n n^T):
     # ALIGN pairs non-parallel segments (5.3); a view of parallel walls only lets it slide. 0: off
     min_cross_overlap: float = 0.0
+    # deg of the view filled by known solid edge (the scan's beams that fall on mapped walls: ALIGN's
+    # point-to-line pairs); 30 had no contact in 36 benchmark runs (docs/benchmarks.md); 0: off
+    min_overlap_angle_deg: float = 30.0
+    # no candidate meets the overlap thresholds: try them halved, then quartered, before stopping
+    relax_overlap: bool = True
     free_edge_threshold: float = 0.5  # m (4.4)
     n_rays: int = 180
     max_candidates: int = 300
@@ -203,6 +208,7 @@ _NON_NEGATIVE = {
     ("planner", "lam"),
     ("planner", "min_overlap"),
     ("planner", "min_cross_overlap"),
+    ("planner", "min_overlap_angle_deg"),
     ("robot", "safety_margin"),
     ("run", "track_every_m"),
 }

@@ -112,6 +112,14 @@ def _free_standing(apexes, layout: GlobalMap, clearance: float = 0.1) -> list[np
     ]
 
 
+#: a keyframe after a turn on the spot (moved at most this far, turned at least TURN_MIN_DEG) gets its
+#: heading change measured from its scan and the previous one (slam.turn_match)
+TURN_MAX_SHIFT_M = 0.05
+TURN_MIN_DEG = 2.0
+#: the turn factor's position variance (m^2): it carries the rotation only
+TURN_XY_VARIANCE = 1.0
+
+
 class Mapper:
     """Builds the hybrid map from a stream of (scan, odometry pose)."""
 
@@ -138,6 +146,7 @@ class Mapper:
         self._occ: OccupancyGrid | None = None
         self.timings = _Timings()
         self.loop_closures: list[tuple[int, int]] = []
+        self.turns_measured = 0  # keyframes whose turn on the spot was measured (slam.turn_match)
         self.graph = None
         if settings.pose_graph:
             from slam.pose_graph import PoseGraph  # the only place GTSAM enters hybridmap
@@ -236,6 +245,11 @@ class Mapper:
                 # ALIGN's covariance models the range noise of hundreds of points; the polyline fit and
                 # the map itself add errors of their own, so the factor is never trusted beyond a floor
                 pose, cov = res.pose, res.covariance + self.settings.align_floor
+        # a turn on the spot since the last keyframe: its heading change measured from the two scans
+        turn = self._measure_turn(prev, scan, delta, delta_cov) if self.settings.align else None
+        self.turns_measured += turn is not None
+        if turn is not None and not kf.align_ok:
+            pose = compose(self._poses[-1], (delta[0], delta[1], turn.dtheta))
         self.keyframes.append(kf)
         if self.graph is None:  # the paper: the aligned pose is final
             self._poses = np.vstack((self._poses, pose))
@@ -255,6 +269,10 @@ class Mapper:
                 self.graph.add_odometry(j - 1, j, delta, delta_cov)
                 for link in links:
                     self.graph.add_scan_link(link.i, link.j, link.delta, link.covariance)
+                if turn is not None and not any(link.i == j - 1 for link in links):
+                    # the rotation only: the odometry factor already carries the few cm moved
+                    cov_turn = np.diag([TURN_XY_VARIANCE, TURN_XY_VARIANCE, turn.sigma**2])
+                    self.graph.add_scan_link(j - 1, j, (delta[0], delta[1], turn.dtheta), cov_turn)
                 if kf.align_ok and not links:
                     self.graph.add_alignment(anchor, j, between(self._poses[anchor], pose), cov)
                 self._poses = self.graph.update()
@@ -263,9 +281,30 @@ class Mapper:
                     self._close_loops(j)
         # the tracker restarts at the estimate: certain after an alignment that held (the map, not the
         # odometry, now carries the error), with the prior's uncertainty after one that failed
-        self.tracker.reset(self._poses[-1], np.zeros((3, 3)) if kf.align_ok else prior_cov)
+        after_cov = prior_cov.copy()
+        if turn is not None:  # the heading is measured, the position is the odometry's
+            after_cov[2, :] = after_cov[:, 2] = 0.0
+            after_cov[2, 2] = turn.sigma**2
+        self.tracker.reset(self._poses[-1], np.zeros((3, 3)) if kf.align_ok else after_cov)
         self._invalidate()
         return kf
+
+    def _measure_turn(self, prev: Keyframe, scan: Scan, delta: np.ndarray, delta_cov: np.ndarray):
+        """The heading change since keyframe ``prev`` measured from its scan and ``scan``
+        (:func:`slam.turn_match.match_turn`) when the robot only turned on the spot (moved less than
+        ``TURN_MAX_SHIFT_M``, turned more than ``TURN_MIN_DEG``) and both are full-circle scans of one
+        layout; None otherwise."""
+        from slam.turn_match import is_full_circle, match_turn
+
+        a = prev.scan
+        if np.hypot(delta[0], delta[1]) > TURN_MAX_SHIFT_M or abs(delta[2]) < np.deg2rad(TURN_MIN_DEG):
+            return None
+        same = a.ranges.size == scan.ranges.size and np.isclose(a.angle_increment, scan.angle_increment)
+        if not (same and is_full_circle(a.ranges.size, a.angle_increment)):
+            return None
+        shift_sd = float(np.sqrt(max(delta_cov[0, 0] + delta_cov[1, 1], 0.0)))
+        shift = shift_sd + float(np.hypot(delta[0], delta[1]))
+        return match_turn(a.ranges, scan.ranges, a.angle_increment, float(delta[2]), shift)
 
     def localise(self, scan: Scan) -> bool:
         """Pose tracking between sensing operations: a scan taken on the way, matched against the map, is

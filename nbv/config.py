@@ -26,6 +26,12 @@ class PlannerConfig:
             solid curves (:func:`nbv.overlap.weakest_overlap`): ALIGN matches pairs of non-parallel
             segments (5.3), and a view of one wall or of a corridor's parallel walls leaves it sliding
             along them; 0 disables the test (the paper's ``zeta`` alone).
+        min_overlap_angle: threshold (rad) on the angle of the view filled by known solid curve
+            (:func:`nbv.overlap.visible_solid_angle`): the scan's beams that fall on mapped walls, i.e.
+            ALIGN's point-to-line pairs, which ``zeta`` (a length) does not count; 0 disables the test.
+        relax_overlap: when no candidate meets the overlap thresholds, try them halved, then quartered
+            (``counts["overlap_scale"]`` and a note say so) before stopping with ``NO_CANDIDATE``; the
+            paper stops (False).
         free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is
             longer than this (m).  Only curves longer than it are sampled for candidates.
         n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``
@@ -54,6 +60,8 @@ class PlannerConfig:
     lam: float = 0.5
     min_overlap: float = 2.0
     min_cross_overlap: float = 0.0
+    min_overlap_angle: float = 0.0
+    relax_overlap: bool = False
     free_edge_threshold: float = 0.5
     n_rays: int = 360
     max_candidates: int = 300
@@ -70,7 +78,8 @@ class PlannerConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v}")
-        for name in ("lam", "min_overlap", "min_cross_overlap", "free_edge_threshold", "fuse_angle"):
+        non_negative = ("lam", "min_overlap", "min_cross_overlap", "min_overlap_angle", "free_edge_threshold")
+        for name in (*non_negative, "fuse_angle"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0, got {v}")

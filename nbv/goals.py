@@ -17,6 +17,7 @@ import shapely
 from nbv.blacklist import Blacklist
 from nbv.config import PlannerConfig
 from nbv.gain import visibility_gain
+from nbv.overlap import visible_solid_angle
 from nbv.paths import free_space, locate_start, shortest_paths
 from nbv.planner import cast_from, check_pose, first_hits, overlap_of
 from nbv.sensor import SensorModel
@@ -119,5 +120,13 @@ def validate_goal(
         A = float(visibility_gain(hits, snapshot.boundary.is_solid, cfg.gain_form)[0])
         if require_overlap and zeta < cfg.min_overlap:
             raise GoalRefused(GoalRefusal.LOW_OVERLAP, f"{xy} sees {zeta:.3g} m < {cfg.min_overlap:g} m")
+        if require_overlap and cfg.min_overlap_angle > 0:
+            dist, piece = hits.first()
+            angle = float(visible_solid_angle(snapshot, dist, piece, sensor.r_max, sensor.tau)[0])
+            if angle < cfg.min_overlap_angle:
+                seen, need = np.rad2deg(angle), np.rad2deg(cfg.min_overlap_angle)
+                raise GoalRefused(
+                    GoalRefusal.LOW_OVERLAP, f"{xy} sees known walls over {seen:.3g} < {need:g} deg"
+                )
     path = tree.path(goal, int(via[0]))
     return GoalCheck((float(goal[0]), float(goal[1])), path, float(L[0]), start.snapped, zeta, A)

@@ -205,3 +205,31 @@ def weakest_overlap(scatter: Array) -> Array:
     """Smallest eigenvalue (m) of each ``S`` of :func:`visible_solid_scatter`."""
     a, b, c = np.asarray(scatter, dtype=float).reshape(-1, 3).T
     return np.maximum(0.5 * (a + c) - np.hypot(0.5 * (a - c), b), 0.0)
+
+
+def visible_solid_angle(
+    snapshot: MapSnapshot, distance: Array, first_piece: Array, r_max: float, tau: float
+) -> Array:
+    """The angle (rad) of each candidate's view filled by known solid curve: the share of its ray cast
+    whose first hit is a solid piece within ``r_max`` seen at an incidence of at most ``tau``
+    (Definition 2.1), times ``2 pi``.
+
+    A beam of the real scan falls on a known wall in that angle, so with a beam every ``delta`` radians
+    the scan puts about ``angle / delta`` points on the map's walls: the point-to-line pairs ALIGN (5.3)
+    needs. ``zeta`` (a length) does not tell them apart: 1.5 m of wall seen at 5 m and 80 deg of
+    incidence fills 3 deg of the view, the same length at 1 m facing the sensor 70 deg.
+    ``distance``, ``first_piece``: ``(P, n_rays)`` first crossing of each ray (``RayHits.first``).
+    """
+    dist = np.asarray(distance, dtype=float)
+    piece = np.asarray(first_piece, dtype=np.int64)
+    n_rays = piece.shape[1]
+    b = snapshot.boundary
+    segs = np.concatenate([b.segments, np.zeros((1, 2, 2))])
+    solid = np.r_[b.is_solid, False]
+    d = segs[piece, 1] - segs[piece, 0]
+    length = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-12)
+    ang = np.arange(n_rays) * (2 * np.pi / n_rays)
+    # |cos| of the angle between the ray and the piece's normal: |ray x piece direction| / |piece|
+    cos_inc = np.abs(np.cos(ang) * d[..., 1] - np.sin(ang) * d[..., 0]) / length
+    seen = solid[piece] & (dist <= r_max) & (cos_inc >= np.cos(tau))
+    return seen.sum(axis=1) * (2 * np.pi / n_rays)

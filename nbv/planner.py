@@ -22,11 +22,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from nbv.blacklist import Blacklist
-from nbv.candidates import draw_candidates, visibility_stars
+from nbv.candidates import VisibilityStars, draw_candidates, visibility_stars
 from nbv.config import PlannerConfig
 from nbv.frontiers import FreeCurves, free_curves
 from nbv.gain import visibility_gain
-from nbv.overlap import visible_solid_length, visible_solid_scatter, weakest_overlap
+from nbv.overlap import visible_solid_angle, visible_solid_length, visible_solid_scatter, weakest_overlap
 from nbv.paths import FreeSpace, ShortestPathTree, Start, free_space, locate_start, shortest_paths
 from nbv.raycast import FirstHits, RayHits, cast_rays
 from nbv.result import Candidate, PlanResult, StopReason
@@ -38,6 +38,8 @@ Array = np.ndarray
 
 #: how many times more densely each further round of candidate sampling draws (Section 4.5 step 3)
 RESAMPLE_FACTOR = 4.0
+#: the overlap thresholds' scales tried in turn when no candidate meets them
+OVERLAP_RELAXATION = (1.0, 0.5, 0.25)
 
 
 class Timer:
@@ -254,11 +256,41 @@ class NBVPlanner:
             counts["free_curve_points"] = len(stars.base)
         tree = None
         found: list[tuple[Array, Array, Array, Array, Array]] = []
+        # with relax_overlap, when no candidate meets the overlap constraint it is relaxed (halved, then
+        # quartered) rather than the exploration ended in the doorway of an unmapped hall; noted
+        for scale in OVERLAP_RELAXATION if self.use_overlap and cfg.relax_overlap else (1.0,):
+            counts["overlap_scale"] = scale
+            tree, found = self._rounds(snapshot, ctx, stars, sensor, blacklist, timer, counts, tree, scale)
+            if found:
+                break
+        if not found:
+            return stop()
+        if counts["overlap_scale"] < 1.0:
+            ctx.notes.append(f"overlap constraint relaxed to {counts['overlap_scale']:g} of its thresholds")
+        pts, A, zeta, L, via = (np.concatenate(a) for a in zip(*found, strict=True))
+        g = A * np.exp(-cfg.lam * L)
+        return finish(pts, A, zeta, L, g, via, tree, ctx, timer, counts, self.name)
+
+    def _rounds(
+        self,
+        snapshot: MapSnapshot,
+        ctx: PlanningContext,
+        stars: VisibilityStars,
+        sensor: SensorModel,
+        blacklist: Blacklist | None,
+        timer: Timer,
+        counts: dict[str, int],
+        tree: ShortestPathTree | None,
+        scale: float,
+    ) -> tuple[ShortestPathTree | None, list[tuple[Array, Array, Array, Array, Array]]]:
+        """Section 4.5 step 3: sample "until N_sam contains m candidates"; a round that leaves fewer than
+        m qualifying ones is followed by one drawing RESAMPLE_FACTOR times as densely, at most max_rounds.
+        Returns the shortest-path tree (built once) and the qualifying candidates of every round."""
+        cfg = self.config
+        found: list[tuple[Array, Array, Array, Array, Array]] = []
         n_found = 0
-        # Section 4.5 step 3: sample "until N_sam contains m candidates"; a round that leaves fewer than
-        # m qualifying ones is followed by one drawing RESAMPLE_FACTOR times as densely, at most max_rounds
         for k in range(cfg.max_rounds + 1):
-            counts["rounds"] = k + 1
+            counts["rounds"] = counts.get("rounds", 0) + 1
             rho = cfg.rho * RESAMPLE_FACTOR**k
             with timer.step("candidates"):
                 pts = draw_candidates(snapshot, stars, rho, self.rng, max_draws=4 * cfg.max_candidates).points
@@ -275,16 +307,13 @@ class NBVPlanner:
                 if tree is None:
                     with timer.step("paths"):
                         tree = shortest_paths(ctx.space, ctx.start)
-                got = self._evaluate(snapshot, pts, sensor, tree, timer, counts)
-                found.append(got)
+                got = self._evaluate(snapshot, pts, sensor, tree, timer, counts, scale)
+                if len(got[0]):
+                    found.append(got)
                 n_found += len(got[0])
             if n_found >= cfg.min_candidates or len(stars.base) == 0:
                 break
-        if n_found == 0:
-            return stop()
-        pts, A, zeta, L, via = (np.concatenate(a) for a in zip(*found, strict=True))
-        g = A * np.exp(-cfg.lam * L)
-        return finish(pts, A, zeta, L, g, via, tree, ctx, timer, counts, self.name)
+        return tree, found
 
     def _evaluate(
         self,
@@ -294,22 +323,28 @@ class NBVPlanner:
         tree: ShortestPathTree,
         timer: Timer,
         counts: dict[str, int],
+        scale: float = 1.0,
     ) -> tuple[Array, Array, Array, Array, Array]:
         """Steps 3(b)-(d) of Section 4.5 for one round of candidates: overlap ``zeta`` (dropped below
-        ``min_overlap``), path length ``L`` (dropped when unreachable) and gain ``A``.  Returns the
-        qualifying ``(points, A, zeta, L, via)``."""
+        ``min_overlap``, and below ``min_overlap_angle`` of solid view, both times ``scale``), path
+        length ``L`` (dropped when unreachable) and gain ``A``.  Returns the qualifying
+        ``(points, A, zeta, L, via)``."""
         cfg = self.config
         with timer.step("raycast"):
             hits = cast_from(snapshot, pts, sensor, cfg.n_rays)
         with timer.step("overlap"):
-            sight = first_hits(snapshot, pts, hits)
+            dist, piece = hits.first()
+            sight = FirstHits(np.asarray(pts, dtype=float), piece, snapshot.boundary.segments, hits.r_max)
             zeta = overlap_of(snapshot, sight, sensor, cfg.overlap_step)
-            keep = zeta >= cfg.min_overlap if self.use_overlap else np.ones(len(pts), bool)
+            keep = zeta >= scale * cfg.min_overlap if self.use_overlap else np.ones(len(pts), bool)
+            if self.use_overlap and cfg.min_overlap_angle > 0:
+                angle = visible_solid_angle(snapshot, dist, piece, sensor.r_max, sensor.tau)
+                keep &= angle >= scale * cfg.min_overlap_angle
             if self.use_overlap and cfg.min_cross_overlap > 0:
                 scatter = visible_solid_scatter(
                     snapshot, sight.origins, sensor.r_max, sensor.tau, sight.piece, cfg.overlap_step
                 )
-                keep &= weakest_overlap(scatter) >= cfg.min_cross_overlap
+                keep &= weakest_overlap(scatter) >= scale * cfg.min_cross_overlap
             rows = np.flatnonzero(keep)
             counts["enough_overlap"] = counts.get("enough_overlap", 0) + int(rows.size)
         if rows.size == 0:

@@ -29,6 +29,8 @@ def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
         ("[sensor]\nr_max = -1\n", "[sensor] r_max: must be > 0"),
         ("[planner]\nlam = -0.5\n", "[planner] lam: must be >= 0"),
         ("[planner]\nrho = 0\n", "[planner] rho: must be > 0"),
+        ("[planner]\nmin_overlap_angle_deg = -10\n", "[planner] min_overlap_angle_deg: must be >= 0"),
+        ("[planner]\nrelax_overlap = 2\n", "[planner] relax_overlap: expected"),
         ("[sensor]\ntau_deg = 95\n", "[sensor] tau_deg: must be in (0, 90)"),
         ("[planner]\nstrategy = 'random'\n", "[planner] strategy: must be one of"),
         ("[world]\nstart = [1, 2]\n", "[world] start: expected [x, y, heading_deg]"),

@@ -67,6 +67,16 @@ def test_robot_outside_and_low_overlap_are_refused(two_rooms):
     with pytest.raises(nbv.GoalRefused) as err:
         nbv.validate_goal(two_rooms, (1, 1, 0), (2, 2), R, sensor=SENSOR, config=cfg, require_overlap=True)
     assert err.value.reason == GoalRefusal.LOW_OVERLAP
+    # the angle of known wall in view: a full circle cannot be asked of a room with free edges
+    cfg = nbv.PlannerConfig(min_overlap=0.0, min_overlap_angle=2 * np.pi - 1e-6)
+    with pytest.raises(nbv.GoalRefused, match="deg") as err:
+        nbv.validate_goal(two_rooms, (1, 1, 0), (2, 2), R, sensor=SENSOR, config=cfg, require_overlap=True)
+    assert err.value.reason == GoalRefusal.LOW_OVERLAP
+    cfg = nbv.PlannerConfig(min_overlap=0.0, min_overlap_angle=np.deg2rad(10.0))
+    check = nbv.validate_goal(
+        two_rooms, (1, 1, 0), (2, 2), R, sensor=SENSOR, config=cfg, require_overlap=True
+    )
+    assert check.zeta > 0
 
 
 def test_goal_around_a_corner_gets_a_bent_path():

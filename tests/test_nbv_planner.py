@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import nbv
 from nbv.gain import gain_per_ray
@@ -75,6 +77,27 @@ def test_overlap_threshold_filters_candidates_that_see_no_wall():
     assert res.counts["enough_overlap"] < res.counts["evaluated"]
     far = [c for c in res.candidates if c.position[0] > SENSOR.r_max]
     assert not far  # nothing farther than r_max from the wall can see it
+
+
+def test_relaxed_overlap_goes_on_where_the_strict_threshold_stops():
+    """1 m of wall and ``min_overlap`` 2 m: the paper's planner stops; with ``relax_overlap`` the
+    thresholds are halved (1 m: the whole wall, which hardly any candidate sees all of), then quartered,
+    and every candidate kept sees at least the relaxed length."""
+    snap = open_square(4.5, 5.5)
+    strict = nbv.make_planner("nbv", nbv.PlannerConfig(seed=0, min_overlap=2.0))
+    strict = strict.plan(snap, (5, 5, 0), SENSOR, R)
+    assert strict.goal is None and strict.counts["overlap_scale"] == 1.0
+    cfg = nbv.PlannerConfig(seed=0, min_overlap=2.0, relax_overlap=True)
+    res = nbv.make_planner("nbv", cfg).plan(snap, (5, 5, 0), SENSOR, R)
+    assert res.goal is not None
+    scale = res.counts["overlap_scale"]
+    assert scale in (0.5, 0.25)
+    assert all(c.zeta >= scale * 2.0 - 1e-9 for c in res.candidates)
+    assert any("relaxed" in n for n in res.notes)
+    # no wall at all: nothing to relax towards, the planner still stops
+    bare = open_square(5.0, 5.0 + 1e-3)
+    res = nbv.make_planner("nbv", cfg).plan(bare, (5, 5, 0), SENSOR, R)
+    assert res.goal is None and res.stop_reason == nbv.StopReason.NO_CANDIDATE
 
 
 def test_nearest_frontier_goes_to_the_closest_frontier():
@@ -252,3 +275,45 @@ def test_cross_overlap_keeps_candidates_whose_walls_pin_both_directions():
     assert (weak >= 0.5 - 0.05).all()
     assert pos[:, 0].max() < SENSOR.r_max  # the end wall x = 0 must be in range
     assert max(c.position[0] for c in plain.candidates) > SENSOR.r_max
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.3, 4.0), st.floats(2.0, 8.0), st.floats(30.0, 85.0))
+def test_solid_angle_of_a_long_wall_is_what_range_and_incidence_leave(h, r_max, tau_deg):
+    """A solid wall 40 m long at distance ``h``: the part seen under Definition 2.1 spans
+    ``|s| <= min(sqrt(r_max^2 - h^2), h tan tau)`` along it, which subtends ``2 atan(half / h)``; the
+    ray-cast measure matches it to two rays."""
+    from nbv.overlap import visible_solid_angle
+
+    ring = [(-20, 0), (20, 0), (20, 2 * h), (-20, 2 * h)]
+    snap = nbv.MapSnapshot.from_labelled_rings([ring], [[True, False, False, False]])
+    q = np.array([[0.0, h]])
+    tau = np.deg2rad(tau_deg)
+    n_rays = 720
+    dist, piece = nbv.cast_rays(q, snap.boundary.segments, n_rays, r_max).first()
+    got = visible_solid_angle(snap, dist, piece, r_max, tau)[0]
+    half = min(np.sqrt(max(r_max**2 - h**2, 0.0)), h * np.tan(tau))
+    want = 2 * np.arctan2(half, h)
+    assert abs(got - want) <= 2 * (2 * np.pi / n_rays) + 1e-9
+
+
+def test_overlap_angle_drops_views_whose_known_walls_fill_too_little_of_the_scan():
+    """An 8 x 8 m hall mapped only along its south wall: views far from it see the wall under a few
+    degrees (few scan points on the map, ALIGN's pairs); ``min_overlap_angle`` keeps only the views
+    that see it under at least that angle, and the plain planner proposes farther ones."""
+    from nbv.overlap import visible_solid_angle
+
+    ring = [(0, 0), (8, 0), (8, 8), (0, 8)]
+    snap = nbv.MapSnapshot.from_labelled_rings([ring], [[True, False, False, False]])
+    wide = nbv.SensorModel.from_degrees(8.0, 85.0)
+    limit = np.deg2rad(60.0)
+    plain = nbv.make_planner("nbv", nbv.PlannerConfig(seed=2, min_overlap=1.0)).plan(snap, (4, 1, 0), wide, R)
+    strict = nbv.make_planner("nbv", nbv.PlannerConfig(seed=2, min_overlap=1.0, min_overlap_angle=limit))
+    res = strict.plan(snap, (4, 1, 0), wide, R)
+    assert plain.goal is not None and res.goal is not None
+    pos = np.array([c.position for c in res.candidates])
+    dist, piece = nbv.cast_rays(pos, snap.boundary.segments, strict.config.n_rays, wide.r_max).first()
+    assert (visible_solid_angle(snap, dist, piece, wide.r_max, wide.tau) >= limit - 1e-9).all()
+    # 60 deg of a wall 8 m long means within 4 / tan(30 deg) = 6.9 m of it near the middle
+    assert pos[:, 1].max() < 7.0
+    assert max(c.position[1] for c in plain.candidates) > pos[:, 1].max()
