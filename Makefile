@@ -24,5 +24,5 @@ EXPLORATION_CSV := docs/exploration_results.csv
 exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../shared plans (about 1 h on 2 cores; resumable)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 --csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
-		--strategies nbv,nbv_pg,frontier,nbv_no_overlap --csv $(EXPLORATION_CSV)
+		--strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_zeta --csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --report --csv $(EXPLORATION_CSV)

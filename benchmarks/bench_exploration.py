@@ -18,7 +18,7 @@ runs are kept in the CSV and skipped on the next call.
     .venv/bin/python benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
         --csv docs/exploration_results.csv
     .venv/bin/python benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
-        --strategies nbv,nbv_pg,frontier,nbv_no_overlap --csv docs/exploration_results.csv  # ipa maps
+        --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_zeta --csv docs/exploration_results.csv  # ipa
     .venv/bin/python benchmarks/bench_exploration.py --report --csv docs/exploration_results.csv
 """
 
