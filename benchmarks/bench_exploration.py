@@ -365,6 +365,47 @@ def _losses(rows: list[dict], strategies: list[str]) -> list[str]:
     return out
 
 
+def median_curve(curves: list[np.ndarray], grid: np.ndarray) -> np.ndarray:
+    """Median over runs of coverage against path length on ``grid`` (each run's coverage is a step
+    function of its path; beyond a run's end it keeps its final coverage)."""
+    at = [c[np.clip(np.searchsorted(c[:, 0], grid, side="right") - 1, 0, None), 1] for c in curves if len(c)]
+    return np.median(np.array(at), axis=0) if at else np.full(grid.shape, np.nan)
+
+
+def coverage_figure(rows: list[dict], strategies: list[str], plt):
+    """One panel per plan (smallest first): median coverage over the seeds against path length, one line
+    per strategy, with the 95 % goal dashed."""
+    area = {r["world"]: float(r["area_m2"]) for r in rows}
+    plans = sorted(area, key=area.get)
+    cols = 4
+    n_rows = -(-len(plans) // cols)
+    fig, axes = plt.subplots(n_rows, cols, figsize=(3.2 * cols, 2.4 * n_rows), dpi=100, squeeze=False)
+    for ax, plan in zip(axes.ravel(), plans, strict=False):
+        runs = [r for r in rows if r["world"] == plan]
+        longest = max(max((p for p, _ in json.loads(r["curve"])), default=0.0) for r in runs)
+        grid = np.linspace(0.0, max(longest, 1.0), 200)
+        for k, s in enumerate(strategies):
+            curves = [np.array(json.loads(r["curve"])) for r in runs if r["strategy"] == s]
+            if curves:
+                ax.plot(grid, median_curve(curves, grid), lw=1.2, color=f"C{k}", label=s)
+        ax.axhline(0.95, color="0.5", lw=0.6, ls="--")
+        ax.set_title(f"{plan} ({area[plan]:.0f} m²)", fontsize=8)
+        ax.set_ylim(0, 1.02)
+        ax.tick_params(labelsize=7)
+        ax.grid(alpha=0.3)
+    for ax in axes.ravel()[len(plans) :]:
+        ax.axis("off")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("coverage", fontsize=8)
+    for ax in axes[-1, :]:
+        ax.set_xlabel("path length (m)", fontsize=8)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower right", fontsize=8, ncol=1)
+    fig.suptitle("Coverage of the reachable free space against path length, median over seeds", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
 def report(path: Path) -> int:
     """docs/benchmarks.md: medians per strategy and a coverage-against-path plot."""
     import matplotlib
@@ -433,19 +474,8 @@ def report(path: Path) -> int:
     lines += _per_plan(rows, strategies)
     lines += _verdict(rows, strategies)
     lines += _losses(rows, strategies)
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
-    for s in strategies:
-        for r in (r for r in rows if r["strategy"] == s):
-            c = np.array(json.loads(r["curve"]))
-            if len(c):
-                ax.plot(c[:, 0], c[:, 1], lw=0.8, alpha=0.5, color=f"C{strategies.index(s)}")
-        ax.plot([], [], color=f"C{strategies.index(s)}", label=s)
-    ax.set_xlabel("path length (m)")
-    ax.set_ylabel("coverage of the reachable free space")
-    ax.legend()
-    ax.grid(alpha=0.3)
     out = REPO / "docs" / "benchmarks_coverage.png"
-    fig.savefig(out)
+    coverage_figure(rows, strategies, plt).savefig(out)
     lines += ["", f"![coverage against path length]({out.name})", ""]
     if (REPO / "docs" / "stage_costs.md").exists():  # bench_stages.py --report writes that file
         lines += [COST_LINK]
