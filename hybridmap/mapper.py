@@ -247,7 +247,7 @@ class Mapper:
                 pose, cov = res.pose, res.covariance + self.settings.align_floor
         # a turn on the spot since the last keyframe: its heading change measured from the two scans
         turn = self._measure_turn(prev, scan, delta, delta_cov) if self.settings.align else None
-        self.turns_measured += turn is not None
+        self.turns_measured += int(turn is not None)
         if turn is not None and not kf.align_ok:
             pose = compose(self._poses[-1], (delta[0], delta[1], turn.dtheta))
         self.keyframes.append(kf)
@@ -300,6 +300,7 @@ class Mapper:
         if np.hypot(delta[0], delta[1]) > TURN_MAX_SHIFT_M or abs(delta[2]) < np.deg2rad(TURN_MIN_DEG):
             return None
         same = a.ranges.size == scan.ranges.size and np.isclose(a.angle_increment, scan.angle_increment)
+        same = same and np.isclose(a.angle_min, scan.angle_min)
         if not (same and is_full_circle(a.ranges.size, a.angle_increment)):
             return None
         shift_sd = float(np.sqrt(max(delta_cov[0, 0] + delta_cov[1, 1], 0.0)))
