@@ -14,11 +14,13 @@ Reads the HouseExpo plans of ``../shared/data/worlds/raw/houseexpo`` when that f
 otherwise the repository's bundled worlds. Runs in parallel worker processes and is resumable: finished
 runs are kept in the CSV and skipped on the next call.
 
-    make exploration-benchmark       # the whole of docs/benchmarks.md: the three commands below
+    make exploration-benchmark       # the whole of docs/benchmarks.md: the four commands below
     .venv/bin/python benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
         --csv docs/exploration_results.csv
     .venv/bin/python benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
         --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_zeta --csv docs/exploration_results.csv  # ipa
+    .venv/bin/python benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
+        --strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3 --csv docs/exploration_results.csv  # lambda
     .venv/bin/python benchmarks/bench_exploration.py --report --csv docs/exploration_results.csv
 """
 
@@ -345,6 +347,27 @@ def _verdict(rows: list[dict], strategies: list[str]) -> list[str]:
     return out
 
 
+def _sweep_text(rows: list[dict]) -> str:
+    """The lambda sweep: nbv_pg's path to 95 % over frontier's (median plan) for each lambda run."""
+    done = {r["strategy"] for r in rows}
+    # the plans the other lambdas ran on (HouseExpo), for every lambda alike
+    plans = sorted({r["world"] for r in rows if r["strategy"].startswith("nbv_pg_lam")})
+    cells = []
+    for name, lam in (("nbv_pg_lam02", 0.2), ("nbv_pg", 0.5), ("nbv_pg_lam1", 1.0), ("nbv_pg_lam3", 3.0)):
+        if name in done and "frontier" in done:
+            ratios = path_ratios(rows, plans, name, 95, strict=False)
+            if ratios:
+                cells.append(f"{lam:g} /m: {np.median(ratios):.2f}x")
+    first = (
+        "lambda = 0.5 /m was chosen from a sweep run in session 5 before the last two changes (0.2 / 0.5 / "
+        "1 / 3 /m: 0.99x / 0.89x / 0.99x / 0.93x frontier's path to 95 %; its 264 runs are kept in "
+        "`exploration_results_s5.csv`)."
+    )
+    if len(cells) < 2:
+        return first
+    return f"{first} The sweep on this code, over the HouseExpo plans: {', '.join(cells)}."
+
+
 def _losses(rows: list[dict], strategies: list[str]) -> list[str]:
     """Where the paper's NBV (with the graph) loses to nearest frontier: the plans whose median path to
     95 % is longer, or that only frontier reached."""
@@ -446,10 +469,7 @@ def report(path: Path) -> int:
         "pairs, which a length does not count: 1.5 m of wall seen at 5 m and grazing incidence fills 3 "
         "deg), relaxed to a half, then a quarter, when no candidate qualifies (`planner.relax_overlap`). "
         "Every strategy's mapper measures a turn on the spot from the scans before and after it "
-        "(`slam.turn_match`), where ALIGN finds too few pairs. lambda = 0.5 /m was chosen from a sweep "
-        "(0.2 / 0.5 / 1 / 3 /m: 0.99x / 0.89x / 0.99x / 0.93x frontier's path to 95 %) run before those "
-        "two changes; its 264 runs are kept in `exploration_results_s5.csv` (`--strategies "
-        "nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3` runs the sweep again).",
+        "(`slam.turn_match`), where ALIGN finds too few pairs. " + _sweep_text(rows),
         "",
         "| strategy | final coverage | path to 95 % (m) | views to 95 % | path (m) | "
         "outside (median / max) | runs > 0.5 % | runs with contact | ATE (m) | decision (ms) |",
