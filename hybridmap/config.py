@@ -90,7 +90,7 @@ class PlannerConfig:
     # ALIGN pairs non-parallel segments (5.3); a view of parallel walls only lets it slide. 0: off
     min_cross_overlap: float = 0.0
     # deg of the view filled by known solid edge (the scan's beams that fall on mapped walls: ALIGN's
-    # point-to-line pairs); 30 had no contact in 36 benchmark runs (docs/benchmarks.md); 0: off
+    # point-to-line pairs); 30 was the best of 20 / 25 / 30 / 45 on 36 runs (contacts, outside); 0: off
     min_overlap_angle_deg: float = 30.0
     # no candidate meets the overlap thresholds: try them halved, then quartered, before stopping
     relax_overlap: bool = True

@@ -19,7 +19,7 @@ from nbv.config import PlannerConfig
 from nbv.gain import visibility_gain
 from nbv.overlap import visible_solid_angle
 from nbv.paths import free_space, locate_start, shortest_paths
-from nbv.planner import cast_from, check_pose, first_hits, overlap_of
+from nbv.planner import cast_from, check_pose, first_hits_and_distance, overlap_of
 from nbv.sensor import SensorModel
 from nbv.snapshot import MapSnapshot
 
@@ -115,14 +115,13 @@ def validate_goal(
     zeta = A = None
     if sensor is not None and shapely.contains_xy(snapshot.region, goal[0], goal[1]):
         hits = cast_from(snapshot, goal[None], sensor, cfg.n_rays)
-        sight = first_hits(snapshot, goal[None], hits)
+        sight, dist = first_hits_and_distance(snapshot, goal[None], hits)
         zeta = float(overlap_of(snapshot, sight, sensor, cfg.overlap_step)[0])
         A = float(visibility_gain(hits, snapshot.boundary.is_solid, cfg.gain_form)[0])
         if require_overlap and zeta < cfg.min_overlap:
             raise GoalRefused(GoalRefusal.LOW_OVERLAP, f"{xy} sees {zeta:.3g} m < {cfg.min_overlap:g} m")
         if require_overlap and cfg.min_overlap_angle > 0:
-            dist, piece = hits.first()
-            angle = float(visible_solid_angle(snapshot, dist, piece, sensor.r_max, sensor.tau)[0])
+            angle = float(visible_solid_angle(snapshot, dist, sight.piece, sensor.r_max, sensor.tau)[0])
             if angle < cfg.min_overlap_angle:
                 seen, need = np.rad2deg(angle), np.rad2deg(cfg.min_overlap_angle)
                 raise GoalRefused(

@@ -88,8 +88,14 @@ def cast_from(snapshot: MapSnapshot, points: Array, sensor: SensorModel, n_rays:
     return cast_rays(points, snapshot.boundary.segments, n_rays, sensor.r_max, tree=boundary_tree(snapshot))
 
 
+def first_hits_and_distance(snapshot: MapSnapshot, points: Array, hits: RayHits) -> tuple[FirstHits, Array]:
+    """The first piece hit by every ray (line of sight) and the ``(P, n_rays)`` distance to it."""
+    dist, piece = hits.first()
+    return FirstHits(np.asarray(points, dtype=float), piece, snapshot.boundary.segments, hits.r_max), dist
+
+
 def first_hits(snapshot: MapSnapshot, points: Array, hits: RayHits) -> FirstHits:
-    return FirstHits(np.asarray(points, dtype=float), hits.first()[1], snapshot.boundary.segments, hits.r_max)
+    return first_hits_and_distance(snapshot, points, hits)[0]
 
 
 def overlap_of(snapshot: MapSnapshot, sight: FirstHits, sensor: SensorModel, step: float) -> Array:
@@ -333,12 +339,11 @@ class NBVPlanner:
         with timer.step("raycast"):
             hits = cast_from(snapshot, pts, sensor, cfg.n_rays)
         with timer.step("overlap"):
-            dist, piece = hits.first()
-            sight = FirstHits(np.asarray(pts, dtype=float), piece, snapshot.boundary.segments, hits.r_max)
+            sight, dist = first_hits_and_distance(snapshot, pts, hits)
             zeta = overlap_of(snapshot, sight, sensor, cfg.overlap_step)
             keep = zeta >= scale * cfg.min_overlap if self.use_overlap else np.ones(len(pts), bool)
             if self.use_overlap and cfg.min_overlap_angle > 0:
-                angle = visible_solid_angle(snapshot, dist, piece, sensor.r_max, sensor.tau)
+                angle = visible_solid_angle(snapshot, dist, sight.piece, sensor.r_max, sensor.tau)
                 keep &= angle >= scale * cfg.min_overlap_angle
             if self.use_overlap and cfg.min_cross_overlap > 0:
                 scatter = visible_solid_scatter(

@@ -99,6 +99,6 @@ def match_turn(
             frac = float(np.clip(0.5 * (c0 - c2) / den, -0.5, 0.5))
     dtheta = (shifts[best] + frac) * angle_increment
     dtheta = float(np.arctan2(np.sin(dtheta), np.cos(dtheta)))
-    r_med = float(np.median(np.where(both[best], rb[0], np.nan)[both[best]]))
+    r_med = float(np.median(b[both[best]]))
     sigma = float(np.hypot(p.sigma_beams * angle_increment, translation_sigma / max(r_med, 0.1)))
     return TurnMatch(dtheta, sigma, int(both[best].sum()))
