@@ -71,6 +71,7 @@ FIELDS = [
     "views",
     "path_m",
     "coverage",
+    "coverage_of_component",
     "outside_fraction",
     "ate_m",
     "collisions",
@@ -127,7 +128,7 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
     import shapely
 
     from hybridmap.config import load_config
-    from hybridmap.explore import explore, load_config_world, reachable_free_space
+    from hybridmap.explore import explore, load_config_world, planner_disc_radius, reachable_free_space
 
     overrides = [
         f"world.path={json.dumps(world)}",
@@ -144,7 +145,7 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
 
     def on_step(step, mapper):
         if state["reach"] is None:
-            state["reach"] = reachable_free_space(w, step.true_pose[:2])
+            state["reach"] = reachable_free_space(w, step.true_pose[:2], planner_disc_radius(cfg))
         p = step.true_pose[:2]
         if state["last"] is not None:
             state["path"] += float(np.hypot(*(p - state["last"])))
@@ -163,6 +164,7 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
         "views": r["sensing_operations"],
         "path_m": round(r["path_length_m"], 2),
         "coverage": round(r["coverage"], 4),
+        "coverage_of_component": round(r["coverage_of_component"], 4),
         "outside_fraction": round(r["outside_free_space_fraction"], 4),
         "ate_m": round(r["trajectory_error"]["ate_rmse_m"], 4),
         "collisions": r["collisions"],
@@ -359,9 +361,10 @@ def _sweep_text(rows: list[dict]) -> str:
             if ratios:
                 cells.append(f"{lam:g} /m: {np.median(ratios):.2f}x")
     first = (
-        "lambda = 0.5 /m was chosen from a sweep run in session 5 before the last two changes (0.2 / 0.5 / "
-        "1 / 3 /m: 0.99x / 0.89x / 0.99x / 0.93x frontier's path to 95 %; its 264 runs are kept in "
-        "`exploration_results_s5.csv`)."
+        "lambda = 0.5 /m was chosen from a sweep (0.2 / 0.5 / 1 / 3 /m) run in session 5 (0.99x / 0.89x / "
+        "0.99x / 0.93x frontier's path to 95 %) and again in session 6 (0.99x / 0.83x / 0.99x / 0.93x; "
+        "its 318 runs, with the coverage of the whole free component, are kept in "
+        "`exploration_results_s6.csv`)."
     )
     if len(cells) < 2:
         return first
@@ -456,7 +459,11 @@ def report(path: Path) -> int:
         "for every strategy; seeds change the start pose and the noise.",
         "",
         "Medians over the runs of each strategy; path and views to 95 % are medians over the runs that "
-        "reached 95 % (their number is given). Coverage: share of the reachable true free space covered.",
+        "reached 95 % (their number is given). Coverage: share of the reachable true free space covered by "
+        "the safe region, reachable meaning what the planner's disc (robot radius plus safety margin, "
+        "0.25 m) sweeps from the start: a gap narrower than 0.5 m cuts off what lies behind it for every "
+        "strategy alike. *Component*: the final coverage of the whole connected free space holding the "
+        "start (the denominator up to session 6).",
         "",
         "Safety: *outside* is the share of the safe region lying outside the true free space (the "
         "guarantee of Theorem 3.1 holds in the map frame, so this measures the map's misregistration); "
@@ -469,14 +476,16 @@ def report(path: Path) -> int:
         "pairs, which a length does not count: 1.5 m of wall seen at 5 m and grazing incidence fills 3 "
         "deg), relaxed to a half, then a quarter, when no candidate qualifies (`planner.relax_overlap`). "
         "Every strategy's mapper measures a turn on the spot from the scans before and after it "
-        "(`slam.turn_match`), where ALIGN finds too few pairs. " + _sweep_text(rows),
+        "(`slam.turn_match`), at a sensing operation and, since session 7, in pose tracking on the way "
+        "(`track_turns_measured`), where ALIGN and ICP find too few pairs. " + _sweep_text(rows),
         "",
-        "| strategy | final coverage | path to 95 % (m) | views to 95 % | path (m) | "
+        "| strategy | final coverage (component) | path to 95 % (m) | views to 95 % | path (m) | "
         "outside (median / max) | runs > 0.5 % | runs with contact | ATE (m) | decision (ms) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in strategies:
         c, _ = med("coverage", s)
+        cc, _ = med("coverage_of_component", s)
         p95, n95 = med("path_to_95", s)
         v95, _ = med("views_to_95", s)
         p, _ = med("path_m", s)
@@ -488,8 +497,8 @@ def report(path: Path) -> int:
         over = sum(o > 0.005 for o in out)
         touched = sum(int(r.get("collisions") or 0) > 0 for r in runs)
         lines.append(
-            f"| {s} | {c:.3f} | {p95:.1f} ({n95} of {len(runs)} runs reached 95 %) | {v95:.0f} | {p:.1f} |"
-            f" {100 * o:.2f} / {100 * max(out):.1f} % | {over} | {touched} | {a:.3f} | {d:.0f} |"
+            f"| {s} | {c:.3f} ({cc:.3f}) | {p95:.1f} ({n95} of {len(runs)} runs reached 95 %) | {v95:.0f} |"
+            f" {p:.1f} | {100 * o:.2f} / {100 * max(out):.1f} % | {over} | {touched} | {a:.3f} | {d:.0f} |"
         )
     lines += _per_plan(rows, strategies)
     lines += _verdict(rows, strategies)

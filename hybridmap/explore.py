@@ -363,7 +363,7 @@ def explore(
     mapper = run.mapper
     planner = nbv.make_planner(cfg.planner.strategy, _planner_config(cfg))
     blacklist = nbv.Blacklist(radius=max(0.4, 2 * cfg.robot.radius))
-    plan_radius = cfg.robot.radius + cfg.robot.safety_margin
+    plan_radius = planner_disc_radius(cfg)
     sensor = run.laser.sensor_model()
     t_plan = 0.0
     reached = None  # (goal, safe area before its sensing operation) when the robot got to its goal
@@ -530,19 +530,36 @@ def _notify(cb, step, mapper) -> None:
         cb(step, mapper)
 
 
-def reachable_free_space(world: World, start_xy) -> shapely.Polygon:
-    """The component of the true free space that contains the start."""
+def reachable_free_space(world: World, start_xy, radius: float = 0.0) -> shapely.Geometry:
+    """The true free space a disc of ``radius`` (m) can sweep from the start: the component of the
+    configuration space (free space eroded by ``radius``) that holds the start, dilated back by
+    ``radius`` (0: the component of the free space that holds the start). A gap narrower than the disc
+    thus cuts off what lies behind it, as it does for the planner (robot radius plus safety margin);
+    a start closer to a wall than ``radius`` takes the nearest component."""
     pt = shapely.Point(start_xy)
-    for comp in world.components:
-        if comp.covers(pt):
-            return comp
-    return world.free
+    if radius <= 0.0:
+        for comp in world.components:
+            if comp.covers(pt):
+                return comp
+        return world.free
+    parts = shapely.get_parts(shapely.buffer(world.free, -radius, quad_segs=16))
+    if parts.size == 0:
+        return shapely.Polygon()
+    comp = parts[int(np.argmin(shapely.distance(parts, pt)))]
+    return shapely.intersection(shapely.buffer(comp, radius, quad_segs=16), world.free)
+
+
+def planner_disc_radius(cfg: Config) -> float:
+    """Radius (m) of the disc the planner moves: the robot's radius plus its safety margin."""
+    return cfg.robot.radius + cfg.robot.safety_margin
 
 
 def _report(cfg, world, start, model, mapper, est, truth, travelled, reason, collisions) -> dict:
-    reach = reachable_free_space(world, start[:2])
+    reach = reachable_free_space(world, start[:2], planner_disc_radius(cfg))
+    component = reachable_free_space(world, start[:2])
     region = model.region
     covered = region.intersection(reach).area if not region.is_empty else 0.0
+    covered_component = region.intersection(component).area if not region.is_empty else 0.0
     outside = region.difference(world.free).area if not region.is_empty else 0.0
     counts = mapper.graph.factor_counts() if mapper.graph is not None else {}
     return {
@@ -558,11 +575,14 @@ def _report(cfg, world, start, model, mapper, est, truth, travelled, reason, col
         "collisions": int(collisions),
         "loop_closures": len(mapper.loop_closures),
         "turns_measured": mapper.turns_measured,
+        "track_turns_measured": mapper.track_turns_measured,
         "factor_counts": counts,
         "alignments_failed": int(sum(not k.align_ok for k in mapper.keyframes)),
         "coverage": float(covered / reach.area) if reach.area > 0 else 0.0,
+        "coverage_of_component": float(covered_component / component.area) if component.area > 0 else 0.0,
         "safe_area_m2": float(region.area),
         "reachable_free_area_m2": float(reach.area),
+        "component_free_area_m2": float(component.area),
         "outside_free_space_m2": float(outside),
         "outside_free_space_fraction": float(outside / region.area) if region.area > 0 else 0.0,
         "longest_free_curve_m": model.longest_free_curve(),

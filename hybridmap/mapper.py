@@ -26,7 +26,7 @@ import shapely
 
 from drivers.odometry import OdometryModel
 from drivers.scan import Scan
-from drivers.se2 import between, compose, transform_points
+from drivers.se2 import between, compose, transform_points, wrap_angle
 from nbv.sensor import SensorModel
 from slam.pose_tracker import PoseTracker  # filterpy, no GTSAM
 from slam.scan_matcher import scan_points
@@ -147,6 +147,8 @@ class Mapper:
         self.timings = _Timings()
         self.loop_closures: list[tuple[int, int]] = []
         self.turns_measured = 0  # keyframes whose turn on the spot was measured (slam.turn_match)
+        self.track_turns_measured = 0  # the same for the tracking scans between keyframes (localise)
+        self._track_ref: tuple[Scan, np.ndarray, np.ndarray] | None = None  # last scan the tracker saw
         self.graph = None
         if settings.pose_graph:
             from slam.pose_graph import PoseGraph  # the only place GTSAM enters hybridmap
@@ -212,6 +214,7 @@ class Mapper:
             self.keyframes.append(kf)
             self._poses = pose[None, :].copy()
             self.tracker = PoseTracker(pose, np.zeros((3, 3)))
+            self._track_ref = (scan, self.tracker.pose, self.tracker.covariance)
             if self.graph is not None:
                 self.graph.add_node(pose)
                 self.graph.update()
@@ -246,7 +249,7 @@ class Mapper:
                 # the map itself add errors of their own, so the factor is never trusted beyond a floor
                 pose, cov = res.pose, res.covariance + self.settings.align_floor
         # a turn on the spot since the last keyframe: its heading change measured from the two scans
-        turn = self._measure_turn(prev, scan, delta, delta_cov) if self.settings.align else None
+        turn = self._measure_turn(prev.scan, scan, delta, delta_cov) if self.settings.align else None
         self.turns_measured += int(turn is not None)
         if turn is not None and not kf.align_ok:
             pose = compose(self._poses[-1], (delta[0], delta[1], turn.dtheta))
@@ -286,17 +289,17 @@ class Mapper:
             after_cov[2, :] = after_cov[:, 2] = 0.0
             after_cov[2, 2] = turn.sigma**2
         self.tracker.reset(self._poses[-1], np.zeros((3, 3)) if kf.align_ok else after_cov)
+        self._track_ref = (scan, self.tracker.pose, self.tracker.covariance)
         self._invalidate()
         return kf
 
-    def _measure_turn(self, prev: Keyframe, scan: Scan, delta: np.ndarray, delta_cov: np.ndarray):
-        """The heading change since keyframe ``prev`` measured from its scan and ``scan``
-        (:func:`slam.turn_match.match_turn`) when the robot only turned on the spot (moved less than
-        ``TURN_MAX_SHIFT_M``, turned more than ``TURN_MIN_DEG``) and both are full-circle scans of one
-        layout; None otherwise."""
+    def _measure_turn(self, a: Scan, scan: Scan, delta: np.ndarray, delta_cov: np.ndarray):
+        """The heading change between scan ``a`` and ``scan`` (odometry ``delta``, ``delta_cov``)
+        measured from the two (:func:`slam.turn_match.match_turn`) when the robot only turned on the spot
+        (moved less than ``TURN_MAX_SHIFT_M``, turned more than ``TURN_MIN_DEG``) and both are full-circle
+        scans of one layout; None otherwise."""
         from slam.turn_match import is_full_circle, match_turn
 
-        a = prev.scan
         if np.hypot(delta[0], delta[1]) > TURN_MAX_SHIFT_M or abs(delta[2]) < np.deg2rad(TURN_MIN_DEG):
             return None
         same = a.ranges.size == scan.ranges.size and np.isclose(a.angle_increment, scan.angle_increment)
@@ -316,33 +319,63 @@ class Mapper:
         if self.tracker is None or not self.settings.align:
             return False
         with self.timings.stage("track"):
-            prior, prior_cov = self.tracker.align_prior()
-            if self.linker is not None:
-                pts = scan_points(scan)
-                sd = np.sqrt(np.clip(np.diag(prior_cov), 0.0, None))
-                p = self.linker.params
-                # the refinement's gate, widened to 3 sigma of the prior (a turn's heading error, alpha1)
-                gate = (max(p.gate_xy, 3 * max(sd[0], sd[1])), max(p.gate_theta, 3 * sd[2]))
-                if gate[0] > TRACK_ICP_BASIN[0] or gate[1] > TRACK_ICP_BASIN[1]:
-                    # beyond ICP's basin: correlative search, its answer kept only within 3 sigma
-                    found = self.linker.relocalise_points(self._poses, pts, prior, prior_cov)
-                    corr = between(prior, found.pose)
-                    if found.ok and np.hypot(corr[0], corr[1]) <= gate[0] and abs(corr[2]) <= gate[1]:
-                        self.tracker.update_pose(found.pose, found.covariance + self.settings.align_floor)
-                        return True
-                    return False
-                i = int(np.argmin(np.hypot(*(self._poses[:, :2] - prior[:2]).T)))
-                link = self.linker.match_points(pts, i, between(self._poses[i], prior), gate)
-                if link is None:
-                    return False
-                self.tracker.update_pose(
-                    compose(self._poses[i], link.delta), link.covariance + self.settings.align_floor
-                )
-                return True
-            local = build_local_model(scan, self.sensor, self.local_params)
-            res = self._align(local, prior, prior_cov)
-            if res.ok:
-                self.tracker.update_pose(res.pose, res.covariance + self.settings.align_floor)
+            turned = self._track_turn(scan)
+            self._track_ref = None  # set again below, once this scan's information is in the tracker
+            held = self._track_match(scan)
+            self._track_ref = (scan, self.tracker.pose, self.tracker.covariance)
+        self.track_turns_measured += int(turned)
+        return held or turned
+
+    def _track_turn(self, scan: Scan) -> bool:
+        """Pose tracking after a turn on the spot: the heading change since the previous scan given to
+        the tracker (a keyframe's or a tracking scan, taken where the turn began) measured from the two
+        scans (slam.turn_match) updates the tracker's heading, so that the scan matcher that follows
+        starts inside its basin and, where it finds too few pairs (a hall wider than r_max), the turn's
+        heading error (alpha1) is still not driven on. Returns whether the turn was measured."""
+        if self._track_ref is None:
+            return False
+        ref_scan, ref_pose, ref_cov = self._track_ref
+        now, now_cov = self.tracker.align_prior()
+        delta = between(ref_pose, now)  # odometry only: the tracker saw no measurement since
+        delta_cov = np.clip(now_cov - ref_cov, 0.0, None) * np.eye(3)
+        turn = self._measure_turn(ref_scan, scan, delta, delta_cov)
+        if turn is None:
+            return False
+        theta = wrap_angle(ref_pose[2] + turn.dtheta)
+        # the heading only: the position keeps the prediction (variance TURN_XY_VARIANCE: no pull on it)
+        cov = np.diag([TURN_XY_VARIANCE, TURN_XY_VARIANCE, ref_cov[2, 2] + turn.sigma**2])
+        self.tracker.update_pose((now[0], now[1], theta), cov)
+        return True
+
+    def _track_match(self, scan: Scan) -> bool:
+        """The tracking scan matched against the map (see :meth:`localise`); whether the match held."""
+        prior, prior_cov = self.tracker.align_prior()
+        if self.linker is not None:
+            pts = scan_points(scan)
+            sd = np.sqrt(np.clip(np.diag(prior_cov), 0.0, None))
+            p = self.linker.params
+            # the refinement's gate, widened to 3 sigma of the prior (a turn's heading error, alpha1)
+            gate = (max(p.gate_xy, 3 * max(sd[0], sd[1])), max(p.gate_theta, 3 * sd[2]))
+            if gate[0] > TRACK_ICP_BASIN[0] or gate[1] > TRACK_ICP_BASIN[1]:
+                # beyond ICP's basin: correlative search, its answer kept only within 3 sigma
+                found = self.linker.relocalise_points(self._poses, pts, prior, prior_cov)
+                corr = between(prior, found.pose)
+                if found.ok and np.hypot(corr[0], corr[1]) <= gate[0] and abs(corr[2]) <= gate[1]:
+                    self.tracker.update_pose(found.pose, found.covariance + self.settings.align_floor)
+                    return True
+                return False
+            i = int(np.argmin(np.hypot(*(self._poses[:, :2] - prior[:2]).T)))
+            link = self.linker.match_points(pts, i, between(self._poses[i], prior), gate)
+            if link is None:
+                return False
+            self.tracker.update_pose(
+                compose(self._poses[i], link.delta), link.covariance + self.settings.align_floor
+            )
+            return True
+        local = build_local_model(scan, self.sensor, self.local_params)
+        res = self._align(local, prior, prior_cov)
+        if res.ok:
+            self.tracker.update_pose(res.pose, res.covariance + self.settings.align_floor)
         return bool(res.ok)
 
     def predict(self, increment, covariance=None) -> None:

@@ -110,6 +110,10 @@ class PoseTracker:
         """ALIGN measurement: sensor pose in the map frame, covariance in the body frame at that pose."""
         pose = np.asarray(pose, dtype=float)
         measurement_noise = body_to_vector_covariance(covariance, pose[2])
+        # filterpy's update works on the sigma points of the last predict(): after an update or a
+        # reset without a predict since, those no longer describe (x, P), and a second update would
+        # fuse against the old distribution (measured: a heading 9 deg off and a negative variance)
+        self._map.sigmas_f = self._map.points_fn.sigma_points(self._map.x, self._map.P)
         self._map.update(pose, R=measurement_noise)
         self._map.P = _symmetric(self._map.P)
 

@@ -267,3 +267,31 @@ def test_the_mapper_tracks_between_sensing_operations_and_catches_up_the_rest():
     np.testing.assert_allclose(mapper.tracker.pose, mapper.poses[-1], atol=1e-12)
     expect = compose_covariance(odo.covariance(legs[0]), legs[1], odo.covariance(legs[1]))
     np.testing.assert_allclose(mapper.tracker.covariance, expect, rtol=0.05, atol=1e-7)
+
+
+def _kalman_update(x, p, z, r):
+    """The linear Kalman update of a direct pose measurement (the reference for the UKF's)."""
+    k = p @ np.linalg.inv(p + r)
+    y = np.subtract(z, x)
+    y[2] = wrap_angle(y[2])
+    return x + k @ y, (np.eye(3) - k) @ p
+
+
+@pytest.mark.parametrize("heading", [0.3, 3.05])  # the second one across +-pi
+def test_two_updates_without_a_predict_between_them_are_sequential_kalman_updates(heading):
+    """A heading measurement (a turn on the spot) and then a full pose measurement (the scan match that
+    follows), with no odometry between them: the second must fuse against the first's posterior, as the
+    linear Kalman filter does (filterpy's update reuses the last predict's sigma points otherwise)."""
+    tracker = PoseTracker(np.array([1.0, 2.0, heading]), np.diag([1e-4, 1e-4, 1e-4]))
+    _drive(tracker, [np.array([0.0, 0.0, 2.7])])  # a turn on the spot: heading variance ~ 5e-3
+    x, p = tracker.pose, body_to_vector_covariance(tracker.covariance, tracker.pose[2])
+    z1, r1 = x + np.array([0.0, 0.0, 0.12]), np.diag([1.0, 1.0, 2e-4])
+    z2, r2 = x + np.array([0.01, -0.02, 0.1]), np.diag([3e-5, 3e-5, 1.4e-5])
+    for z, r in ((z1, r1), (z2, r2)):
+        tracker.update_pose(z, vector_to_body_covariance(r, z[2]))
+        x, p = _kalman_update(x, p, z, r)
+    assert np.allclose(tracker.pose[:2], x[:2], atol=1e-6)
+    assert abs(wrap_angle(tracker.pose[2] - x[2])) < 1e-6
+    cov = body_to_vector_covariance(tracker.covariance, tracker.pose[2])
+    assert np.allclose(cov, p, rtol=1e-4, atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(cov) > 0)

@@ -100,3 +100,40 @@ def test_mapper_measures_a_turn_where_align_sees_too_little(graph):
     assert not kf.align_ok  # ALIGN cannot: the stubs give too few pairs
     assert mapper.turns_measured == 1
     assert abs(wrap_angle(mapper.poses[-1][2] - truth[2])) < np.deg2rad(0.5)
+
+
+@pytest.mark.parametrize("graph", [True, False])
+def test_pose_tracking_measures_a_turn_on_the_way(graph):
+    """The same hall, between sensing operations: the robot drives 1 m (a tracking scan there), then
+    turns 120 deg on the spot with odometry 8 deg short; the tracking scan after the turn, matched
+    against the one before it, brings the tracker's heading within half a degree of the truth. A leg
+    driven without turning measures nothing."""
+    from pathlib import Path
+
+    from hybridmap.config import load_config
+    from hybridmap.explore import build_mapper
+
+    free = shapely.box(-15, -15, 15, 15).difference(
+        shapely.union_all([shapely.box(4.5, -0.2, 4.6, 0.2), shapely.box(-0.2, 4.8, 0.2, 4.9)])
+    )
+    hall = World.from_geometry("hall_with_stubs", free)
+    cfg = load_config(
+        Path(__file__).resolve().parents[1] / "configs" / "default.toml",
+        [f"slam.pose_graph={str(graph).lower()}"],
+    )
+    mapper = build_mapper(cfg, LASER)
+    rng = np.random.default_rng(5)
+    start = np.array([0.0, 0.0, 0.0])
+    mapper.add(LASER.scan(hall, start, rng), start, start, first_pose=start)
+    leg = np.array([1.0, 0.0, 0.0])
+    mapper.predict(leg)
+    mapper.localise(LASER.scan(hall, leg, rng))
+    assert mapper.track_turns_measured == 0
+    before = mapper.tracker.pose
+    truth = compose(leg, (0.0, 0.0, np.deg2rad(120.0)))
+    mapper.predict((0.0, 0.0, np.deg2rad(112.0)))
+    assert abs(wrap_angle(mapper.tracker.pose[2] - truth[2])) > np.deg2rad(7.0)
+    assert mapper.localise(LASER.scan(hall, truth, rng))
+    assert mapper.track_turns_measured == 1
+    assert abs(wrap_angle(mapper.tracker.pose[2] - truth[2])) < np.deg2rad(0.5)
+    assert np.hypot(*(mapper.tracker.pose[:2] - before[:2])) < 0.02  # the position is left alone
