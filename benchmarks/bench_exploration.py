@@ -367,7 +367,7 @@ def _sweep_text(rows: list[dict]) -> str:
         "`exploration_results_s6.csv`)."
     )
     if len(cells) < 2:
-        return first
+        return first + " The sweep was not run on this code (`make exploration-benchmark` runs it)."
     return f"{first} The sweep on this code, over the HouseExpo plans: {', '.join(cells)}."
 
 

@@ -314,13 +314,14 @@ class Mapper:
         """Pose tracking between sensing operations: a scan taken on the way, matched against the map, is
         a measurement of the pose tracker (slam.pose_tracker); no keyframe, the map is unchanged. With
         the pose graph, point-to-line ICP against the nearest keyframe's scan (the scan links' matcher,
-        a few ms); without it, ALIGN (5.3) against the map. Returns whether the match held (the tracker
-        keeps its odometry prediction otherwise)."""
+        a few ms); without it, ALIGN (5.3) against the map. After a turn on the spot since the previous
+        tracking scan, the turn is measured from the two scans first (:meth:`_track_turn`). Returns
+        whether the match or the turn measurement held (the tracker keeps its odometry prediction
+        otherwise)."""
         if self.tracker is None or not self.settings.align:
             return False
         with self.timings.stage("track"):
             turned = self._track_turn(scan)
-            self._track_ref = None  # set again below, once this scan's information is in the tracker
             held = self._track_match(scan)
             self._track_ref = (scan, self.tracker.pose, self.tracker.covariance)
         self.track_turns_measured += int(turned)

@@ -145,8 +145,9 @@ def test_a_robot_that_bumps_into_a_wall_backs_off():
 
 LOOP_OVER_LIMIT = pytest.mark.xfail(
     strict=True,
-    reason="0.56 % outside (ATE 2.7 cm: slivers along many walls) since the 30 deg overlap angle; "
-    "the other five seeds 0.14-0.36 %, and the zeta-only planner had a seed at 1.73 % among these six",
+    reason="1.63 % outside (ATE 9.8 cm) since turns are measured in pose tracking (0.56 % before, with "
+    "the 30 deg overlap angle): odometry drift of 13 cm along a featureless corridor (views 28-33, scan "
+    "links degenerate along it) that the later loop closures do not undo; the other five seeds 0.13-0.33 %",
 )
 
 
@@ -154,10 +155,11 @@ LOOP_OVER_LIMIT = pytest.mark.xfail(
 def test_exploration_of_the_loop_lab(tmp_path, seed):
     """NBV exploration of the Figure 18 lab, whose long corridors are featureless (ALIGN and the scan
     links degenerate along them). Measured (lambda 0.5 /m, known walls filling 30 deg of each view,
-    turns on the spot measured, pose tracking every 0.5 m on the way, 150-view limit), all complete in
-    91-97 views, coverage 99.1-99.6 %, no contact; outside: seed 1 0.56 % (over the limit, marked),
-    seeds 2-6 0.17, 0.17, 0.36, 0.14, 0.29 % (ATE 0.8-2.0 cm). With the zeta-only overlap of the paper
-    (min_overlap_angle_deg = 0): 0.12, 1.73 (6 contacts, 150 views), 0.38, 0.15, 0.15, 0.29 %."""
+    turns on the spot measured at sensing operations and in pose tracking every 0.5 m on the way,
+    150-view limit), all complete in 79-96 views, coverage 98.4-99.7 %, no contact; outside: seed 1
+    1.63 % (over the limit, marked), seeds 2-6 0.28, 0.13, 0.33, 0.17, 0.18 % (ATE 1.0-2.3 cm). Before
+    the turns in pose tracking: 0.56, 0.17, 0.17, 0.36, 0.14, 0.29 %; with the zeta-only overlap of the
+    paper (min_overlap_angle_deg = 0) then: 0.12, 1.73 (6 contacts), 0.38, 0.15, 0.15, 0.29 %."""
     out = tmp_path / "loop"
     report = _run(out, "default.toml", "world.path=loop_lab", "run.max_views=150", f"run.seed={seed}")
     assert report["coverage"] >= 0.95, report["coverage"]
