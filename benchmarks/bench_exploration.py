@@ -3,7 +3,8 @@
 Strategies (same sensor and robot, several seeds): ``nbv`` (the paper's NBV, local alignment only),
 ``nbv_pg`` (NBV with the GTSAM pose graph), ``frontier`` (nearest frontier, Yamauchi 1997, with the pose
 graph), ``nbv_no_overlap`` (NBV without the overlap constraint, with the pose graph), ``nbv_pg_zeta``
-(``nbv_pg`` with the paper's overlap length alone: no angle of known wall, no relaxing), and on request
+(``nbv_pg`` with the paper's overlap length alone: no angle of known wall, no relaxing), ``nbv_pg_commit``
+(``nbv_pg`` keeping its goal across the legs of a long path, ``[run] commit_to_goal``), and on request
 (``--strategies``) ``nbv_pg_lam02`` / ``_lam1`` / ``_lam3``: ``nbv_pg`` with lambda 0.2, 1 and 3 /m
 instead of the default 0.5 (the sweep the default was chosen from). Every run records its
 coverage against path length after each sensing operation; the table reports path length and sensing
@@ -18,7 +19,8 @@ runs are kept in the CSV and skipped on the next call.
     .venv/bin/python benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
         --csv docs/exploration_results.csv
     .venv/bin/python benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
-        --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_zeta --csv docs/exploration_results.csv  # ipa
+        --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_zeta,nbv_pg_commit \
+        --csv docs/exploration_results.csv  # ipa
     .venv/bin/python benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
         --strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3 --csv docs/exploration_results.csv  # lambda
     .venv/bin/python benchmarks/bench_exploration.py --report --csv docs/exploration_results.csv
@@ -50,6 +52,9 @@ STRATEGIES = {
         "planner.min_overlap_angle_deg=0",
         "planner.relax_overlap=false",
     ],
+    # nbv_pg keeping its goal across the legs of a long path (run.commit_to_goal) instead of deciding
+    # anew after every leg
+    "nbv_pg_commit": ["planner.strategy=nbv", "slam.pose_graph=true", "run.commit_to_goal=true"],
 }
 #: run only when asked for with --strategies: nbv_pg with other lambdas than the default 0.5 /m
 SWEEP = {
@@ -311,7 +316,12 @@ def path_ratios(rows: list[dict], plans: list[str], strategy: str, goal: int, st
             continue
         if strict and not (np.isfinite(a) and np.isfinite(b)):
             continue
-        out.append(0.0 if np.isinf(b) else a / b)
+        if a == b:  # a tie, also where both reach the goal with the first scan (no path at all)
+            out.append(1.0)
+        elif b == 0.0:
+            out.append(float("inf"))
+        else:
+            out.append(0.0 if np.isinf(b) else float(a / b))
     return out
 
 
@@ -477,7 +487,10 @@ def report(path: Path) -> int:
         "deg), relaxed to a half, then a quarter, when no candidate qualifies (`planner.relax_overlap`). "
         "Every strategy's mapper measures a turn on the spot from the scans before and after it "
         "(`slam.turn_match`), at a sensing operation and, since session 7, in pose tracking on the way "
-        "(`track_turns_measured`), where ALIGN and ICP find too few pairs. " + _sweep_text(rows),
+        "(`track_turns_measured`), where ALIGN and ICP find too few pairs. Paths longer than 2 m are driven "
+        "in legs with a sensing operation after each; the NBV decision is made anew after every leg, except "
+        "in `nbv_pg_commit`, which keeps its goal while it stays valid and keeps half its gain "
+        "(`[run] commit_to_goal`). " + _sweep_text(rows),
         "",
         "| strategy | final coverage (component) | path to 95 % (m) | views to 95 % | path (m) | "
         "outside (median / max) | runs > 0.5 % | runs with contact | ATE (m) | decision (ms) |",

@@ -33,6 +33,10 @@ class RunConfig:
     # tracker (no keyframe), which the robot steers by; 0: the paper's robot, blind between its goals
     track_every_m: float = 0.5
     sense_after_turn_deg: float = 45.0  # a larger first turn is made on the spot, then a sensing operation
+    # a goal whose path is driven in legs is kept at the sensing operations between them while it stays
+    # valid (reachable, overlap, at least half its gain left) instead of being planned anew at each:
+    # the paper senses only at the goal (4.5); false: a new NBV decision after every leg
+    commit_to_goal: bool = False
     time_budget_s: float = 900.0
     snapshots: bool = False  # snapshots/NNN.png after every sensing operation, and an animated GIF
     progress: bool = True  # progress bar on a terminal

@@ -367,6 +367,7 @@ def explore(
     sensor = run.laser.sensor_model()
     t_plan = 0.0
     reached = None  # (goal, safe area before its sensing operation) when the robot got to its goal
+    committed: Commitment | None = None  # the goal of a path driven in legs ([run] commit_to_goal)
     while mapper.n < cfg.run.max_views:
         step = run.sense()
         model = mapper.global_map()
@@ -391,7 +392,11 @@ def explore(
         t0 = time.perf_counter()
         try:
             snap = snapshot_of(model, bumps=run.bumps)
-            for _ in range(MAX_REPLANS):
+            result = None
+            if committed is not None:
+                result = committed.keep(snap, step.pose, plan_radius, sensor, planner, blacklist)
+                committed = None
+            for _ in range(MAX_REPLANS if result is None else 0):
                 result = planner.plan(snap, step.pose, sensor, plan_radius, blacklist=blacklist)
                 if result.stop_reason == nbv.StopReason.ROBOT_OUTSIDE:  # see snapshot_of(robot_disc)
                     disc = (step.pose[:2], plan_radius + 0.02)
@@ -417,15 +422,68 @@ def explore(
         # a long path is cut into legs of at most max_leg_m with a sensing operation after each: the
         # odometry prior of every alignment stays short, so ALIGN's window stays small (Section 5.3)
         leg = truncate_path(result.path, cfg.run.max_leg_m)
+        whole = leg_is_whole_path(leg, result.path)
         motion = run.move(leg[1:], sense_after_turn=np.deg2rad(cfg.run.sense_after_turn_deg))
-        if motion.collided or (len(leg) == len(result.path) and not motion.reached_end):
+        if motion.collided or (whole and not motion.reached_end):
             blacklist.add(result.goal)  # a goal that proved unreachable is not tried again
-        elif len(leg) == len(result.path):
+        elif whole:
             reached = (result.goal, model.region.area)
+        elif cfg.run.commit_to_goal and motion.reached_end:
+            committed = Commitment.of(result)
         if motion.collided:
             run.back_off(BACK_OFF_M)  # a robot left touching a wall would bump into it at every start
     mapper.timings.seconds["plan"] += t_plan
     return run.result()
+
+
+#: a committed goal is dropped once its gain has fallen below this share of the gain it was chosen for
+COMMIT_MIN_GAIN_SHARE = 0.5
+
+
+@dataclass(frozen=True)
+class Commitment:
+    """A goal chosen at one sensing operation whose path is driven in legs (``[run] max_leg_m``): at
+    the sensing operations between the legs it is kept rather than planned anew (``[run]
+    commit_to_goal``), as long as it is still a valid goal of the new map (inside the shrunk region,
+    reachable, not blacklisted, the overlap it needs) and keeps ``COMMIT_MIN_GAIN_SHARE`` of its gain.
+    Re-deciding at every leg sends the robot back and forth: a far goal (A = 40 m2, L = 35 m) loses to
+    any sliver of frontier the leg's view left behind (A = 0.3 m2, L = 2 m), since exp(-lambda L)
+    weighs 35 m at 1e-8, and after the sliver the far goal wins again (measured on 7d66e6a53e8a)."""
+
+    goal: tuple[float, float]
+    min_gain: float  # COMMIT_MIN_GAIN_SHARE of the gain it was chosen for
+    require_overlap: bool
+
+    @classmethod
+    def of(cls, result: nbv.PlanResult) -> Commitment | None:
+        best = result.candidates[0] if result.candidates else None
+        if best is None or not np.isfinite(best.A):
+            return None
+        share = float(best.A) * COMMIT_MIN_GAIN_SHARE
+        return cls(tuple(map(float, result.goal)), share, result.strategy == "nbv")
+
+    def keep(self, snap, pose, radius: float, sensor, planner, blacklist) -> nbv.PlanResult | None:
+        """The committed goal's new path as a plan result, or None when it no longer qualifies."""
+        try:
+            check = nbv.validate_goal(
+                snap,
+                pose,
+                self.goal,
+                radius,
+                sensor=sensor,
+                config=planner.config,
+                blacklist=blacklist,
+                require_overlap=self.require_overlap,
+            )
+        except nbv.GoalRefused:
+            return None
+        gain = check.A
+        if gain is None or gain < self.min_gain:
+            return None
+        if np.hypot(*(np.asarray(self.goal) - np.asarray(pose[:2]))) <= radius:
+            return None
+        best = nbv.Candidate(self.goal, gain, check.zeta or 0.0, check.L, float("nan"))
+        return nbv.PlanResult(self.goal, check.path, [best], None, planner.name, notes=["committed goal"])
 
 
 def drive_route(cfg: Config, on_step=None) -> ExplorationResult:
@@ -513,6 +571,12 @@ def truncate_path(path: np.ndarray, max_length: float) -> np.ndarray:
     t = (max_length - cum[k - 1]) / max(seg[k - 1], 1e-12)
     end = path[k - 1] + t * (path[k] - path[k - 1])
     return np.vstack((path[:k], end))
+
+
+def leg_is_whole_path(leg: np.ndarray, path: np.ndarray) -> bool:
+    """Whether ``truncate_path`` left ``path`` whole (a cut in its last segment keeps the vertex count,
+    so the count alone does not tell: it used to, and a goal was taken as reached after its first leg)."""
+    return len(leg) == len(path) and bool(np.array_equal(leg[-1], path[-1]))
 
 
 def robot_pose_in_map(mapper: Mapper, robot: SimulatedRobot) -> np.ndarray:

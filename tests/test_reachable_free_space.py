@@ -18,7 +18,9 @@ def _two_rooms(gap: float) -> World:
     return World.from_geometry(f"two_rooms_{gap}", shapely.union(rooms, door))
 
 
-@pytest.mark.parametrize(("gap", "radius", "both"), [(0.8, 0.25, True), (0.45, 0.25, False), (0.45, 0.2, True)])
+@pytest.mark.parametrize(
+    ("gap", "radius", "both"), [(0.8, 0.25, True), (0.45, 0.25, False), (0.45, 0.2, True)]
+)
 def test_a_doorway_narrower_than_the_disc_cuts_off_the_room_behind_it(gap, radius, both):
     world = _two_rooms(gap)
     reach = reachable_free_space(world, (1.0, 1.0), radius)
