@@ -464,6 +464,8 @@ class Commitment:
 
     def keep(self, snap, pose, radius: float, sensor, planner, blacklist) -> nbv.PlanResult | None:
         """The committed goal's new path as a plan result, or None when it no longer qualifies."""
+        if np.hypot(*(np.asarray(self.goal) - np.asarray(pose[:2]))) <= radius:
+            return None  # reached: the sensing operation there was its purpose
         try:
             check = nbv.validate_goal(
                 snap,
@@ -479,8 +481,6 @@ class Commitment:
             return None
         gain = check.A
         if gain is None or gain < self.min_gain:
-            return None
-        if np.hypot(*(np.asarray(self.goal) - np.asarray(pose[:2]))) <= radius:
             return None
         best = nbv.Candidate(self.goal, gain, check.zeta or 0.0, check.L, float("nan"))
         return nbv.PlanResult(self.goal, check.path, [best], None, planner.name, notes=["committed goal"])

@@ -214,7 +214,7 @@ class Mapper:
             self.keyframes.append(kf)
             self._poses = pose[None, :].copy()
             self.tracker = PoseTracker(pose, np.zeros((3, 3)))
-            self._track_ref = (scan, self.tracker.pose, self.tracker.covariance)
+            self._mark_tracked(scan)
             if self.graph is not None:
                 self.graph.add_node(pose)
                 self.graph.update()
@@ -289,7 +289,7 @@ class Mapper:
             after_cov[2, :] = after_cov[:, 2] = 0.0
             after_cov[2, 2] = turn.sigma**2
         self.tracker.reset(self._poses[-1], np.zeros((3, 3)) if kf.align_ok else after_cov)
-        self._track_ref = (scan, self.tracker.pose, self.tracker.covariance)
+        self._mark_tracked(scan)
         self._invalidate()
         return kf
 
@@ -323,9 +323,14 @@ class Mapper:
         with self.timings.stage("track"):
             turned = self._track_turn(scan)
             held = self._track_match(scan)
-            self._track_ref = (scan, self.tracker.pose, self.tracker.covariance)
+            self._mark_tracked(scan)
         self.track_turns_measured += int(turned)
         return held or turned
+
+    def _mark_tracked(self, scan: Scan) -> None:
+        """Remember ``scan`` and the tracker's estimate once the scan is in it: the reference of the next
+        tracking scan's turn measurement (:meth:`_track_turn`)."""
+        self._track_ref = (scan, self.tracker.pose, self.tracker.covariance)
 
     def _track_turn(self, scan: Scan) -> bool:
         """Pose tracking after a turn on the spot: the heading change since the previous scan given to

@@ -72,11 +72,10 @@ def test_an_empty_view_and_a_partial_scan_are_refused():
         match_turn(np.ones(180), np.ones(180), np.deg2rad(1.0), 0.0)
 
 
-@pytest.mark.parametrize("graph", [True, False])
-def test_mapper_measures_a_turn_where_align_sees_too_little(graph):
-    """A hall wider than the sensor's range with two short wall stubs in view (a handful of returns,
-    too few for ALIGN's point-to-line pairs): a 120 deg turn on the spot whose odometry is 8 deg short
-    ends within half a degree of the true heading (it kept the 8 deg before)."""
+def _hall_mapper(graph: bool, seed: int):
+    """A 30 x 30 m hall, wider than the sensor's range, with two short wall stubs near the centre; the
+    default config's mapper (with or without the pose graph) after its first scan at the origin.
+    Returns (world, mapper, rng, start pose)."""
     from pathlib import Path
 
     from hybridmap.config import load_config
@@ -91,9 +90,18 @@ def test_mapper_measures_a_turn_where_align_sees_too_little(graph):
         [f"slam.pose_graph={str(graph).lower()}"],
     )
     mapper = build_mapper(cfg, LASER)
-    rng = np.random.default_rng(3)
+    rng = np.random.default_rng(seed)
     start = np.array([0.0, 0.0, 0.0])
     mapper.add(LASER.scan(hall, start, rng), start, start, first_pose=start)
+    return hall, mapper, rng, start
+
+
+@pytest.mark.parametrize("graph", [True, False])
+def test_mapper_measures_a_turn_where_align_sees_too_little(graph):
+    """A hall wider than the sensor's range with two short wall stubs in view (a handful of returns,
+    too few for ALIGN's point-to-line pairs): a 120 deg turn on the spot whose odometry is 8 deg short
+    ends within half a degree of the true heading (it kept the 8 deg before)."""
+    hall, mapper, rng, start = _hall_mapper(graph, seed=3)
     truth = compose(start, (0.0, 0.0, np.deg2rad(120.0)))
     odom = compose(start, (0.0, 0.0, np.deg2rad(112.0)))
     kf = mapper.add(LASER.scan(hall, truth, rng), odom, truth)
@@ -108,23 +116,7 @@ def test_pose_tracking_measures_a_turn_on_the_way(graph):
     turns 120 deg on the spot with odometry 8 deg short; the tracking scan after the turn, matched
     against the one before it, brings the tracker's heading within half a degree of the truth. A leg
     driven without turning measures nothing."""
-    from pathlib import Path
-
-    from hybridmap.config import load_config
-    from hybridmap.explore import build_mapper
-
-    free = shapely.box(-15, -15, 15, 15).difference(
-        shapely.union_all([shapely.box(4.5, -0.2, 4.6, 0.2), shapely.box(-0.2, 4.8, 0.2, 4.9)])
-    )
-    hall = World.from_geometry("hall_with_stubs", free)
-    cfg = load_config(
-        Path(__file__).resolve().parents[1] / "configs" / "default.toml",
-        [f"slam.pose_graph={str(graph).lower()}"],
-    )
-    mapper = build_mapper(cfg, LASER)
-    rng = np.random.default_rng(5)
-    start = np.array([0.0, 0.0, 0.0])
-    mapper.add(LASER.scan(hall, start, rng), start, start, first_pose=start)
+    hall, mapper, rng, _ = _hall_mapper(graph, seed=5)
     leg = np.array([1.0, 0.0, 0.0])
     mapper.predict(leg)
     mapper.localise(LASER.scan(hall, leg, rng))
