@@ -26,5 +26,6 @@ exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../
 	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
 		--strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_zeta,nbv_pg_commit --csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
-		--strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3 --csv $(EXPLORATION_CSV)
+		--strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3,nbv_pg_mingain,nbv_pg_mingain_commit \
+		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --report --csv $(EXPLORATION_CSV)

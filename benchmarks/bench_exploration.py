@@ -6,7 +6,9 @@ graph), ``nbv_no_overlap`` (NBV without the overlap constraint, with the pose gr
 (``nbv_pg`` with the paper's overlap length alone: no angle of known wall, no relaxing), ``nbv_pg_commit``
 (``nbv_pg`` keeping its goal across the legs of a long path, ``[run] commit_to_goal``), and on request
 (``--strategies``) ``nbv_pg_lam02`` / ``_lam1`` / ``_lam3``: ``nbv_pg`` with lambda 0.2, 1 and 3 /m
-instead of the default 0.5 (the sweep the default was chosen from). Every run records its
+instead of the default 0.5 (the sweep the default was chosen from), ``nbv_pg_mingain`` (``nbv_pg`` with
+``planner.min_gain`` 1 m^2: slivers of frontier are not chosen while a candidate sees more) and
+``nbv_pg_mingain_commit`` (the same, keeping the goal across legs). Every run records its
 coverage against path length after each sensing operation; the table reports path length and sensing
 operations to reach 90 % and 95 % coverage, final coverage, the safe area outside the true free space, the
 trajectory error and the decision time.
@@ -22,7 +24,8 @@ runs are kept in the CSV and skipped on the next call.
         --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_zeta,nbv_pg_commit \
         --csv docs/exploration_results.csv  # ipa
     .venv/bin/python benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
-        --strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3 --csv docs/exploration_results.csv  # lambda
+        --strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3,nbv_pg_mingain,nbv_pg_mingain_commit \
+        --csv docs/exploration_results.csv  # lambda, min_gain
     .venv/bin/python benchmarks/bench_exploration.py --report --csv docs/exploration_results.csv
 """
 
@@ -61,6 +64,10 @@ SWEEP = {
     f"nbv_pg_lam{name}": ["planner.strategy=nbv", "slam.pose_graph=true", f"planner.lam={lam}"]
     for name, lam in (("02", 0.2), ("1", 1.0), ("3", 3.0))
 }
+#: run only when asked for: nbv_pg dropping candidates that see under 1 m^2 of unexplored area while any
+#: sees more (planner.min_gain), alone and with the goal kept across legs
+SWEEP["nbv_pg_mingain"] = ["planner.strategy=nbv", "slam.pose_graph=true", "planner.min_gain=1.0"]
+SWEEP["nbv_pg_mingain_commit"] = [*SWEEP["nbv_pg_mingain"], "run.commit_to_goal=true"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (

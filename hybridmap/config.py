@@ -89,6 +89,9 @@ class PlannerConfig:
     sigma: float = 2.0  # candidates per metre of free edge (6.1)
     rho: float = 0.5  # candidates per square metre of visibility region (6.1)
     lam: float = 0.5  # 1/m, the lambda of g(q) = A(q) exp(-lambda L(q)); see docs/benchmarks.md
+    # m^2: candidates seeing less unexplored area are dropped while any sees this much (not in the
+    # paper: exp(-lambda L) lets a sliver nearby beat a room far off); 0: the paper's eq. 1
+    min_gain: float = 0.0
     min_overlap: float = 1.5  # m of visible solid edge required for alignment (4.2)
     # m of visible solid edge across the least constrained direction (smallest eigenvalue of sum l n n^T):
     # ALIGN pairs non-parallel segments (5.3); a view of parallel walls only lets it slide. 0: off
@@ -210,6 +213,7 @@ _POSITIVE = {
 }
 _NON_NEGATIVE = {
     ("planner", "lam"),
+    ("planner", "min_gain"),
     ("planner", "min_overlap"),
     ("planner", "min_cross_overlap"),
     ("planner", "min_overlap_angle_deg"),

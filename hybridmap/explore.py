@@ -155,6 +155,7 @@ def _planner_config(cfg: Config) -> nbv.PlannerConfig:
         sigma=p.sigma,
         rho=p.rho,
         lam=p.lam,
+        min_gain=p.min_gain,
         min_overlap=p.min_overlap,
         min_cross_overlap=p.min_cross_overlap,
         min_overlap_angle=float(np.deg2rad(p.min_overlap_angle_deg)),

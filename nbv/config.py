@@ -21,6 +21,11 @@ class PlannerConfig:
             vanish for any motion of more than a millimetre.  The default ``0.5 /m`` halves the score for
             every ~1.4 m of path; it is the best of 0.2, 0.5, 1 and 3 in ``benchmarks/bench_exploration.py``
             (path to 95 % coverage on the median plan, docs/benchmarks.md).
+        min_gain: candidates that would see less than this unexplored area ``A(q)`` (m^2, or m with
+            ``gain_form="length"``) are dropped while any candidate sees at least this much; when none does,
+            all are kept (the exploration still finishes the small remnants).  Not in the paper: with
+            ``exp(-lambda L)`` a sliver of frontier 1 m away outscores a whole room 30 m away, and every
+            view on the way to the room leaves new slivers behind; 0 (the default) is the paper's eq. 1.
         min_overlap: ``zeta`` threshold (m of visible solid curve) required by ALIGN (4.2 step 2).
         min_cross_overlap: threshold (m) on the smallest eigenvalue of ``sum l n n^T`` over the visible
             solid curves (:func:`nbv.overlap.weakest_overlap`): ALIGN matches pairs of non-parallel
@@ -58,6 +63,7 @@ class PlannerConfig:
     sigma: float = 1.0
     rho: float = 2.0
     lam: float = 0.5
+    min_gain: float = 0.0
     min_overlap: float = 2.0
     min_cross_overlap: float = 0.0
     min_overlap_angle: float = 0.0
@@ -78,7 +84,14 @@ class PlannerConfig:
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be > 0, got {v}")
-        non_negative = ("lam", "min_overlap", "min_cross_overlap", "min_overlap_angle", "free_edge_threshold")
+        non_negative = (
+            "lam",
+            "min_gain",
+            "min_overlap",
+            "min_cross_overlap",
+            "min_overlap_angle",
+            "free_edge_threshold",
+        )
         for name in (*non_negative, "fuse_angle"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):

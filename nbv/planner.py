@@ -274,6 +274,13 @@ class NBVPlanner:
         if counts["overlap_scale"] < 1.0:
             ctx.notes.append(f"overlap constraint relaxed to {counts['overlap_scale']:g} of its thresholds")
         pts, A, zeta, L, via = (np.concatenate(a) for a in zip(*found, strict=True))
+        if cfg.min_gain > 0:
+            big = cfg.min_gain <= A
+            counts["below_min_gain"] = int((~big).sum())
+            if big.any():
+                pts, A, zeta, L, via = (a[big] for a in (pts, A, zeta, L, via))
+            else:
+                ctx.notes.append(f"no candidate sees {cfg.min_gain:g} of unexplored area: all kept")
         g = A * np.exp(-cfg.lam * L)
         return finish(pts, A, zeta, L, g, via, tree, ctx, timer, counts, self.name)
 

@@ -317,3 +317,30 @@ def test_overlap_angle_drops_views_whose_known_walls_fill_too_little_of_the_scan
     # 60 deg of a wall 8 m long means within 4 / tan(30 deg) = 6.9 m of it near the middle
     assert pos[:, 1].max() < 7.0
     assert max(c.position[1] for c in plain.candidates) > pos[:, 1].max()
+
+
+def test_min_gain_drops_candidates_that_see_little_while_others_see_more():
+    """``min_gain``: candidates seeing less unexplored area than it are dropped while any sees that much;
+    the same seed draws the same candidates, so the kept ones are exactly those of the unfiltered plan
+    with ``A >= min_gain``, and the goal is the best of them.  Above every candidate's gain all are kept."""
+    ring = [(0, 0), (20, 0), (20, 4), (5, 4), (4, 4), (0, 4)]
+    snap = nbv.MapSnapshot.from_labelled_rings([ring], [[True, False, True, False, True, True]])
+
+    def plan(min_gain: float) -> nbv.PlanResult:
+        planner = nbv.make_planner("nbv", nbv.PlannerConfig(seed=5, min_gain=min_gain))
+        return planner.plan(snap, (2, 2, 0), SENSOR, R)
+
+    plain = plan(0.0)
+    gains = np.array([c.A for c in plain.candidates])
+    m = float(np.median(gains))
+    assert len(gains) > 10 and gains.min() < m < gains.max()
+    big = [c for c in plain.candidates if m <= c.A]
+    res = plan(m)
+    assert sorted(c.position for c in res.candidates) == sorted(c.position for c in big)
+    assert res.goal == max(big, key=lambda c: c.g).position
+    assert res.counts["below_min_gain"] == int((gains < m).sum())
+    over = plan(2 * gains.max())
+    assert over.goal == plain.goal and len(over.candidates) == len(plain.candidates)
+    assert any("all kept" in n for n in over.notes)
+    with pytest.raises(ValueError, match="min_gain"):
+        nbv.PlannerConfig(min_gain=-1.0)
