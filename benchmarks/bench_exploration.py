@@ -381,7 +381,9 @@ def _sweep_text(rows: list[dict]) -> str:
         "lambda = 0.5 /m was chosen from a sweep (0.2 / 0.5 / 1 / 3 /m) run in session 5 (0.99x / 0.89x / "
         "0.99x / 0.93x frontier's path to 95 %) and again in session 6 (0.99x / 0.83x / 0.99x / 0.93x; "
         "its 318 runs, with the coverage of the whole free component, are kept in "
-        "`exploration_results_s6.csv`)."
+        "`exploration_results_s6.csv`) and in session 7 (1.01x / 0.89x / 0.95x / 1.11x over the HouseExpo "
+        "plans; its 432 runs, with ALIGN's whole pose as the factor of a keyframe no scan link holds, are "
+        "kept in `exploration_results_s7.csv`)."
     )
     if len(cells) < 2:
         return first + " The sweep was not run on this code (`make exploration-benchmark` runs it)."
@@ -505,7 +507,10 @@ def report(path: Path) -> int:
         "(`track_turns_measured`), where ALIGN and ICP find too few pairs. Paths longer than 2 m are driven "
         "in legs with a sensing operation after each; the NBV decision is made anew after every leg, except "
         "in `nbv_pg_commit`, which keeps its goal while it stays valid and keeps half its gain "
-        "(`[run] commit_to_goal`). " + _sweep_text(rows),
+        "(`[run] commit_to_goal`). In every strategy with the pose graph a keyframe that no scan link "
+        "holds is tied to its predecessor by ALIGN's heading and the odometry's translation (since session "
+        "8, `slam.align_factor = \"heading\"`; before, by ALIGN's whole pose relative to the nearest "
+        "keyframe). " + _sweep_text(rows),
         "",
         "| strategy | final coverage (component) | path to 95 % (m) | views to 95 % | path (m) | "
         "outside (median / max) | runs > 0.5 % | runs with contact | ATE (m) | decision (ms) |",

@@ -117,6 +117,10 @@ class SlamConfig:
     # pose graph: each new scan is matched (point-to-line ICP, slam.scan_links) against its N nearest
     # earlier scans, one factor each; ALIGN's factor only where no link holds. 0: ALIGN's factors only
     scan_links: int = 3
+    # pose graph, a keyframe no scan link holds: "pose" ALIGN's factor (a match against the whole model,
+    # tied to the nearest earlier keyframe), "heading" ALIGN's heading change from the predecessor only,
+    # "none" its odometry factor only (see hybridmap/mapper.py MapperSettings.align_factor)
+    align_factor: str = "heading"
     # log replay: "segments" (the paper's ALIGN of line segments against the map, in the mapper) or
     # "points" (every scan matched against a submap of recent keyframes, slam.scan_graph; for real data)
     matcher: str = "segments"
@@ -191,6 +195,7 @@ _CHOICES = {
     ("run", "mode"): ("explore", "route", "log", "tcp"),
     ("planner", "strategy"): ("nbv", "nbv_no_overlap", "nearest_frontier"),
     ("slam", "matcher"): ("segments", "points"),
+    ("slam", "align_factor"): ("pose", "heading", "none"),
 }
 _POSITIVE = {
     ("sensor", "r_max"),

@@ -188,6 +188,7 @@ def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -
         loop_exclude_recent=cfg.slam.loop_exclude_recent,
         align_window=cfg.slam.align_window,
         scan_links=cfg.slam.scan_links,
+        align_factor=cfg.slam.align_factor,
         resolution=cfg.mapping.resolution,
     )
     odo = cfg.odometry

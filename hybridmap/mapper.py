@@ -6,8 +6,10 @@
 2. predicts its pose from the previous estimate and the odometry increment (the paper's pre-alignment);
 3. aligns it against the solid edges of the global model near that prediction (ALIGN, Section 5.3);
 4. records the result: in the paper's scheme (``pose_graph = False``) the aligned pose is final and never
-   revised; with the pose graph every odometry increment and every alignment is a GTSAM factor, loop
-   closures are searched and verified, and all poses are re-estimated (``slam.pose_graph``);
+   revised; with the pose graph every odometry increment is a GTSAM factor, each new scan is matched
+   against its nearest earlier scans (scan links, one factor each), a keyframe no link holds gets
+   ALIGN's heading (``MapperSettings.align_factor``), loop closures are searched and verified, and all
+   poses are re-estimated (``slam.pose_graph``);
 5. rebuilds the global model ``M_g`` from all local models at the current poses (Section 5.4), so the map
    follows every revision of the poses.
 
@@ -59,6 +61,13 @@ class MapperSettings:
     # the ATE of the Figure 18 tour, but loses the robot more often in NBV exploration, which revisits.
     align_window: int = 0
     scan_links: int = 0  # pose graph: ICP links of each new scan to this many nearby earlier scans
+    # pose graph, a keyframe that no scan link holds: "pose" gives it ALIGN's factor relative to the
+    # nearest earlier keyframe; but ALIGN matched the whole model, whose walls near the view may come from
+    # other keyframes (the far side of a loop), so that factor carries their misregistration as if it
+    # were a measurement of the motion. "heading": ALIGN's heading change from the predecessor only, the
+    # odometry's translation (the walls of the model agree in direction better than in position); "none":
+    # the odometry factor alone
+    align_factor: str = "pose"
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
     rebuild_tol: float = 0.005  # m: poses that moved less keep their old place in the map (rad: /5)
@@ -277,7 +286,7 @@ class Mapper:
                     cov_turn = np.diag([TURN_XY_VARIANCE, TURN_XY_VARIANCE, turn.sigma**2])
                     self.graph.add_scan_link(j - 1, j, (delta[0], delta[1], turn.dtheta), cov_turn)
                 if kf.align_ok and not links:
-                    self.graph.add_alignment(anchor, j, between(self._poses[anchor], pose), cov)
+                    self._add_align_factor(anchor, j, pose, cov, delta, turn is not None)
                 self._poses = self.graph.update()
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):
@@ -498,6 +507,16 @@ class Mapper:
         if len(solid) == 0:
             return solid
         return solid[shapely.dwithin(shapely.linestrings(solid), shapely.Point(xy), self.sensor.r_max + 1.0)]
+
+    def _add_align_factor(self, anchor: int, j: int, pose, cov, delta, turn_measured: bool) -> None:
+        """ALIGN's factor for keyframe ``j``, which no scan link holds (``MapperSettings.align_factor``)."""
+        kind = self.settings.align_factor
+        if kind == "pose":
+            self.graph.add_alignment(anchor, j, between(self._poses[anchor], pose), cov)
+        elif kind == "heading" and not turn_measured:  # a measured turn already gives the heading change
+            dtheta = float(wrap_angle(pose[2] - self._poses[j - 1][2]))
+            cov_heading = np.diag([TURN_XY_VARIANCE, TURN_XY_VARIANCE, float(cov[2, 2])])
+            self.graph.add_alignment(j - 1, j, (delta[0], delta[1], dtheta), cov_heading)
 
     def _align_anchor(self, pose, matched_recent: bool) -> int:
         """The node an ALIGN factor is relative to: the predecessor when ALIGN matched the recent window,

@@ -143,28 +143,16 @@ def test_a_robot_that_bumps_into_a_wall_backs_off():
     assert float(run.world.clearance(run.robot.true_pose[:2])) > r + 0.5 * BACK_OFF_M
 
 
-LOOP_DRIFT = pytest.mark.xfail(
-    strict=True,
-    reason="1.48 % outside (ATE 9.1 cm): odometry drift of about 13 cm along a featureless corridor "
-    "(scan links degenerate along it) that the later loop closures do not undo; 0.56 % in session 6",
-)
-LOOP_SLIVERS = pytest.mark.xfail(
-    strict=True,
-    reason="0.56 % outside (ATE 2.2 cm: slivers along many walls) since session 7 (0.17 % before)",
-)
-
-
-@pytest.mark.parametrize(
-    "seed", [pytest.param(1, marks=LOOP_DRIFT), 2, pytest.param(3, marks=LOOP_SLIVERS), 4, 5, 6]
-)
+@pytest.mark.parametrize("seed", [1, 2, 3, 4, 5, 6])
 def test_exploration_of_the_loop_lab(tmp_path, seed):
     """NBV exploration of the Figure 18 lab, whose long corridors are featureless (ALIGN and the scan
-    links degenerate along them). Measured in session 7 (lambda 0.5 /m, known walls filling 30 deg of
-    each view, turns on the spot measured at sensing operations and in pose tracking every 0.5 m on the
-    way, 150-view limit): all complete in 88-109 views, coverage 98.5-99.6 %, no contact; outside 1.48,
-    0.28, 0.56, 0.19, 0.27, 0.30 % for seeds 1-6 (seeds 1 and 3 over the limit, marked; ATE 1.4-2.2 cm
-    but 9.1 cm for seed 1). Session 6 (no turns in tracking, a leg cut in its last segment taken as the
-    whole path): 0.56, 0.17, 0.17, 0.36, 0.14, 0.29 %."""
+    links degenerate along them). Measured in session 8 (lambda 0.5 /m, known walls filling 30 deg of
+    each view, turns measured in pose tracking, a keyframe without scan link tied to its predecessor by
+    ALIGN's heading only, ``slam.align_factor = "heading"``; 150-view limit): all complete in 88-101
+    views, coverage 99.5-99.6 %, no contact; outside 0.34, 0.28, 0.26, 0.20, 0.27, 0.10 % for seeds 1-6,
+    ATE 1.3-2.1 cm. Session 7 (ALIGN's whole pose as that factor, relative to the nearest keyframe):
+    1.48, 0.28, 0.56, 0.19, 0.27, 0.30 %, seed 1 with a 12 cm offset between the two halves of the lab
+    (ATE 9.1 cm) that one such factor carried across the loop."""
     out = tmp_path / "loop"
     report = _run(out, "default.toml", "world.path=loop_lab", "run.max_views=150", f"run.seed={seed}")
     assert report["coverage"] >= 0.95, report["coverage"]

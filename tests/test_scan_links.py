@@ -7,6 +7,7 @@ factor."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -144,3 +145,41 @@ def test_the_mapper_links_scans_and_keeps_align_factors_for_the_rest(tmp_path) -
     assert len(linked) >= n - 2, (linked, n)
     assert not linked & aligned
     assert res.report["factor_counts"]["scan"] >= len(linked)
+
+
+def test_align_factor_modes_for_a_keyframe_no_scan_link_holds() -> None:
+    """``slam.align_factor``: with no scan links at all (``slam.scan_links = 0``) and no loop closure yet,
+    "pose" gives every aligned keyframe ALIGN's factor and the estimates leave the odometry chain; "none"
+    leaves the odometry chain alone (every estimate is the previous one composed with the odometry);
+    "heading" ties each aligned keyframe to its predecessor with the odometry's translation and ALIGN's
+    heading change."""
+    from hybridmap.config import ConfigError, load_config
+    from hybridmap.explore import explore
+
+    def run(kind: str):
+        over = ["world.path=apartment", "run.max_views=6", "run.seed=2", "slam.scan_links=0"]
+        return explore(load_config(None, overrides=[*over, f"slam.align_factor={kind}"])).mapper
+
+    def factors(mapper, kind: str) -> list:
+        return [r for r in mapper.graph.factors if r.kind.value == kind]
+
+    def off_chain(mapper) -> float:
+        odo = factors(mapper, "odometry")
+        assert len(odo) == len(mapper.poses) - 1
+        gaps = [compose(mapper.poses[r.i], r.measurement)[:2] - mapper.poses[r.j][:2] for r in odo]
+        return float(np.hypot(*np.array(gaps).T).max())
+
+    pose = run("pose")
+    aligned = {r.j for r in factors(pose, "align")}
+    assert aligned == {k.index for k in pose.keyframes[1:] if k.align_ok} and len(aligned) >= 3
+    assert off_chain(pose) > 1e-3
+    none = run("none")
+    assert not factors(none, "align") + factors(none, "loop")
+    assert off_chain(none) < 1e-6
+    heading = run("heading")
+    odo = {r.j: r.measurement for r in factors(heading, "odometry")}
+    head = factors(heading, "align")
+    assert head and all(r.i == r.j - 1 and np.allclose(r.measurement[:2], odo[r.j][:2]) for r in head)
+    assert all(r.covariance[0, 0] >= 1.0 for r in head)  # no pull on the position
+    with pytest.raises(ConfigError, match="align_factor"):
+        load_config(None, overrides=["slam.align_factor=maybe"])
