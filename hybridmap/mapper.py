@@ -42,6 +42,7 @@ from .small_obstacles import fuse_small_obstacles
 __all__ = ["Keyframe", "Mapper", "MapperSettings"]
 
 MERGE_BLOCK = 16  # keyframes per cached partial union of the map rebuild
+ALIGN_FACTORS = ("pose", "heading", "none")  # MapperSettings.align_factor
 
 
 @dataclass(frozen=True)
@@ -66,8 +67,10 @@ class MapperSettings:
     # other keyframes (the far side of a loop), so that factor carries their misregistration as if it
     # were a measurement of the motion. "heading": ALIGN's heading change from the predecessor only, the
     # odometry's translation (the walls of the model agree in direction better than in position); "none":
-    # the odometry factor alone
-    align_factor: str = "pose"
+    # the odometry factor alone. Measured (loop lab, seeds 1-6, outside the free space): "pose" 1.48 /
+    # 0.28 / 0.56 / 0.19 / 0.27 / 0.30 %, "heading" 0.34 / 0.28 / 0.26 / 0.20 / 0.27 / 0.10 %, "none" lost
+    # the robot on seed 6 (a 3 deg heading error from an unlinked keyframe)
+    align_factor: str = "heading"
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
     rebuild_tol: float = 0.005  # m: poses that moved less keep their old place in the map (rad: /5)
@@ -75,6 +78,11 @@ class MapperSettings:
         default_factory=lambda: np.diag([0.005**2, 0.005**2, np.deg2rad(0.2) ** 2])
     )  # added to ALIGN's covariance (m^2, m^2, rad^2); measured: 5 mm / 0.2 deg gives the apartment a
     # median 0.40 % outside the free space (1 cm / 0.5 deg: 0.48 %), the office ATE 2.1 cm (7.2 cm)
+
+    def __post_init__(self) -> None:
+        if self.align_factor not in ALIGN_FACTORS:
+            kinds = ", ".join(ALIGN_FACTORS)
+            raise ValueError(f"align_factor must be one of {kinds}, got {self.align_factor!r}")
 
 
 @dataclass

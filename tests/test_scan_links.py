@@ -155,6 +155,7 @@ def test_align_factor_modes_for_a_keyframe_no_scan_link_holds() -> None:
     heading change."""
     from hybridmap.config import ConfigError, load_config
     from hybridmap.explore import explore
+    from hybridmap.mapper import MapperSettings
 
     def run(kind: str):
         over = ["world.path=apartment", "run.max_views=6", "run.seed=2", "slam.scan_links=0"]
@@ -183,3 +184,5 @@ def test_align_factor_modes_for_a_keyframe_no_scan_link_holds() -> None:
     assert all(r.covariance[0, 0] >= 1.0 for r in head)  # no pull on the position
     with pytest.raises(ConfigError, match="align_factor"):
         load_config(None, overrides=["slam.align_factor=maybe"])
+    with pytest.raises(ValueError, match="align_factor"):
+        MapperSettings(align_factor="maybe")
