@@ -382,7 +382,7 @@ def _sweep_text(rows: list[dict]) -> str:
         "0.99x / 0.93x frontier's path to 95 %) and again in session 6 (0.99x / 0.83x / 0.99x / 0.93x; "
         "its 318 runs, with the coverage of the whole free component, are kept in "
         "`exploration_results_s6.csv`) and in session 7 (1.01x / 0.89x / 0.95x / 1.11x over the HouseExpo "
-        "plans; its 432 runs, with ALIGN's whole pose as the factor of a keyframe no scan link holds, are "
+        "plans; its 360 runs, with ALIGN's whole pose as the factor of a keyframe no scan link holds, are "
         "kept in `exploration_results_s7.csv`)."
     )
     if len(cells) < 2:
