@@ -90,7 +90,8 @@ class PlannerConfig:
     rho: float = 0.5  # candidates per square metre of visibility region (6.1)
     lam: float = 0.5  # 1/m, the lambda of g(q) = A(q) exp(-lambda L(q)); see docs/benchmarks.md
     # m^2: candidates seeing less unexplored area are dropped while any sees this much (not in the
-    # paper: exp(-lambda L) lets a sliver nearby beat a room far off); 0: the paper's eq. 1
+    # paper: exp(-lambda L) lets a sliver nearby beat a room far off); 0: the paper's eq. 1 (1 m^2 gave no
+    # shorter paths in docs/benchmarks.md)
     min_gain: float = 0.0
     min_overlap: float = 1.5  # m of visible solid edge required for alignment (4.2)
     # m of visible solid edge across the least constrained direction (smallest eigenvalue of sum l n n^T):
