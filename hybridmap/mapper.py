@@ -137,6 +137,12 @@ TURN_MIN_DEG = 2.0
 TURN_XY_VARIANCE = 1.0
 
 
+def heading_only_covariance(heading_variance: float) -> np.ndarray:
+    """Covariance of a measurement of the heading alone (a measured turn, ALIGN's heading): the
+    position gets variance ``TURN_XY_VARIANCE``, no pull on it."""
+    return np.diag([TURN_XY_VARIANCE, TURN_XY_VARIANCE, float(heading_variance)])
+
+
 class Mapper:
     """Builds the hybrid map from a stream of (scan, odometry pose)."""
 
@@ -277,7 +283,6 @@ class Mapper:
             # scan links from ALIGN's pose; ALIGN's own factor only where none holds: it matched the whole
             # model, and tying it to one keyframe (the nearest) makes a factor that carries the errors of
             # other keyframes' walls (measured: an office room held 6 cm off by one such factor)
-            anchor = self._align_anchor(pose, anchor_recent) if kf.align_ok else -1
             self._poses = np.vstack((self._poses, pose))
             j = len(self._poses) - 1
             links = []
@@ -291,10 +296,10 @@ class Mapper:
                     self.graph.add_scan_link(link.i, link.j, link.delta, link.covariance)
                 if turn is not None and not any(link.i == j - 1 for link in links):
                     # the rotation only: the odometry factor already carries the few cm moved
-                    cov_turn = np.diag([TURN_XY_VARIANCE, TURN_XY_VARIANCE, turn.sigma**2])
+                    cov_turn = heading_only_covariance(turn.sigma**2)
                     self.graph.add_scan_link(j - 1, j, (delta[0], delta[1], turn.dtheta), cov_turn)
                 if kf.align_ok and not links:
-                    self._add_align_factor(anchor, j, pose, cov, delta, turn is not None)
+                    self._add_align_factor(j, pose, cov, anchor_recent, delta, turn is not None)
                 self._poses = self.graph.update()
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):
@@ -366,7 +371,7 @@ class Mapper:
             return False
         theta = wrap_angle(ref_pose[2] + turn.dtheta)
         # the heading only: the position keeps the prediction (variance TURN_XY_VARIANCE: no pull on it)
-        cov = np.diag([TURN_XY_VARIANCE, TURN_XY_VARIANCE, ref_cov[2, 2] + turn.sigma**2])
+        cov = heading_only_covariance(ref_cov[2, 2] + turn.sigma**2)
         self.tracker.update_pose((now[0], now[1], theta), cov)
         return True
 
@@ -516,22 +521,24 @@ class Mapper:
             return solid
         return solid[shapely.dwithin(shapely.linestrings(solid), shapely.Point(xy), self.sensor.r_max + 1.0)]
 
-    def _add_align_factor(self, anchor: int, j: int, pose, cov, delta, turn_measured: bool) -> None:
+    def _add_align_factor(self, j: int, pose, cov, matched_recent: bool, delta, turn_measured: bool) -> None:
         """ALIGN's factor for keyframe ``j``, which no scan link holds (``MapperSettings.align_factor``)."""
         kind = self.settings.align_factor
         if kind == "pose":
+            anchor = self._align_anchor(j, pose, matched_recent)
             self.graph.add_alignment(anchor, j, between(self._poses[anchor], pose), cov)
         elif kind == "heading" and not turn_measured:  # a measured turn already gives the heading change
             dtheta = float(wrap_angle(pose[2] - self._poses[j - 1][2]))
-            cov_heading = np.diag([TURN_XY_VARIANCE, TURN_XY_VARIANCE, float(cov[2, 2])])
+            cov_heading = heading_only_covariance(cov[2, 2])
             self.graph.add_alignment(j - 1, j, (delta[0], delta[1], dtheta), cov_heading)
 
-    def _align_anchor(self, pose, matched_recent: bool) -> int:
-        """The node an ALIGN factor is relative to: the predecessor when ALIGN matched the recent window,
-        else the earlier keyframe nearest to the aligned pose (the whole-map match of the paper)."""
+    def _align_anchor(self, j: int, pose, matched_recent: bool) -> int:
+        """The node keyframe ``j``'s ALIGN factor is relative to: the predecessor when ALIGN matched the
+        recent window, else the earlier keyframe nearest to the aligned pose (the whole-map match of the
+        paper)."""
         if matched_recent:
-            return len(self._poses) - 1
-        return int(np.argmin(np.hypot(*(self._poses[:, :2] - pose[:2]).T)))
+            return j - 1
+        return int(np.argmin(np.hypot(*(self._poses[:j, :2] - pose[:2]).T)))
 
     def _map_segments_near(self, xy, radius: float) -> np.ndarray:
         """Solid edges of the global model within ``radius`` of ``xy`` (what ALIGN matches against)."""
