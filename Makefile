@@ -21,8 +21,8 @@ bench: $(STAMP)  ## the benchmarks (some read ../shared/data when it exists)
 	$(PY) benchmarks/run_all.py
 
 EXPLORATION_CSV := docs/exploration_results.csv
-# the same runs made on another machine (session 9's), compared in the report's last section
-EXPLORATION_RERUN := docs/exploration_results_s9machine.csv
+# the same runs made with the previous code (session 10's), compared run by run in the report's last section
+EXPLORATION_PREVIOUS := docs/exploration_results_s10.csv
 VARIANTS := nbv_pg_exhaust,frontier_exhaust,nbv_pg_blind,nbv_pg_blind_exhaust
 exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../shared plans (about 100 min on 2 cores; resumable)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 --csv $(EXPLORATION_CSV)
@@ -36,4 +36,4 @@ exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../
 		--strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3,nbv_pg_mingain,nbv_pg_mingain_commit \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --report --csv $(EXPLORATION_CSV) \
-		$(if $(wildcard $(EXPLORATION_RERUN)),--rerun $(EXPLORATION_RERUN))
+		$(if $(wildcard $(EXPLORATION_PREVIOUS)),--previous $(EXPLORATION_PREVIOUS))

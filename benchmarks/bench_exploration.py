@@ -30,7 +30,8 @@ runs are kept in the CSV and skipped on the next call.
         --strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3,nbv_pg_mingain,nbv_pg_mingain_commit \
         --csv docs/exploration_results.csv  # lambda, min_gain
     .venv/bin/python benchmarks/bench_exploration.py --report --csv docs/exploration_results.csv
-    # and with --rerun docs/other.csv: the same runs made on another machine, compared (noise floor)
+    # and with --rerun docs/other.csv: the same runs made on another machine, compared (noise floor);
+    # with --previous docs/old.csv: the same runs of earlier code on the same machine, compared
 """
 
 from __future__ import annotations
@@ -253,10 +254,17 @@ def main() -> int:
     ap.add_argument(
         "--rerun", type=Path, help="with --report: a CSV of the same runs made on another machine, compared"
     )
+    ap.add_argument(
+        "--previous", type=Path, help="with --report: a CSV of the same runs made with earlier code, compared"
+    )
     args = ap.parse_args()
     args.csv = args.csv.resolve()
     if args.report:
-        return report(args.csv, args.rerun.resolve() if args.rerun else None)
+        return report(
+            args.csv,
+            args.rerun.resolve() if args.rerun else None,
+            args.previous.resolve() if args.previous else None,
+        )
     args.csv.parent.mkdir(parents=True, exist_ok=True)
     done = done_keys(args.csv)
     jobs = [
@@ -578,6 +586,44 @@ def _rerun(rows: list[dict], original: list[dict], name: str) -> list[str]:
     return out
 
 
+def _previous(rows: list[dict], current: list[dict], name: str) -> list[str]:
+    """``rows``: the same runs (plan, strategy, seed) made with earlier code, against the ``current``
+    rows of the report's CSV, paired only where both were made on the same machine (so that what differs
+    is the code): how many came out the same, the summed path to 95 % and the safety counts, earlier ->
+    now.  A change of the code parts most runs (an exploration is chaotic), so single runs say little;
+    the sums and counts over many runs are the measurement."""
+    by = {(r["world"], r["strategy"], r["seed"]): r for r in rows}
+    every = [(by[k], r) for r in current if (k := (r["world"], r["strategy"], r["seed"])) in by]
+    pairs = [(a, b) for a, b in every if a.get("machine") and a.get("machine") == b.get("machine")]
+    if not pairs:
+        return []
+    out = [
+        "",
+        "## Against the previous code",
+        "",
+        f"`{name}` holds runs of the previous code; each run of this CSV is paired with the one of the same "
+        f"plan, strategy and seed made on the same machine ({len(every) - len(pairs)} made on another "
+        "machine left out). *Same*: identical coverage curves. *Path to 95 %*: the sum over the runs where "
+        "both reached 95 %, now over before. Counts go from the previous code to this one.",
+        "",
+        "| strategy | runs | same | path to 95 % | reached 95 % | runs > 0.5 % | runs with contact | "
+        "contacts |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for s in sorted({b["strategy"] for _, b in pairs}):
+        ps = [(a, b) for a, b in pairs if b["strategy"] == s]
+        same = sum(a["curve"] == b["curve"] for a, b in ps)
+        ratio, _ = _pair_path_ratio(ps)
+        counts = " | ".join(_pair_counts(f, ps) for f in (reached, over, touched, contacts))
+        out.append(f"| {s} | {len(ps)} | {same} | {ratio} | {counts} |")
+    return out
+
+
+def contacts(r: dict) -> int:
+    """How many times the robot touched a wall in the run."""
+    return int(r.get("collisions") or 0)
+
+
 def _machines(rows: list[dict]) -> str:
     """A sentence saying how many runs each machine made, when there are several (``machine_id``)."""
     count = Counter(r.get("machine") or "not recorded" for r in rows)
@@ -656,9 +702,10 @@ def coverage_figure(rows: list[dict], strategies: list[str], plt):
     return fig
 
 
-def report(path: Path, rerun: Path | None = None) -> int:
+def report(path: Path, rerun: Path | None = None, previous: Path | None = None) -> int:
     """docs/benchmarks.md: medians per strategy and a coverage-against-path plot; with ``rerun`` (a CSV
-    of the same runs made on another machine) how far they moved."""
+    of the same runs made on another machine) how far they moved; with ``previous`` (runs of earlier
+    code) what the code change did, run by run on one machine."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -695,7 +742,15 @@ def report(path: Path, rerun: Path | None = None) -> int:
         "Safety: *outside* is the share of the safe region lying outside the true free space (the "
         "guarantee of Theorem 3.1 holds in the map frame, so this measures the map's misregistration); "
         "*runs > 0.5 %* counts the runs above the run issue's limit; *contact* counts the runs in which the "
-        "robot touched a wall.",
+        "robot touched a wall. Since session 11 a scan is cut between two neighbouring returns farther "
+        "apart than one flat wall seen within tau allows (`polylines.join_limit`; the former bound let a "
+        "polyline bridge a corner at grazing incidence and the safe region hold its end).",
+        "",
+        "Noise: a run is bit-reproducible on one machine, not across machines (floating-point last bits), "
+        "and an exploration is chaotic; session 10 re-ran 108 runs on a second machine: 3-6 of 36 per "
+        "strategy came out the same, single runs' path to 95 % moved by a median 1-5 % (up to 42 %), the "
+        "goal's figure by 6 % (`--rerun`, `exploration_results_s9machine.csv`). Differences of that size "
+        "with 3 seeds per plan are not measured effects.",
         "",
         "Overlap (Section 4.2 step 2): every NBV strategy except `nbv_pg_zeta` and `nbv_no_overlap` asks "
         "for both the paper's 1.5 m of visible known wall and known walls filling 30 deg of the view "
@@ -704,12 +759,12 @@ def report(path: Path, rerun: Path | None = None) -> int:
         "deg), relaxed to a half, then a quarter, when no candidate qualifies (`planner.relax_overlap`). "
         "Every strategy's mapper measures a turn on the spot from the scans before and after it "
         "(`slam.turn_match`), at a sensing operation and, since session 7, in pose tracking on the way "
-        "(`track_turns_measured`), where ALIGN and ICP find too few pairs. Paths longer than 2 m are driven "
-        "in legs with a sensing operation after each; the NBV decision is made anew after every leg, except "
-        "in `nbv_pg_commit`, which keeps its goal while it stays valid and keeps half its gain "
-        "(`[run] commit_to_goal`). In every strategy with the pose graph a keyframe that no scan link "
-        "holds is tied to its predecessor by ALIGN's heading and the odometry's translation (since session "
-        '8, `slam.align_factor = "heading"`; before, by ALIGN\'s whole pose relative to the nearest '
+        "(`track_turns_measured`), where ALIGN and ICP find too few pairs. Paths longer than 2.25 m are "
+        "driven in legs of 2 m with a sensing operation after each; the NBV decision is made anew after "
+        "every leg, except in `nbv_pg_commit`, which keeps its goal while it stays valid and keeps half "
+        "its gain (`[run] commit_to_goal`). In every strategy with the pose graph a keyframe that no scan "
+        "link holds is tied to its predecessor by ALIGN's heading and the odometry's translation (since "
+        'session 8, `slam.align_factor = "heading"`; before, by ALIGN\'s whole pose relative to the nearest '
         "keyframe). " + _sweep_text(rows),
         "",
         "| strategy | final coverage (component) | path to 95 % (m) | views to 95 % | path (m) | "
@@ -739,6 +794,9 @@ def report(path: Path, rerun: Path | None = None) -> int:
     if rerun is not None:
         with rerun.open() as f:
             lines += _rerun(list(csv.DictReader(f)), rows, rerun.name)
+    if previous is not None:
+        with previous.open() as f:
+            lines += _previous(list(csv.DictReader(f)), rows, previous.name)
     out = REPO / "docs" / "benchmarks_coverage.png"
     coverage_figure(rows, strategies, plt).savefig(out)
     lines += ["", f"![coverage against path length]({out.name})", ""]

@@ -43,6 +43,7 @@ BUMP_RADIUS_M = 0.1  # a contact point is kept out of the planner's free space b
 COMPLETE = "complete: no free curve longer than the threshold"  # the termination of Section 4.4
 UNPRODUCTIVE_M2 = 0.25  # m2: a goal whose sensing operation grew the safe region less is blacklisted
 MAX_COLLISIONS_IN_A_ROW = 5  # consecutive moves ending on contact before the run stops as stuck
+LEG_SLACK_M = 0.25  # m: a path at most this much longer than [run] max_leg_m is driven in one leg
 TRACK_AFTER_TURN = np.deg2rad(10.0)  # pose tracking: a turn larger than this is measured before driving
 
 __all__ = ["ExplorationResult", "ExplorationStep", "explore", "load_config_world", "snapshot_of"]
@@ -433,7 +434,7 @@ def explore(
         _notify(on_step, step, mapper)
         # a long path is cut into legs of at most max_leg_m with a sensing operation after each: the
         # odometry prior of every alignment stays short, so ALIGN's window stays small (Section 5.3)
-        leg = truncate_path(result.path, cfg.run.max_leg_m)
+        leg = truncate_path(result.path, cfg.run.max_leg_m, LEG_SLACK_M)
         whole = leg_is_whole_path(leg, result.path)
         motion = run.move(leg[1:], sense_after_turn=np.deg2rad(cfg.run.sense_after_turn_deg))
         if motion.collided or (whole and not motion.reached_end):
@@ -573,11 +574,13 @@ def split_path(path: np.ndarray, step: float, at_vertices: bool = False) -> list
     return [p[np.r_[True, np.hypot(*np.diff(p, axis=0).T) > 1e-12]] for p in pieces if len(p) >= 2] or [path]
 
 
-def truncate_path(path: np.ndarray, max_length: float) -> np.ndarray:
-    """The first ``max_length`` metres of a polyline path (the whole path when it is shorter)."""
+def truncate_path(path: np.ndarray, max_length: float, slack: float = 0.0) -> np.ndarray:
+    """The first ``max_length`` metres of a polyline path; the whole path when it is at most
+    ``max_length + slack`` long (a last leg shorter than ``slack`` is not worth a sensing operation of
+    its own, and one that ended that short of the goal would not count as reaching it)."""
     seg = np.hypot(*np.diff(path, axis=0).T)
     cum = np.concatenate(([0.0], np.cumsum(seg)))
-    if cum[-1] <= max_length:
+    if cum[-1] <= max_length + slack:
         return path
     k = int(np.searchsorted(cum, max_length))  # path[k-1] is within reach, path[k] is not
     t = (max_length - cum[k - 1]) / max(seg[k - 1], 1e-12)

@@ -4,10 +4,10 @@ Two steps, as in the paper: (1) cluster the scan's points at range discontinuiti
 with a polyline so that every point lies within ``eps`` of it, with few vertices.
 
 (1) Two successive returns belong to the same surface when their range difference is no larger than what a
-surface seen at the incidence limit ``tau`` can produce over one beam spacing (Definition 2.1: a visible
-surface satisfies ``|d ln r / d theta| <= tan(tau)``), plus the noise bound. A cluster therefore never
-splits a surface the sensor could see; a jump it cannot explain is a discontinuity (occlusion, or a
-surface turning away).
+flat surface seen at the incidence limit ``tau`` can produce over one beam spacing (Definition 2.1: a
+visible surface satisfies ``|d ln r / d theta| <= tan(tau)``; ``join_limit``), plus the noise bound. A
+cluster therefore never splits a flat surface the sensor could see; a jump it cannot explain is a
+discontinuity (occlusion, or a surface turning away).
 
 (2) Split-and-merge (iterative end-point fit), which guarantees ``eps`` for every point, then a refit of
 every piece by total least squares with its vertex moved to the intersection of neighbouring lines when
@@ -45,6 +45,7 @@ __all__ = [
     "cluster_beams",
     "extract_polylines",
     "fit_polyline",
+    "join_limit",
     "point_polyline_distance",
 ]
 
@@ -117,6 +118,21 @@ class Polyline:
         return replace(self, vertices=u * new_r[:, None])
 
 
+def join_limit(r_near, d: float, noise_bound: float, tau: float):
+    """Largest range difference two neighbouring beams ``d`` apart can show on one visible flat wall.
+
+    On a flat wall the incidence ``phi`` changes by exactly ``d`` from beam to beam and ``r = p / cos phi``,
+    so with both returns seen (``phi <= tau``, Definition 2.1) the far one is at most
+    ``k = cos(tau - d) / cos(tau)`` times the near one; with range errors bounded by ``noise_bound`` the
+    measured ranges differ by at most ``(k - 1) r_near + (k + 1) noise_bound``. (Taking the far beam at
+    ``tau + d``, or scaling by the far range, admits jumps the model cannot explain: 1.33x instead of
+    1.20x at 85 deg and 1 deg beams, which joined a wall 5.3 m away to one 4 m away across a corner.)
+    """
+    phi = min(tau, np.pi / 2 - d)
+    k = np.cos(phi - d) / np.cos(phi)
+    return (k - 1.0) * r_near + (k + 1.0) * noise_bound
+
+
 def cluster_beams(scan: Scan, noise_bound: float, tau: float) -> list[np.ndarray]:
     """Split the scan's returns into clusters of consecutive beams (Section 5.1, step 1).
 
@@ -132,14 +148,12 @@ def cluster_beams(scan: Scan, noise_bound: float, tau: float) -> list[np.ndarray
     r = scan.ranges
     n = r.size
     valid = np.isfinite(r)
-    d = scan.angle_increment
-    phi = min(tau, np.pi / 2 - 2 * d)
-    growth = np.cos(phi) / np.cos(phi + d) - 1.0
     r_next = np.roll(r, -1)
     both = valid & np.roll(valid, -1)
     with np.errstate(invalid="ignore"):
-        limit = np.fmax(r, r_next) * growth + 2.0 * noise_bound
-        joined = both & (np.abs(r_next - r) <= limit)
+        limit = join_limit(np.fmin(r, r_next), scan.angle_increment, noise_bound, tau)
+        # (1e-9: a return at exactly the incidence limit, as the simulator's tolerance admits it)
+        joined = both & (np.abs(r_next - r) <= limit * (1.0 + 1e-9))
     if not scan.is_full_circle:
         joined[-1] = False
     idx = np.flatnonzero(valid)

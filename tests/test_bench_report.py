@@ -96,3 +96,21 @@ def test_a_csv_without_the_machine_column_still_pairs(bench, tmp_path):
         read = list(csv.DictReader(f))
     line = next(x for x in bench._paired(read) if x.startswith("| nbv_pg_exhaust "))
     assert "0.90x (1 runs)" in line
+
+
+def test_previous_code_is_compared_run_by_run_on_one_machine(bench):
+    before = [
+        _row("p", "nbv_pg", 1, 10.0, "m1", collisions=2),
+        _row("p", "nbv_pg", 2, 20.0, "m1", outside=0.02),
+        _row("p", "nbv_pg", 3, 30.0, "m2", collisions=5),  # made on another machine: left out
+    ]
+    now = [
+        _row("p", "nbv_pg", 1, 9.0, "m1"),
+        _row("p", "nbv_pg", 2, 18.0, "m1"),
+        _row("p", "nbv_pg", 3, 60.0, "m1"),
+    ]
+    lines = bench._previous(before, now, "old.csv")
+    assert any("1 made on another machine left out" in x for x in lines)
+    cells = [c.strip() for c in next(x for x in lines if x.startswith("| nbv_pg ")).strip("|").split("|")]
+    assert cells[1:] == ["2", "0", "0.90x (2 runs)", "2 -> 2", "1 -> 0", "1 -> 0", "2 -> 0"]
+    assert bench._previous(before, [_row("q", "nbv_pg", 1, 9.0, "m1")], "old.csv") == []

@@ -64,3 +64,6 @@ def test_a_path_cut_in_its_last_segment_is_not_taken_as_driven_whole():
     bent = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.5]])
     assert leg_is_whole_path(truncate_path(bent, 2.0), bent)
     assert not leg_is_whole_path(truncate_path(bent, 1.2), bent)
+    # a path only a little longer than a leg is driven whole: no sensing operation 10 cm short of its goal
+    assert leg_is_whole_path(truncate_path(straight, 4.9, slack=0.25), straight)
+    assert not leg_is_whole_path(truncate_path(straight, 4.7, slack=0.25), straight)

@@ -1,0 +1,92 @@
+"""Section 5.1 step 1: a scan is cut into clusters where two neighbouring returns cannot lie on one wall.
+
+The bound (``join_limit``) is Definition 2.1's: on a flat wall seen at incidence at most ``tau`` from both
+beams, the far return is at most ``cos(tau - d) / cos(tau)`` times the near one. Laxer, a cluster bridges a
+jump between two walls and the polyline across it cuts a corner standing in front of the chord: the local
+safe region then holds a wall (a contact in the exploration benchmark, HouseExpo db88164d9803 frontier
+seed 2, came from such a chord).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from drivers.laser import LaserModel
+from drivers.scan import Scan
+from drivers.world import World
+from hybridmap.local_model import LocalModelParams, build_local_model
+from hybridmap.polylines import cluster_beams, join_limit
+
+DATA = Path(__file__).parent / "data"
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    p=st.floats(0.2, 4.0),
+    tau_deg=st.floats(46.0, 89.0),
+    n_beams=st.sampled_from([360, 720, 1440]),
+    sigma=st.sampled_from([0.0, 0.01]),
+    heading=st.floats(-np.pi, np.pi),
+    seed=st.integers(0, 2**16),
+)
+def test_a_flat_wall_seen_up_to_tau_is_one_cluster(p, tau_deg, n_beams, sigma, heading, seed) -> None:
+    """Neighbouring returns on a long straight wall, down to grazing incidence tau, are never split."""
+    tau = np.deg2rad(tau_deg)
+    r_max = min(60.0, 1.05 * p / np.cos(tau))  # far enough to reach the incidence limit (or 60 m)
+    world = World.from_geometry("corridor", shapely.box(-400.0, 0.0, 400.0, p + 3.0), source="test")
+    laser = LaserModel(r_max=r_max, tau=tau, n_beams=n_beams, range_sigma=sigma)
+    pose = np.array([0.0, p, heading])
+    scan = laser.scan(world, pose, np.random.default_rng(seed))
+    hit_y = p + np.where(scan.valid, scan.ranges, 0.0) * np.sin(scan.angles + heading)
+    on_wall = np.flatnonzero(scan.valid & (np.abs(hit_y) < 0.05))
+    pairs = on_wall[:-1][np.diff(on_wall) == 1]  # neighbouring returns both on the wall
+    assert pairs.size >= 1
+    cluster_of = np.full(scan.n, -1)
+    for k, c in enumerate(cluster_beams(scan, laser.noise_bound(), tau)):
+        cluster_of[c] = k
+    split = pairs[cluster_of[pairs] != cluster_of[pairs + 1]]
+    assert split.size == 0, f"the wall was split after beams {split.tolist()}"
+
+
+def test_the_bound_is_the_model_bound() -> None:
+    """At the limit incidence the far return is exactly cos(tau - d) / cos(tau) times the near one: joined;
+    a 1.25x jump at 85 deg and 1 deg beams (which the former bound, 1.33x, joined) is cut."""
+    tau, d = np.deg2rad(85.0), np.deg2rad(1.0)
+    near = 4.0
+    far = near * np.cos(tau - d) / np.cos(tau)
+    assert far - near == pytest.approx(join_limit(near, d, 0.0, tau))
+
+    def clusters(r0: float, r1: float) -> int:
+        ranges = np.full(360, np.inf)
+        ranges[10:12] = (r0, r1)
+        scan = Scan(ranges=ranges, angle_min=-np.pi, angle_increment=d, range_max=30.0)
+        return len(cluster_beams(scan, 0.0, tau))
+
+    assert clusters(near, far * (1 - 1e-9)) == 1
+    assert clusters(far * (1 - 1e-9), near) == 1  # either order
+    assert clusters(near, 1.25 * near) == 2
+    assert clusters(1.25 * near, near) == 2
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_no_chord_across_a_corner_at_grazing_incidence(seed: int) -> None:
+    """A corner of a real plan (HouseExpo db88164d9803): from (1.52, 5.28) the last return on the far wall
+    (5.3 m) and the first on the near one (4.0 m) are 1.34x apart; joined, their chord left a wall end
+    5 cm inside the local safe region (0.012 m^2 of it outside the free space in 8 of these 10 scans)."""
+    free = shapely.from_wkt((DATA / "houseexpo_db88164d9803_corner.wkt").read_text())
+    world = World.from_geometry("db88164d9803-corner", free, source=str(DATA))
+    laser = LaserModel(r_max=5.5, tau=np.deg2rad(85.0), n_beams=360, range_sigma=0.01)
+    noise = laser.noise_bound()
+    pose = np.array([1.5218, 5.2809, 1.6835])
+    scan = laser.scan(world, pose, np.random.default_rng(seed))
+    local = build_local_model(scan, laser.sensor_model(), LocalModelParams(eps=noise, noise_bound=noise))
+    region = local.region.transformed(pose).polygon
+    outside = region.difference(world.free)
+    assert outside.area < 2e-3, f"{outside.area:.4f} m^2 of the safe region outside the free space"
+    assert region.area > 9.0  # the room is still seen: the cut costs little of the region
