@@ -85,6 +85,7 @@ class MappingConfig:
     resolution: float = 0.01  # label / collinear-fusion tolerance (Section 5.4), m
     small_obstacle_size: float = 0.3  # m: isolated polylines smaller than this are small obstacles (5.5)
     small_obstacle_jump: float = 0.25  # m: range jump on both sides that isolates a small obstacle
+    max_point_gap: float = 0.5  # m: neighbouring returns farther apart are not joined (a doorway between)
 
 
 @dataclass
@@ -211,6 +212,7 @@ _POSITIVE = {
     ("robot", "radius"),
     ("mapping", "eps"),
     ("mapping", "resolution"),
+    ("mapping", "max_point_gap"),
     ("occupancy", "resolution"),
     ("run", "max_views"),
     ("log", "keyframe_distance"),

@@ -184,6 +184,7 @@ def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -
         noise_bound=noise_bound,
         small_obstacle_size=cfg.mapping.small_obstacle_size,
         small_obstacle_jump=cfg.mapping.small_obstacle_jump,
+        max_point_gap=cfg.mapping.max_point_gap,
     )
     settings = MapperSettings(
         align=cfg.slam.align,

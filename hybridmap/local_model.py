@@ -27,6 +27,7 @@ class LocalModelParams:
     small_obstacle_size: float = 0.3  # m
     small_obstacle_jump: float = 0.25  # m
     solid_confidence: float = SOLID_CONFIDENCE  # inset of solid edges, in fit standard errors (5.2)
+    max_point_gap: float = 0.5  # m: neighbouring returns farther apart are not one wall (a doorway between)
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,7 @@ class LocalModel:
 
 def build_local_model(scan: Scan, sensor: SensorModel, params: LocalModelParams) -> LocalModel:
     """Sections 5.1, 5.2 and 5.5 for one scan."""
-    polylines = extract_polylines(scan, params.eps, params.noise_bound, sensor.tau)
+    polylines = extract_polylines(scan, params.eps, params.noise_bound, sensor.tau, params.max_point_gap)
     region = local_safe_region(
         scan, polylines, sensor, params.eps, params.noise_bound, confidence=params.solid_confidence
     )

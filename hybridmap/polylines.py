@@ -118,7 +118,7 @@ class Polyline:
         return replace(self, vertices=u * new_r[:, None])
 
 
-def join_limit(r_near, d: float, noise_bound: float, tau: float):
+def join_limit(r_near: float | np.ndarray, d: float, noise_bound: float, tau: float) -> float | np.ndarray:
     """Largest range difference two neighbouring beams ``d`` apart can show on one visible flat wall.
 
     On a flat wall the incidence ``phi`` changes by exactly ``d`` from beam to beam and ``r = p / cos phi``,
@@ -133,13 +133,18 @@ def join_limit(r_near, d: float, noise_bound: float, tau: float):
     return (k - 1.0) * r_near + (k + 1.0) * noise_bound
 
 
-def cluster_beams(scan: Scan, noise_bound: float, tau: float) -> list[np.ndarray]:
+def cluster_beams(scan: Scan, noise_bound: float, tau: float, max_gap: float = np.inf) -> list[np.ndarray]:
     """Split the scan's returns into clusters of consecutive beams (Section 5.1, step 1).
 
     Args:
         scan: the scan.
         noise_bound: bound on the range noise (m).
         tau: incidence limit (rad) of Definition 2.1.
+        max_gap: two neighbouring returns farther apart than this (m) are never joined, even on one line:
+            a wall seen at grazing incidence is sampled sparsely (``r d / cos phi``: 1 m between returns
+            at 5 m and 85 deg with 1-deg beams), and a doorway narrower than that falls between two
+            beams; joined, the polyline would close it with a solid edge. Cut, the gap is a free curve
+            that a closer view resolves.
 
     Returns:
         List of arrays of beam indices, in counter-clockwise order. For a full-circle scan, a cluster
@@ -154,6 +159,10 @@ def cluster_beams(scan: Scan, noise_bound: float, tau: float) -> list[np.ndarray
         limit = join_limit(np.fmin(r, r_next), scan.angle_increment, noise_bound, tau)
         # (1e-9: a return at exactly the incidence limit, as the simulator's tolerance admits it)
         joined = both & (np.abs(r_next - r) <= limit * (1.0 + 1e-9))
+        if np.isfinite(max_gap):  # chord between neighbouring returns (law of cosines)
+            d = scan.angle_increment
+            gap2 = r**2 + r_next**2 - 2.0 * r * r_next * np.cos(d)
+            joined &= gap2 <= max_gap**2
     if not scan.is_full_circle:
         joined[-1] = False
     idx = np.flatnonzero(valid)
@@ -456,7 +465,9 @@ def _line_intersection(n1, c1, n2, c2) -> np.ndarray | None:
     return np.array([x, y])
 
 
-def extract_polylines(scan: Scan, eps: float, noise_bound: float, tau: float) -> list[Polyline]:
+def extract_polylines(
+    scan: Scan, eps: float, noise_bound: float, tau: float, max_gap: float = np.inf
+) -> list[Polyline]:
     """Section 5.1: the polyline set ``Pi_l`` of one scan, counter-clockwise.
 
     Args:
@@ -464,10 +475,13 @@ def extract_polylines(scan: Scan, eps: float, noise_bound: float, tau: float) ->
         eps: maximum distance from every point to its polyline (m).
         noise_bound: bound on range noise (m), used by the clustering threshold.
         tau: incidence limit (rad).
+        max_gap: neighbouring returns farther apart than this (m) start a new cluster (``cluster_beams``).
     """
     if eps <= 0:
         raise ValueError(f"eps must be > 0, got {eps}")
-    clusters = cluster_beams(scan, noise_bound, tau)
+    if not max_gap > 0:
+        raise ValueError(f"max_gap must be > 0, got {max_gap}")
+    clusters = cluster_beams(scan, noise_bound, tau, max_gap)
     angles_all = scan.angles
     out = []
     for beams in clusters:

@@ -90,3 +90,31 @@ def test_no_chord_across_a_corner_at_grazing_incidence(seed: int) -> None:
     outside = region.difference(world.free)
     assert outside.area < 2e-3, f"{outside.area:.4f} m^2 of the safe region outside the free space"
     assert region.area > 9.0  # the room is still seen: the cut costs little of the region
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_doorway_between_two_grazing_returns_stays_open(seed: int) -> None:
+    """A 0.6 m doorway in a wall seen at 84-85 deg incidence from 0.45 m falls between the 1-degree beams
+    at 4.3 m and 5.2 m (0.86 m apart) that straddle it; on one line and within the incidence bound, they
+    were joined, and the solid edge closed the door. ``max_point_gap`` (0.5 m) cuts them apart: the door
+    is a free edge for a later view to resolve."""
+    free = shapely.union_all(
+        [shapely.box(-1, 0, 12, 3), shapely.box(4.5, -0.12, 5.1, 0.0), shapely.box(3.5, -3, 6, -0.12)]
+    )
+    world = World.from_geometry("wall-with-door", free, source="test")
+    laser = LaserModel(r_max=5.5, tau=np.deg2rad(85.0), n_beams=360, range_sigma=0.01)
+    noise = laser.noise_bound()
+    pose = np.array([0.0, 0.45, 0.0])
+    scan = laser.scan(world, pose, np.random.default_rng(seed))
+    door = shapely.LineString([(4.55, 0.0), (5.05, 0.0)])
+
+    def door_closed_by(max_gap: float) -> float:
+        params = LocalModelParams(eps=noise, noise_bound=noise, max_point_gap=max_gap)
+        region = build_local_model(scan, laser.sensor_model(), params).region.transformed(pose)
+        assert region.polygon.difference(world.free).area < 2e-3
+        ring, k = region.ring, len(region.ring)
+        solid = [shapely.LineString([ring[i], ring[(i + 1) % k]]) for i in np.flatnonzero(region.solid)]
+        return shapely.union_all(solid).buffer(0.1).intersection(door).length
+
+    assert door_closed_by(np.inf) == pytest.approx(door.length)  # joined: a wall across the door
+    assert door_closed_by(0.5) == 0.0
