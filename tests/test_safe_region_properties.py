@@ -20,6 +20,7 @@ from hybridmap.polylines import extract_polylines, point_polyline_distance
 from hybridmap.safe_region import local_safe_region
 
 REAL = ["apartment", "house", "large_house", "freiburg52"]
+MAX_GAP = 0.5  # [mapping] max_point_gap
 _worlds: dict[str, World] = {}
 
 
@@ -107,10 +108,12 @@ def _check(
     noise = laser.noise_bound()
     eps = max(eps, 2 * noise)  # a fit tolerance below the noise would trace the noise, not the walls
     sensor = laser.sensor_model()
-    polylines = extract_polylines(scan, eps, noise, sensor.tau)
-    # every scan point lies within eps of its own polyline
+    polylines = extract_polylines(scan, eps, noise, sensor.tau, max_gap=MAX_GAP)
+    # every scan point lies within eps of its own polyline, and no two neighbouring points of one polyline
+    # are farther apart than the gap a doorway could hide in
     for pl in polylines:
         assert point_polyline_distance(pl.points, pl.vertices).max() <= eps + 1e-9
+        assert np.hypot(*np.diff(pl.points, axis=0).T).max(initial=0.0) <= MAX_GAP + 1e-9
     covered = np.concatenate([pl.beams for pl in polylines]) if polylines else np.zeros(0, int)
     assert np.array_equal(np.sort(covered), np.flatnonzero(scan.valid))
     region = local_safe_region(scan, polylines, sensor, eps, noise)
