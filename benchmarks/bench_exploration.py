@@ -633,6 +633,15 @@ def _machines(rows: list[dict]) -> str:
     return f" The runs were made on {len(count)} machines (the CSV's `machine` column): {cells}."
 
 
+def _missing_strategies(rows: list[dict]) -> str:
+    """A sentence naming the main strategies (``STRATEGIES``) that have no run in the CSV."""
+    missing = [s for s in STRATEGIES if not any(r["strategy"] == s for r in rows)]
+    if not missing:
+        return ""
+    names = ", ".join(f"`{s}`" for s in missing)
+    return f" Strategies not run on this code: {names} (`make exploration-benchmark` resumes the CSV)."
+
+
 def _missing_buildings(rows: list[dict]) -> str:
     """A sentence naming the building maps of ``--buildings`` that have no run in the CSV."""
     missing = [b for b in BUILDINGS if not any(r["world"] == b[:12] for r in rows)]
@@ -730,6 +739,7 @@ def report(path: Path, rerun: Path | None = None, previous: Path | None = None) 
         "simulated sensor (r_max 5.5 m, tau 85 deg, 360 beams), disc robot (R 0.2 m) and odometry noise "
         "for every strategy; seeds change the start pose and the noise."
         + _missing_buildings(rows)
+        + _missing_strategies(rows)
         + _machines(rows),
         "",
         "Medians over the runs of each strategy; path and views to 95 % are medians over the runs that "
@@ -744,7 +754,9 @@ def report(path: Path, rerun: Path | None = None, previous: Path | None = None) 
         "*runs > 0.5 %* counts the runs above the run issue's limit; *contact* counts the runs in which the "
         "robot touched a wall. Since session 11 a scan is cut between two neighbouring returns farther "
         "apart than one flat wall seen within tau allows (`polylines.join_limit`; the former bound let a "
-        "polyline bridge a corner at grazing incidence and the safe region hold its end).",
+        "polyline bridge a corner at grazing incidence and the safe region hold its end), and between "
+        "returns more than 0.5 m apart (`[mapping] max_point_gap`: a doorway between two returns on a wall "
+        "seen at grazing incidence was closed by a solid edge).",
         "",
         "Noise: a run is bit-reproducible on one machine, not across machines (floating-point last bits), "
         "and an exploration is chaotic; session 10 re-ran 108 runs on a second machine: 3-6 of 36 per "

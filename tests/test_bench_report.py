@@ -114,3 +114,9 @@ def test_previous_code_is_compared_run_by_run_on_one_machine(bench):
     cells = [c.strip() for c in next(x for x in lines if x.startswith("| nbv_pg ")).strip("|").split("|")]
     assert cells[1:] == ["2", "0", "0.90x (2 runs)", "2 -> 2", "1 -> 0", "1 -> 0", "2 -> 0"]
     assert bench._previous(before, [_row("q", "nbv_pg", 1, 9.0, "m1")], "old.csv") == []
+
+
+def test_strategies_missing_from_the_csv_are_named(bench):
+    rows = [_row("p", s, 1, 10.0, "m") for s in bench.STRATEGIES if s != "nbv_pg_zeta"]
+    assert "`nbv_pg_zeta`" in bench._missing_strategies(rows)
+    assert bench._missing_strategies([*rows, _row("p", "nbv_pg_zeta", 1, 9.0, "m")]) == ""
