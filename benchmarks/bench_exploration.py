@@ -479,6 +479,30 @@ def _pair_counts(f, pairs: list[tuple[dict, dict]]) -> str:
     return f"{sum(f(a) for a, _ in pairs)} -> {sum(f(b) for _, b in pairs)}"
 
 
+def run_key(r: dict) -> tuple[str, str, str]:
+    """What identifies a run across CSVs: plan, strategy, seed."""
+    return r["world"], r["strategy"], r["seed"]
+
+
+def same_machine(a: dict, b: dict) -> bool:
+    """Both runs were made on one machine (rows without the column count as one unknown machine)."""
+    return (a.get("machine") or "?") == (b.get("machine") or "?")
+
+
+def _matched(first: list[dict], second: list[dict]) -> list[tuple[dict, dict]]:
+    """``(a, b)``: every run ``b`` of ``second`` with the run ``a`` of ``first`` that has its key, in the
+    order of ``second``."""
+    by = {run_key(r): r for r in first}
+    return [(by[k], r) for r in second if (k := run_key(r)) in by]
+
+
+def _by_strategy(pairs: list[tuple[dict, dict]]):
+    """The pairs of each strategy, strategies in name order, with how many have identical curves."""
+    for s in sorted({a["strategy"] for a, _ in pairs}):
+        ps = [(a, b) for a, b in pairs if a["strategy"] == s]
+        yield s, ps, sum(a["curve"] == b["curve"] for a, b in ps)
+
+
 #: opt-in variants and the strategy each differs from by one option (paired by plan and seed)
 PAIRED = {
     "nbv_pg_commit": "nbv_pg",
@@ -494,11 +518,7 @@ def _paired(rows: list[dict]) -> list[str]:
     """Each opt-in variant against its base strategy, run by run (same plan, same seed: same start and
     noise): the path to 95 % summed over the runs where both reached it, how many reached it, the
     sensing operations, the runs over 0.5 % outside and with contact."""
-    by = {(r["world"], r["strategy"], r["seed"]): r for r in rows}
-
-    def same_machine(a: dict, b: dict) -> bool:
-        return (a.get("machine") or "?") == (b.get("machine") or "?")
-
+    by = {run_key(r): r for r in rows}
     out = [
         "",
         "## Opt-in variants, run by run",
@@ -539,8 +559,7 @@ def _rerun(rows: list[dict], original: list[dict], name: str) -> list[str]:
     A run is reproducible on one machine, but floating-point results differ in their last bits between
     machines (instruction sets, library builds); an exploration is chaotic, so one near tie decided the
     other way parts the two runs for good.  This is the noise floor of any run-by-run comparison."""
-    by = {(r["world"], r["strategy"], r["seed"]): r for r in rows}
-    pairs = [(r, by[k]) for r in original if (k := (r["world"], r["strategy"], r["seed"])) in by]
+    pairs = [(a, b) for b, a in _matched(rows, original)]
     if not pairs:
         return []
     out = [
@@ -559,9 +578,7 @@ def _rerun(rows: list[dict], original: list[dict], name: str) -> list[str]:
         "runs > 0.5 % | runs with contact |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for s in sorted({a["strategy"] for a, _ in pairs}):
-        ps = [(a, b) for a, b in pairs if a["strategy"] == s]
-        same = sum(a["curve"] == b["curve"] for a, b in ps)
+    for s, ps, same in _by_strategy(pairs):
         ratio, both = _pair_path_ratio(ps)
         rel = [abs(y - x) / x for x, y in both if x > 0]
         change = f"{100 * np.median(rel):.0f} / {100 * max(rel):.0f} %" if rel else "-"
@@ -592,9 +609,8 @@ def _previous(rows: list[dict], current: list[dict], name: str) -> list[str]:
     is the code): how many came out the same, the summed path to 95 % and the safety counts, earlier ->
     now.  A change of the code parts most runs (an exploration is chaotic), so single runs say little;
     the sums and counts over many runs are the measurement."""
-    by = {(r["world"], r["strategy"], r["seed"]): r for r in rows}
-    every = [(by[k], r) for r in current if (k := (r["world"], r["strategy"], r["seed"])) in by]
-    pairs = [(a, b) for a, b in every if a.get("machine") and a.get("machine") == b.get("machine")]
+    every = _matched(rows, current)
+    pairs = [(a, b) for a, b in every if a.get("machine") and same_machine(a, b)]
     if not pairs:
         return []
     out = [
@@ -610,9 +626,7 @@ def _previous(rows: list[dict], current: list[dict], name: str) -> list[str]:
         "contacts |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for s in sorted({b["strategy"] for _, b in pairs}):
-        ps = [(a, b) for a, b in pairs if b["strategy"] == s]
-        same = sum(a["curve"] == b["curve"] for a, b in ps)
+    for s, ps, same in _by_strategy(pairs):
         ratio, _ = _pair_path_ratio(ps)
         counts = " | ".join(_pair_counts(f, ps) for f in (reached, over, touched, contacts))
         out.append(f"| {s} | {len(ps)} | {same} | {ratio} | {counts} |")
