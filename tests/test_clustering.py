@@ -22,6 +22,7 @@ from drivers.scan import Scan
 from drivers.world import World
 from hybridmap.local_model import LocalModelParams, build_local_model
 from hybridmap.polylines import cluster_beams, join_limit
+from hybridmap.safe_region import ring_edges
 
 DATA = Path(__file__).parent / "data"
 
@@ -112,8 +113,7 @@ def test_a_doorway_between_two_grazing_returns_stays_open(seed: int) -> None:
         params = LocalModelParams(eps=noise, noise_bound=noise, max_point_gap=max_gap)
         region = build_local_model(scan, laser.sensor_model(), params).region.transformed(pose)
         assert region.polygon.difference(world.free).area < 2e-3
-        ring, k = region.ring, len(region.ring)
-        solid = [shapely.LineString([ring[i], ring[(i + 1) % k]]) for i in np.flatnonzero(region.solid)]
+        solid = shapely.linestrings(ring_edges(region.ring)[region.solid])
         return shapely.union_all(solid).buffer(0.1).intersection(door).length
 
     assert door_closed_by(np.inf) == pytest.approx(door.length)  # joined: a wall across the door
