@@ -358,7 +358,8 @@ def local_safe_region(
                     P.add(np.log(r_near), 0.0, 0.0, 0.0, th_v[q], th_v[q + 1], s, _SOLID)
                 # an unseen corner inside this gap lies on the extension of a neighbouring segment, and in
                 # the disc on the chord as diameter (Thales: a corner of inner angle >= 90 deg, Section 3.2's
-                # assumption), so the chord is also moved in by half its length
+                # assumption), which lies beyond the chord moved in by half its length and beyond the
+                # circle through the disc's nearest point (_thales_bound keeps the larger of the two)
                 lo_q, hi_q = th_v[q], th_v[q + 1]
                 neighbours = [e0 for e0 in (q - 1, q + 1) if e0 >= 0 and e0 + 1 < len(verts)]
                 for e0 in neighbours:
@@ -366,9 +367,7 @@ def local_safe_region(
                     if ext is not None:
                         P.add(np.log(ext[0]), 0.0, 1.0, _near(ext[1], lo_q), lo_q, hi_q, s, _FREE)
                 if chord is not None:
-                    half = 0.5 * float(np.hypot(*(verts[q + 1] - verts[q])))
-                    c_in = max(chord[0] - half, 1e-6)
-                    P.add(np.log(c_in), 0.0, 1.0, _near(chord[1], lo_q), lo_q, hi_q, s, _FREE)
+                    _thales_bound(P, verts[q], verts[q + 1], chord, lo_q, hi_q, s)
             for e0, e1 in ((i - 1, i), (j, j + 1)):
                 if e0 >= 0 and e1 < len(verts):
                     ext = _line_polar(verts[e0], verts[e1])
@@ -455,6 +454,33 @@ def _clean_ring(ring: np.ndarray, solid: np.ndarray, tol: float = 1e-9) -> tuple
         keep[idx] = False
         ring, solid = ring[keep], solid[keep]
     return ring, solid
+
+
+def _thales_bound(P, p: np.ndarray, q: np.ndarray, chord, lo: float, hi: float, s: int) -> None:
+    """Keep the disc on the chord ``p q`` as diameter (where an unseen corner in a beam gap may lie)
+    out of the sector ``[lo, hi]``. The disc lies beyond the chord's line moved in by half the chord's
+    length ``h`` and beyond the circle through its nearest point, ``r = |m| - h``; both are valid bounds,
+    so the larger of the two at each angle is too. For a chord seen head-on the line is the larger; for
+    one along a wall seen at grazing incidence the line passes within ``h`` of the sensor, and alone it
+    pinched the region to the sensor itself (measured: a robot 0.25 m from a corridor wall whose own
+    position lay on its region's boundary)."""
+    h = 0.5 * float(np.hypot(*(q - p)))
+    c, tn = chord[0] - h, _near(chord[1], lo)
+    arc = max(float(np.hypot(*(0.5 * (p + q)))) - h, 1e-6)
+    if c >= arc:  # the line is the larger everywhere (r_line >= c)
+        P.add(np.log(c), 0.0, 1.0, tn, lo, hi, s, _FREE)
+        return
+    # the circle is the larger where cos(theta - tn) > c / arc
+    half = np.arccos(max(c, 0.0) / arc)
+    a, b = max(lo, tn - half), min(hi, tn + half)
+    if a < b:
+        P.add(np.log(arc), 0.0, 0.0, 0.0, a, b, s, _FREE)
+    if c > 1e-6:
+        for x, y in ((lo, min(a, hi)), (max(b, lo), hi)):
+            if x < y:
+                P.add(np.log(c), 0.0, 1.0, tn, x, y, s, _FREE)
+    elif not a < b:  # cannot happen for c <= 0 (half >= pi / 2 covers the sector)
+        P.add(np.log(arc), 0.0, 0.0, 0.0, lo, hi, s, _FREE)
 
 
 def _free_curve(P, s, b1, a2, verts, p_angles, nv, lam, tau, margin, d_beam, r_cap) -> None:

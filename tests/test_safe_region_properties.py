@@ -21,6 +21,8 @@ from hybridmap.safe_region import local_safe_region
 
 REAL = ["apartment", "house", "large_house", "freiburg52"]
 MAX_GAP = 0.5  # [mapping] max_point_gap
+# a sensor this far from the nearest wall (capped) has at least this share of it inside its own region
+ROOM_SHARE, ROOM_CAP_M = 0.3, 0.6
 _worlds: dict[str, World] = {}
 
 
@@ -132,6 +134,12 @@ def _check(
     # the sensor is in (or on) its own region and the region is star-shaped from it
     sensor_pt = shapely.Point(pose[:2])
     assert poly.buffer(1e-6).covers(sensor_pt)
+    if fov_deg == 360:
+        # and, seeing all round, it keeps room around itself: a robot beside a wall is not cut off from
+        # its own position (a gap chord along a wall seen at grazing incidence pinched the region to the
+        # sensor in 5 % of poses 0.25-0.6 m from a wall, before _thales_bound)
+        room = ROOM_SHARE * min(float(world.clearance(pose[None, :2])[0]), ROOM_CAP_M)
+        assert poly.contains(sensor_pt.buffer(room, quad_segs=8)), f"less than {room:.3f} m round the sensor"
     return poly
 
 
