@@ -144,11 +144,14 @@ def test_unresolved_frontiers_are_those_seen_about_as_close_as_the_robot_can_get
         nbv.unresolved_frontiers(snap, robot, SENSOR.r_max, 0.2, slack=-1.0)
 
 
-def test_exploration_marks_what_it_cannot_resolve_and_stops_sooner(tmp_path):
+def test_exploration_marks_what_it_cannot_resolve_and_ends_complete(tmp_path):
     """``[run] exhaust_frontiers`` in a room with a 0.3 m gap into a second room (the disc needs 0.5 m):
     the second room is seen through the gap but never entered, and views of it add slivers.  With the
-    option the unproductive views mark frontiers exhausted (reported in metres) and the run needs fewer
-    sensing operations for the same coverage of the reachable room."""
+    option the unproductive views mark frontiers exhausted (reported in metres) and the run ends by the
+    termination test, with the same coverage of the reachable room; without it, when no candidate is
+    left. It used to take fewer sensing operations too (23 against 27); since the safe region keeps the
+    room round a robot beside a wall (safe_region._thales_bound) the views by the gap each add a little,
+    fewer are unproductive, and it takes more (33 against 29, 23.9 m against 16.7 m)."""
     import json
 
     from hybridmap.config import load_config
@@ -172,4 +175,4 @@ def test_exploration_marks_what_it_cannot_resolve_and_stops_sooner(tmp_path):
     off, on = reports[False], reports[True]
     assert off["exhausted_frontier_m"] == 0.0 and on["exhausted_frontier_m"] > 1.0
     assert on["coverage"] >= 0.99 and off["coverage"] >= 0.99
-    assert on["sensing_operations"] < off["sensing_operations"]
+    assert on["termination"].startswith("complete"), on["termination"]

@@ -186,8 +186,9 @@ def test_uniting_partial_unions_of_blocks_gives_the_same_model():
     blocks = [merge_local_models(items[i : i + 4], 0.01, label_tol=0.02) for i in range(0, len(items), 4)]
     joined = merge_local_models([], 0.01, label_tol=0.02, base=blocks)
     assert shapely.symmetric_difference(whole.region, joined.region).area < 1e-3 * whole.region.area
-    # fusing inside a block only ever moves its boundary into the region (OUTWARD_TOL)
-    assert shapely.difference(joined.region, whole.region).area < 1e-6 * whole.region.area + 1e-9
+    # fusing inside a block moves its boundary out of the union by at most OUTWARD_TOL, and once more
+    # when the blocks are united
+    assert shapely.difference(joined.region, whole.region).area <= 2 * OUTWARD_TOL * whole.region.length
 
     def length(e):
         return np.hypot(*np.diff(e, axis=1)[:, 0].T).sum()

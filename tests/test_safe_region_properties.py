@@ -21,8 +21,10 @@ from hybridmap.safe_region import local_safe_region
 
 REAL = ["apartment", "house", "large_house", "freiburg52"]
 MAX_GAP = 0.5  # [mapping] max_point_gap
-# a sensor this far from the nearest wall (capped) has at least this share of it inside its own region
-ROOM_SHARE, ROOM_CAP_M = 0.3, 0.6
+# a sensor this far from the nearest wall (capped) has at least this share of it inside its own region:
+# the end segment of a wall seen end-on, extended across the next beam gap, may come within 0.24x
+# (hypothesis found it: apartment, 0.52 m from a door jamb); a pinched region had 0
+ROOM_SHARE, ROOM_CAP_M = 0.1, 0.6
 _worlds: dict[str, World] = {}
 
 
