@@ -41,6 +41,10 @@ class RunConfig:
     # exhausted: no candidates near them, no gain through them, not in the termination test (a gap
     # narrower than the robot, a wall at grazing incidence never close); false: the paper's free curves
     exhaust_frontiers: bool = False
+    # a leg is driven only as far as the robot's disc keeps clear of the walls the sensing operation
+    # just made sees (hybridmap.legs): a misregistered view in the map cannot lead it into a wall;
+    # false: the paper's robot, which trusts the global safe region
+    leg_guard: bool = True
     time_budget_s: float = 900.0
     snapshots: bool = False  # snapshots/NNN.png after every sensing operation, and an animated GIF
     progress: bool = True  # progress bar on a terminal

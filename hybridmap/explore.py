@@ -13,7 +13,6 @@ robot fails to reach are blacklisted for the rest of the run.
 
 from __future__ import annotations
 
-import itertools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ from drivers.world import World, bundled_world, bundled_world_names, load_world
 
 from .config import Config, ConfigError
 from .global_map import GlobalMap, label_boundary, rings_of
+from .legs import confirmed_leg, leg_is_whole_path, split_path, truncate_path
 from .local_model import LocalModelParams
 from .map_layers import MapLayers
 from .mapper import Mapper, MapperSettings
@@ -245,6 +245,8 @@ class _Session:
         # navigation's costmaps mark bumper hits, so that no later path is planned through them again
         self.bumps: list[np.ndarray] = []
         self.reason = "limit on sensing operations"
+        self.guard_blocks = 0  # paths the leg guard confirmed nothing of ([run] leg_guard)
+        self.last_views = range(0)  # keyframes of the last sensing operation
         self.exhausted = np.zeros((0, 2, 2))  # frontiers an unproductive view saw ([run] exhaust_frontiers)
 
     def _track(self, motion) -> None:
@@ -259,14 +261,29 @@ class _Session:
 
     def sense(self) -> ExplorationStep:
         """Sensing operation(s) at the current position, integrated into the map (4.5 steps 1-2)."""
+        n0 = self.mapper.n
         for reading in self.robot.sense():
             first = self.start if self.mapper.n == 0 else None
             self.mapper.add(reading.scan, reading.odom_pose, reading.true_pose, first_pose=first)
             self.stamps.append(reading.scan.timestamp)
             self.truth.append(reading.true_pose)
+        self.last_views = range(n0, self.mapper.n)
         step = ExplorationStep(self.mapper.n - 1, self.mapper.poses[-1], self.truth[-1])
         self.steps.append(step)
         return step
+
+    def latest_walls(self) -> shapely.Geometry:
+        """The polylines of the last sensing operation (one 360-degree scan, or the four of
+        ``quarters``), in the map frame by their current estimates: the walls the robot sees now."""
+        poses = self.mapper.poses
+        lines = [
+            shapely.linestrings(transform_points(poses[j], p.vertices))
+            if len(p.vertices) > 1
+            else shapely.points(transform_points(poses[j], p.vertices)[0])
+            for j in self.last_views
+            for p in self.mapper.keyframes[j].local.polylines
+        ]
+        return shapely.GeometryCollection(lines)
 
     def stop(self, step: ExplorationStep, reason: str) -> None:
         self.reason = step.stop_reason = reason
@@ -285,7 +302,7 @@ class _Session:
         self.travelled += motion.distance
         self.collisions += int(motion.collided)
 
-    def move(self, path_map: np.ndarray, sense_after_turn: float | None = None):
+    def move(self, path_map: np.ndarray, sense_after_turn: float | None = None, guard: bool = False):
         """Follow a path given in the map frame: the robot steers by odometry, so the waypoints are carried
         into its odometry frame through the current pose estimate. With ``sense_after_turn`` (rad), a
         first turn larger than that is made on the spot and followed by a sensing operation, so that the
@@ -293,7 +310,9 @@ class _Session:
         With ``[run] track_every_m`` > 0 the path is driven in straight pieces of at most that length (cut
         at its vertices too); after each piece, and after every turn over ``TRACK_AFTER_TURN``, a scan
         updates the pose tracker (:meth:`Mapper.localise`), and the rest of the path is steered by the
-        tracker's estimate: the heading error of a turn (alpha1) is measured before it is driven on."""
+        tracker's estimate: the heading error of a turn (alpha1) is measured before it is driven on.
+        With ``guard``, the path is first cut where the robot's disc would touch a wall the last sensing
+        operation sees (:func:`legs.confirmed_leg`); ``Moved.cut`` says it was."""
         if sense_after_turn is not None and len(path_map):
             est = robot_pose_in_map(self.mapper, self.robot)
             turn = _turn_towards(est, path_map[0])
@@ -303,6 +322,19 @@ class _Session:
                 _notify(self.on_step, step, self.mapper)
         tracking = self.cfg.run.track_every_m > 0 and self.robot.sensing == "full"
         start = robot_pose_in_map(self.mapper, self.robot)[:2]
+        cut = False
+        if guard and len(path_map):
+            whole = np.vstack((start, path_map))
+            walls = self.latest_walls()
+            kept = confirmed_leg(whole, walls, self.robot.radius)
+            cut = not leg_is_whole_path(kept, whole)
+            if cut and np.hypot(*np.diff(kept, axis=0).T).sum() < MIN_GUARDED_LEG_M:
+                # the wall in the way, which the map does not hold where the robot sees it, is kept out
+                # of the planner's free space like a bump, so that the next path does not run into it
+                ahead = shapely.points(split_path(whole, MIN_GUARDED_LEG_M)[0][-1])
+                self.bumps.append(shapely.get_coordinates(shapely.shortest_line(ahead, walls))[1])
+                return Moved(False, False, 0.0, cut=True)
+            path_map = kept[1:]
         # straight pieces: cut at every vertex of the path and every track_every_m metres
         pieces = [
             p
@@ -327,7 +359,7 @@ class _Session:
             collided = motion.collided
             if collided:
                 break
-            reached_end = k == len(pieces) - 1 and motion.waypoints_reached == 1
+            reached_end = k == len(pieces) - 1 and motion.waypoints_reached == 1 and not cut
         self.travelled += distance
         self.collisions += int(collided)
         self.collisions_in_a_row = self.collisions_in_a_row + 1 if collided else 0
@@ -335,7 +367,7 @@ class _Session:
             x, y, th = robot_pose_in_map(self.mapper, self.robot)
             r = self.robot.radius
             self.bumps.append(np.array([x + r * np.cos(th), y + r * np.sin(th)]))
-        return Moved(collided, reached_end, distance)
+        return Moved(collided, reached_end, distance, cut)
 
     def result(self) -> ExplorationResult:
         mapper = self.mapper
@@ -357,6 +389,7 @@ class _Session:
         )
         report["timings_s"]["total"] = time.perf_counter() - self.t_start
         report["exhausted_frontier_m"] = float(np.hypot(*np.diff(self.exhausted, axis=1)[:, 0].T).sum())
+        report["guard_blocks"] = self.guard_blocks
         return ExplorationResult(
             model, layers, self.world, np.asarray(self.stamps), est, truth, report, self.steps, mapper
         )
@@ -378,8 +411,11 @@ def explore(
     t_plan = 0.0
     reached = None  # (goal, safe area before its sensing operation) when the robot got to its goal
     committed: Commitment | None = None  # the goal of a path driven in legs ([run] commit_to_goal)
+    blocked = False  # the leg guard confirmed nothing of the last path: plan again without sensing
     while mapper.n < cfg.run.max_views:
-        step = run.sense()
+        if not blocked:
+            step = run.sense()
+        blocked = False
         model = mapper.global_map()
         # a goal reached whose view added (almost) nothing is not chosen again: its gain was an artefact
         # (a frontier seen at grazing incidence, or one that only a view from elsewhere resolves), and
@@ -437,7 +473,16 @@ def explore(
         # odometry prior of every alignment stays short, so ALIGN's window stays small (Section 5.3)
         leg = truncate_path(result.path, cfg.run.max_leg_m, LEG_SLACK_M)
         whole = leg_is_whole_path(leg, result.path)
-        motion = run.move(leg[1:], sense_after_turn=np.deg2rad(cfg.run.sense_after_turn_deg))
+        turn = np.deg2rad(cfg.run.sense_after_turn_deg)
+        motion = run.move(leg[1:], sense_after_turn=turn, guard=cfg.run.leg_guard)
+        whole = whole and not motion.cut
+        if motion.cut and motion.distance == 0.0:
+            # what the robot sees now does not confirm the way the map gives (a misregistered view):
+            # that goal is not tried again, and the planner is asked for another from here
+            blacklist.add(result.goal)
+            blocked = True
+            run.guard_blocks += 1
+            continue
         if motion.collided or (whole and not motion.reached_end):
             blacklist.add(result.goal)  # a goal that proved unreachable is not tried again
         elif whole:
@@ -449,6 +494,9 @@ def explore(
     mapper.timings.seconds["plan"] += t_plan
     return run.result()
 
+
+#: a leg the guard cuts shorter than this (m) is not driven: the goal is given up instead
+MIN_GUARDED_LEG_M = 0.05
 
 #: a committed goal is dropped once its gain has fallen below this share of the gain it was chosen for
 COMMIT_MIN_GAIN_SHARE = 0.5
@@ -538,61 +586,12 @@ def _turn_towards(pose: np.ndarray, target: np.ndarray) -> float:
 @dataclass(frozen=True)
 class Moved:
     """How a path was driven: ``collided`` (stopped on contact), ``reached_end`` (got to its last
-    waypoint) and the true ``distance`` driven (m)."""
+    waypoint), the true ``distance`` driven (m) and whether the leg guard ``cut`` it short."""
 
     collided: bool
     reached_end: bool
     distance: float
-
-
-def split_path(path: np.ndarray, step: float, at_vertices: bool = False) -> list[np.ndarray]:
-    """A polyline cut into consecutive pieces of at most ``step`` metres (each starts where the previous
-    ended; the last holds the path's end). ``step <= 0``: the whole path as one piece. ``at_vertices``:
-    also cut at every vertex (straight pieces)."""
-    path = np.asarray(path, dtype=float).reshape(-1, 2)
-    if at_vertices:
-        keep = np.r_[True, np.hypot(*np.diff(path, axis=0).T) > 1e-12]
-        path = path[keep]
-        if len(path) < 2:
-            return [path]
-        return [q for a, b in itertools.pairwise(path) for q in split_path(np.vstack((a, b)), step)]
-    seg = np.hypot(*np.diff(path, axis=0).T)
-    cum = np.concatenate(([0.0], np.cumsum(seg)))
-    if step <= 0 or cum[-1] <= step:
-        return [path]
-    cuts = np.arange(step, cum[-1] - 1e-9, step)
-    at = np.column_stack([np.interp(cuts, cum, path[:, i]) for i in range(2)])
-    # vertices and cut points in order of arc length; a cut that falls on a vertex is kept once
-    s_all = np.concatenate((cum, cuts))
-    order = np.argsort(s_all, kind="stable")
-    pts = np.vstack((path, at))[order]
-    is_cut = order >= len(path)
-    pieces, start = [], 0
-    for i in np.flatnonzero(is_cut):
-        pieces.append(pts[start : i + 1])
-        start = i
-    pieces.append(pts[start:])
-    return [p[np.r_[True, np.hypot(*np.diff(p, axis=0).T) > 1e-12]] for p in pieces if len(p) >= 2] or [path]
-
-
-def truncate_path(path: np.ndarray, max_length: float, slack: float = 0.0) -> np.ndarray:
-    """The first ``max_length`` metres of a polyline path; the whole path when it is at most
-    ``max_length + slack`` long (a last leg shorter than ``slack`` is not worth a sensing operation of
-    its own, and one that ended that short of the goal would not count as reaching it)."""
-    seg = np.hypot(*np.diff(path, axis=0).T)
-    cum = np.concatenate(([0.0], np.cumsum(seg)))
-    if cum[-1] <= max_length + slack:
-        return path
-    k = int(np.searchsorted(cum, max_length))  # path[k-1] is within reach, path[k] is not
-    t = (max_length - cum[k - 1]) / max(seg[k - 1], 1e-12)
-    end = path[k - 1] + t * (path[k] - path[k - 1])
-    return np.vstack((path[:k], end))
-
-
-def leg_is_whole_path(leg: np.ndarray, path: np.ndarray) -> bool:
-    """Whether ``truncate_path`` left ``path`` whole (a cut in its last segment keeps the vertex count,
-    so the count alone does not tell: it used to, and a goal was taken as reached after its first leg)."""
-    return len(leg) == len(path) and bool(np.array_equal(leg[-1], path[-1]))
+    cut: bool = False  # the leg guard cut the path short (nothing driven when distance is 0)
 
 
 def robot_pose_in_map(mapper: Mapper, robot: SimulatedRobot) -> np.ndarray:

@@ -55,7 +55,7 @@ def test_a_goal_that_lost_its_gain_or_was_blacklisted_or_reached_is_dropped(plan
 
 
 def test_a_path_cut_in_its_last_segment_is_not_taken_as_driven_whole():
-    from hybridmap.explore import leg_is_whole_path, truncate_path
+    from hybridmap.legs import leg_is_whole_path, truncate_path
 
     straight = np.array([[0.0, 0.0], [5.0, 0.0]])
     leg = truncate_path(straight, 2.0)

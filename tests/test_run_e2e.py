@@ -273,7 +273,7 @@ def _check_tracking(run) -> None:
 
 
 def test_split_path_cuts_a_polyline_into_pieces_of_bounded_length():
-    from hybridmap.explore import split_path
+    from hybridmap.legs import split_path
 
     rng = np.random.default_rng(3)
     for _ in range(20):

@@ -1,0 +1,108 @@
+"""The leg guard (hybridmap.legs.confirmed_leg, ``[run] leg_guard``): a leg is driven only as far as the
+robot's disc keeps clear of the walls the last sensing operation sees."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from hybridmap.legs import confirmed_leg
+
+R = 0.2
+WALL = shapely.linestrings([[-5.0, 1.0], [5.0, 1.0]])  # the line y = 1
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+MM = st.floats(-3, 3).map(lambda v: round(v, 3))  # coordinates in m, to the millimetre
+
+
+def _length(path: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(path, axis=0).T).sum())
+
+
+def test_a_leg_into_a_wall_stops_a_radius_before_it():
+    leg = np.array([[0.0, 0.0], [0.0, 3.0]])
+    kept = confirmed_leg(leg, WALL, R)
+    assert kept[-1] == pytest.approx([0.0, 1.0 - R], abs=1e-6)
+    assert shapely.distance(shapely.points(kept[-1]), WALL) == pytest.approx(R, abs=1e-6)
+
+
+def test_a_leg_along_a_wall_beyond_the_radius_is_whole():
+    leg = np.array([[-2.0, 0.7], [0.0, 0.7], [2.0, 0.5]])
+    assert np.array_equal(confirmed_leg(leg, WALL, R), leg)
+    assert np.array_equal(confirmed_leg(leg, shapely.GeometryCollection(), R), leg)
+
+
+def test_a_robot_nearer_than_its_radius_may_move_away_but_not_nearer():
+    away = np.array([[0.0, 0.85], [0.0, -1.0]])
+    along = np.array([[0.0, 0.85], [2.0, 0.85]])
+    towards = np.array([[0.0, 0.85], [0.5, 0.95]])
+    assert np.array_equal(confirmed_leg(away, WALL, R), away)
+    assert np.array_equal(confirmed_leg(along, WALL, R), along)
+    assert _length(confirmed_leg(towards, WALL, R)) < 0.01  # the start (and the 1 mm slack)
+
+
+def test_a_leg_past_a_wall_end_is_cut_where_the_disc_would_touch_it():
+    end = shapely.linestrings([[1.0, -3.0], [1.0, 0.0]])  # a wall ending at (1, 0)
+    leg = np.array([[0.0, -1.0], [0.0, 0.1], [2.0, 0.1]])  # round the end, 0.1 m past it: too close
+    kept = confirmed_leg(leg, end, R)
+    assert kept[1] == pytest.approx([0.0, 0.1])
+    assert shapely.distance(shapely.points(kept[-1]), end) == pytest.approx(R, abs=1e-3)
+    assert kept[-1][0] < 1.0
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    pts=st.lists(st.tuples(MM, MM), min_size=2, max_size=5),
+    walls=st.lists(st.tuples(MM, MM, MM, MM), min_size=1, max_size=4),
+    radius=st.floats(0.05, 0.5),
+)
+def test_the_kept_part_is_a_prefix_that_keeps_clear_and_is_the_longest(pts, walls, radius):
+    leg = np.array(pts)
+    walls = [w for w in walls if np.hypot(w[2] - w[0], w[3] - w[1]) > 1e-6]
+    assume(walls)
+    geom = shapely.MultiLineString([[(a, b), (c, d)] for a, b, c, d in walls])
+    kept = confirmed_leg(leg, geom, radius)
+    line = shapely.linestrings(leg) if _length(leg) > 0 else None
+    assert np.array_equal(kept[0], leg[0])
+    assert np.array_equal(kept[:-1], leg[: len(kept) - 1])
+    if line is None or len(kept) == 1:
+        done = 0.0
+    else:
+        assert shapely.distance(shapely.points(kept[-1]), line) < 1e-9  # the cut lies on the leg
+        done = _length(kept)
+    start_clear = float(shapely.distance(shapely.points(leg[0]), geom))
+    need = min(radius, start_clear - 1e-3)
+    if len(kept) > 1:  # clear of the walls, up to the buffer's polygonisation (0.12 % of the radius)
+        assert float(shapely.distance(shapely.linestrings(kept), geom)) >= need - 2e-3 * radius
+    if not np.array_equal(kept, leg) and line is not None and need > 0:
+        # 1 cm further along the leg the disc would come too near
+        further = shapely.line_interpolate_point(line, min(done + 0.01, line.length))
+        seg = shapely.linestrings([kept[-1], shapely.get_coordinates(further)[0]])
+        assert float(shapely.distance(seg, geom)) < need + 1e-6
+
+
+def test_the_guard_stops_a_path_the_map_gives_through_a_wall():
+    """A path straight into a wall the robot sees (as a misregistered map would give): with the guard
+    the robot stops a radius before the wall, without contact, and the leg is reported cut."""
+    from hybridmap.config import load_config
+    from hybridmap.explore import _Session
+
+    run = _Session(load_config(CONFIGS / "default.toml"), None)
+    run.sense()
+    x, y, th = run.robot.true_pose
+    target = np.array([[x + 30 * np.cos(th), y + 30 * np.sin(th)]])
+    motion = run.move(target, guard=True)
+    assert not motion.collided and motion.cut and not motion.reached_end
+    assert motion.distance > 0.2
+    assert float(run.world.clearance(run.robot.true_pose[:2])) > 0.5 * R
+    # sensed again where it stopped, a path on into the wall confirms nothing: the robot stays, and the
+    # wall ahead is kept out of the planner's free space like a bump
+    run.sense()
+    before = run.robot.true_pose.copy()
+    again = run.move(target, guard=True)
+    assert again.cut and again.distance == 0.0 and np.array_equal(run.robot.true_pose, before)
+    assert len(run.bumps) == 1 and float(run.world.clearance(run.bumps[0])) < 0.05
