@@ -476,7 +476,7 @@ def explore(
         turn = np.deg2rad(cfg.run.sense_after_turn_deg)
         motion = run.move(leg[1:], sense_after_turn=turn, guard=cfg.run.leg_guard)
         whole = whole and not motion.cut
-        if motion.cut and motion.distance == 0.0:
+        if motion.blocked:
             # what the robot sees now does not confirm the way the map gives (a misregistered view):
             # that goal is not tried again, and the planner is asked for another from here
             blacklist.add(result.goal)
@@ -591,7 +591,13 @@ class Moved:
     collided: bool
     reached_end: bool
     distance: float
-    cut: bool = False  # the leg guard cut the path short (nothing driven when distance is 0)
+    cut: bool = False  # the leg guard cut the path short
+
+    @property
+    def blocked(self) -> bool:
+        """The leg guard confirmed nothing of the path, and the robot did not move. (A move that ended
+        on contact at once is not blocked: it needs the bumper's recovery.)"""
+        return self.cut and not self.collided and self.distance == 0.0
 
 
 def robot_pose_in_map(mapper: Mapper, robot: SimulatedRobot) -> np.ndarray:

@@ -104,5 +104,5 @@ def test_the_guard_stops_a_path_the_map_gives_through_a_wall():
     run.sense()
     before = run.robot.true_pose.copy()
     again = run.move(target, guard=True)
-    assert again.cut and again.distance == 0.0 and np.array_equal(run.robot.true_pose, before)
+    assert again.blocked and again.distance == 0.0 and np.array_equal(run.robot.true_pose, before)
     assert len(run.bumps) == 1 and float(run.world.clearance(run.bumps[0])) < 0.05
