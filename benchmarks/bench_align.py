@@ -30,7 +30,7 @@ import numpy as np
 from drivers.laser import LaserModel
 from drivers.scan import Scan
 from drivers.se2 import between, compose, transform_points
-from drivers.world import bundled_world
+from drivers.world_files import bundled_world
 from hybridmap.polylines import extract_polylines
 from slam.align import AlignResult, align, crop_segments, segments_of_polylines
 

@@ -19,7 +19,8 @@ import numpy as np
 import shapely
 
 from drivers.laser import LaserModel
-from drivers.world import World, bundled_world, load_world
+from drivers.world import World
+from drivers.world_files import bundled_world, load_world
 
 REPO = Path(__file__).resolve().parents[1]
 LARGE_IPA = "data/worlds/raw/ipa/office_g.png"

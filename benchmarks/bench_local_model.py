@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from drivers.laser import LaserModel
-from drivers.world import bundled_world
+from drivers.world_files import bundled_world
 from hybridmap.polylines import extract_polylines
 from hybridmap.safe_region import local_safe_region
 

@@ -233,7 +233,7 @@ def progress(total: int, desc: str) -> Any:
 # ---------------------------------------------------------------------------------------------- one run
 def run_world(name: str, max_views: int, seed: int = 1) -> list[dict[str, Any]]:
     """Explore one world; one row per sensing operation (map size after it, stage times for it)."""
-    from drivers.world import bundled_world, load_world
+    from drivers.world_files import bundled_world, load_world
     from hybridmap.config import load_config
     from hybridmap.explore import explore
 

@@ -25,7 +25,8 @@ from drivers.laser import LaserModel
 from drivers.odometry import OdometryModel
 from drivers.robot import SimulatedRobot
 from drivers.se2 import compose, inverse, transform_points, wrap_angle
-from drivers.world import World, bundled_world, bundled_world_names, load_world
+from drivers.world import World
+from drivers.world_files import bundled_world, bundled_world_names, load_world
 
 from .config import Config, ConfigError
 from .global_map import GlobalMap, label_boundary, rings_of

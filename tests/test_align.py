@@ -22,7 +22,8 @@ from intel_excerpt import RELATIONS  # (i, j, x, y, yaw): scan j's pose in scan 
 from drivers.laser import LaserModel
 from drivers.scan import Scan
 from drivers.se2 import between, compose, transform_points
-from drivers.world import World, bundled_world
+from drivers.world import World
+from drivers.world_files import bundled_world
 from hybridmap.polylines import extract_polylines
 from slam.align import AlignParams, AlignResult, align, crop_segments, segments_of_polylines
 from slam.icp import se2_exp

@@ -10,7 +10,8 @@ import shapely.affinity
 
 from drivers.laser import LaserModel
 from drivers.se2 import compose, transform_points
-from drivers.world import World, bundled_world
+from drivers.world import World
+from drivers.world_files import bundled_world
 from hybridmap.global_map import OUTWARD_TOL, GlobalMap, free_chains, merge_local_models, rings_of
 from hybridmap.local_model import LocalModelParams, build_local_model
 from hybridmap.safe_region import LocalSafeRegion, ring_edges

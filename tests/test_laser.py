@@ -11,7 +11,8 @@ from scipy.stats import truncnorm
 from shapely.geometry import LineString, Point, box
 
 from drivers.laser import LaserModel, cast_rays
-from drivers.world import World, bundled_world
+from drivers.world import World
+from drivers.world_files import bundled_world
 
 SQUARE = World.from_geometry("square", box(-2, -2, 2, 2))
 BUNDLED = [

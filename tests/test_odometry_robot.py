@@ -14,7 +14,8 @@ from drivers.laser import LaserModel
 from drivers.odometry import OdometryModel
 from drivers.robot import SimulatedRobot
 from drivers.se2 import between, compose, wrap_angle
-from drivers.world import World, bundled_world
+from drivers.world import World
+from drivers.world_files import bundled_world
 
 OPEN = World.from_geometry("open", box(0, 0, 40, 40))
 ROOM = World.from_geometry("room", box(0, 0, 4, 4))

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from drivers.laser import LaserModel
 from drivers.se2 import transform_points
-from drivers.world import World, bundled_world
+from drivers.world import World
+from drivers.world_files import bundled_world
 from hybridmap.global_map import GlobalMap, merge_local_models
 from hybridmap.polylines import _MIN_COS, extract_polylines
 from hybridmap.safe_region import NOISE_SIGMAS, local_safe_region

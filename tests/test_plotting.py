@@ -6,7 +6,7 @@ import numpy as np
 from PIL import Image
 
 from drivers.laser import LaserModel
-from drivers.world import bundled_world
+from drivers.world_files import bundled_world
 from hybridmap.local_model import LocalModelParams, build_local_model
 from hybridmap.plotting import save_local_model_png
 

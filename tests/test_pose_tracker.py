@@ -243,7 +243,7 @@ def test_the_mapper_tracks_between_sensing_operations_and_catches_up_the_rest():
     up odometry nobody fed, and its odometry factor is the tracker's relative motion."""
     from drivers.laser import LaserModel
     from drivers.odometry import OdometryModel
-    from drivers.world import bundled_world
+    from drivers.world_files import bundled_world
     from hybridmap.local_model import LocalModelParams
     from hybridmap.mapper import Mapper, MapperSettings
 

@@ -15,7 +15,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from drivers.laser import LaserModel
-from drivers.world import World, bundled_world
+from drivers.world import World
+from drivers.world_files import bundled_world
 from hybridmap.polylines import extract_polylines, point_polyline_distance
 from hybridmap.safe_region import local_safe_region
 

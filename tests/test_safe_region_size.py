@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 from test_safe_region_properties import ROOM_SHARE, make_random_world
 
 from drivers.laser import LaserModel, cast_rays
-from drivers.world import World, bundled_world
+from drivers.world import World
+from drivers.world_files import bundled_world
 from hybridmap.local_model import LocalModelParams, build_local_model
 
 DATA = Path(__file__).parent / "data"

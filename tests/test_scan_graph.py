@@ -15,7 +15,7 @@ import pytest
 from drivers.laser import LaserModel
 from drivers.odometry import OdometryModel
 from drivers.se2 import between, compose
-from drivers.world import bundled_world
+from drivers.world_files import bundled_world
 from hybridmap.metrics import loop_mismatch
 from slam.scan_graph import ScanGraph, ScanGraphParams
 from slam.scan_matcher import scan_points

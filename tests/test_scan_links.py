@@ -14,7 +14,8 @@ from hypothesis import strategies as st
 
 from drivers.laser import LaserModel
 from drivers.se2 import between, compose, wrap_angle
-from drivers.world import World, bundled_world
+from drivers.world import World
+from drivers.world_files import bundled_world
 from slam.scan_links import ScanLinker, ScanLinkParams
 from slam.scan_matcher import scan_points
 

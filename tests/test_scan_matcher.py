@@ -23,7 +23,8 @@ from intel_excerpt import RELATIONS  # (i, j, x, y, yaw): scan j's pose in scan 
 from drivers.carmen import CarmenReader
 from drivers.laser import LaserModel
 from drivers.se2 import between, compose, inverse, transform_points
-from drivers.world import World, bundled_world
+from drivers.world import World
+from drivers.world_files import bundled_world
 from slam.scan_matcher import MatchParams, MatchResult, correlative_search, match_scan, scan_points
 from slam.submap import LikelihoodGrid, PointSubmap, SubmapParams, voxel_downsample
 

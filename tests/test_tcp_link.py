@@ -35,7 +35,7 @@ from drivers.tcp_link import (
     encode_scan,
     read_frame,
 )
-from drivers.world import bundled_world
+from drivers.world_files import bundled_world
 
 HEAD = Path(__file__).parent / "data" / "intel_head.clf"
 REPO = Path(__file__).resolve().parents[1]

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from drivers.laser import LaserModel
 from drivers.se2 import compose, wrap_angle
-from drivers.world import World, bundled_world
+from drivers.world import World
+from drivers.world_files import bundled_world
 from slam.turn_match import match_turn
 
 LASER = LaserModel(r_max=5.5, tau=np.deg2rad(85.0), fov=2 * np.pi, n_beams=360, range_sigma=0.01)

@@ -16,15 +16,9 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Polygon, box
 
 from drivers.laser import cast_rays
-from drivers.world import (
-    WORLDS_DIR,
-    World,
-    WorldError,
-    bundled_world,
-    bundled_world_names,
-    load_world,
-    occupancy_to_free_space,
-)
+from drivers.occupancy_polygons import occupancy_to_free_space
+from drivers.world import World, WorldError
+from drivers.world_files import WORLDS_DIR, bundled_world, bundled_world_names, load_world
 
 # bundled name -> (HouseExpo id, sha256 of the byte-for-byte copy, area from the dataset README)
 HOUSEEXPO = {
