@@ -182,7 +182,8 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
     import shapely
 
     from hybridmap.config import load_config
-    from hybridmap.explore import explore, load_config_world, planner_disc_radius, reachable_free_space
+    from hybridmap.explore import explore, load_config_world, planner_disc_radius
+    from hybridmap.run_report import reachable_free_space
 
     overrides = [
         f"world.path={json.dumps(world)}",

@@ -71,6 +71,11 @@ class RobotConfig:
     radius: float = 0.2  # m, the disc robot of Section 6.2
     safety_margin: float = 0.05  # m added to the radius when planning (the map is only so accurate)
 
+    @property
+    def planning_radius(self) -> float:
+        """Radius (m) of the disc the planner moves: the robot's radius plus its safety margin."""
+        return self.radius + self.safety_margin
+
 
 @dataclass
 class OdometryConfig:

@@ -1,4 +1,4 @@
-"""The coverage denominator (hybridmap.explore.reachable_free_space): the true free space a disc of the
+"""The coverage denominator (hybridmap.run_report.reachable_free_space): the true free space a disc of the
 planner's radius can sweep from the start."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import pytest
 import shapely
 
 from drivers.world import World
-from hybridmap.explore import reachable_free_space
+from hybridmap.run_report import reachable_free_space
 
 
 def _two_rooms(gap: float) -> World:
