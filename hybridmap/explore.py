@@ -327,7 +327,9 @@ class _Session:
         if guard and len(path_map):
             whole = np.vstack((start, path_map))
             walls = self.latest_walls()
-            kept = confirmed_leg(whole, walls, self.robot.radius)
+            # the polylines lie within eps + noise of the walls and the odometry errs over the leg: the
+            # disc keeps the planner's margin from them, as it does from the map's boundary
+            kept = confirmed_leg(whole, walls, planner_disc_radius(self.cfg))
             cut = not leg_is_whole_path(kept, whole)
             if cut and np.hypot(*np.diff(kept, axis=0).T).sum() < MIN_GUARDED_LEG_M:
                 # the wall in the way, which the map does not hold where the robot sees it, is kept out
