@@ -87,18 +87,23 @@ def test_the_kept_part_is_a_prefix_that_keeps_clear_and_is_the_longest(pts, wall
 
 def test_the_guard_stops_a_path_the_map_gives_through_a_wall():
     """A path straight into a wall the robot sees (as a misregistered map would give): with the guard
-    the robot stops a radius before the wall, without contact, and the leg is reported cut."""
+    the robot stops before the wall, without contact, and the leg is reported cut. It keeps the
+    planner's disc (radius plus safety margin) clear of the wall's polyline, which lies within the fit's
+    eps of the returns: measured 0.276 m from the wall (R 0.2 m, margin 0.05 m, eps 0.02 m); keeping
+    the radius alone, as the guard first did, stopped it at 0.225 m, and the tracker's heading
+    corrections on the way then brought robots of the benchmark into contact."""
     from hybridmap.config import load_config
     from hybridmap.explore import _Session
 
-    run = _Session(load_config(CONFIGS / "default.toml"), None)
+    cfg = load_config(CONFIGS / "default.toml")
+    run = _Session(cfg, None)
     run.sense()
     x, y, th = run.robot.true_pose
     target = np.array([[x + 30 * np.cos(th), y + 30 * np.sin(th)]])
     motion = run.move(target, guard=True)
     assert not motion.collided and motion.cut and not motion.reached_end
     assert motion.distance > 0.2
-    assert float(run.world.clearance(run.robot.true_pose[:2])) > 0.5 * R
+    assert float(run.world.clearance(run.robot.true_pose[:2])) >= cfg.robot.planning_radius - cfg.mapping.eps
     # sensed again where it stopped, a path on into the wall confirms nothing: the robot stays, and the
     # wall ahead is kept out of the planner's free space like a bump
     run.sense()
