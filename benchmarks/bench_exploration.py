@@ -109,6 +109,7 @@ FIELDS = [
     "termination",
     "curve",
     "machine",
+    "code",
 ]
 
 
@@ -137,6 +138,24 @@ def machine_id() -> str:
         gtsam_version = "-"
     text = "|".join((platform.machine(), *cpu.values(), np.__version__, shapely.__version__, gtsam_version))
     return hashlib.sha1(text.encode()).hexdigest()[:10]
+
+
+def code_id() -> str:
+    """The commit of the code a run was made with (``git describe --always --dirty`` of the repository
+    this file belongs to, whose packages the workers import): rows of several versions of the code may
+    share a CSV, and the report says which strategy was run with which."""
+    import subprocess
+
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(REPO), "describe", "--always", "--dirty", "--abbrev=7"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+    except (OSError, subprocess.CalledProcessError):
+        return "?"
+    return out.stdout.strip()
 
 
 IPA = SHARED.parent / "ipa"
@@ -227,6 +246,7 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
         "termination": r["termination"],
         "curve": json.dumps(curve),
         "machine": machine_id(),
+        "code": code_id(),
     }
     for goal in (90, 95):
         hit = [i for i, (_, c) in enumerate(curve) if c >= goal / 100]
@@ -648,6 +668,20 @@ def _machines(rows: list[dict]) -> str:
     return f" The runs were made on {len(count)} machines (the CSV's `machine` column): {cells}."
 
 
+def _codes(rows: list[dict]) -> str:
+    """A sentence saying which version of the code (the ``code`` column) each strategy's runs were made
+    with, when the CSV holds more than one."""
+    by = {s: Counter(r.get("code") or "not recorded" for r in rows if r["strategy"] == s) for s in STRATEGIES}
+    if len({c for count in by.values() for c in count}) < 2:
+        return ""
+    cells = "; ".join(
+        f"`{s}` " + ", ".join(f"{c} ({n} runs)" for c, n in count.most_common())
+        for s, count in by.items()
+        if count
+    )
+    return f" The runs were made with more than one version of the code (the CSV's `code` column): {cells}."
+
+
 def _missing_strategies(rows: list[dict]) -> str:
     """A sentence naming the main strategies (``STRATEGIES``) that have no run in the CSV."""
     missing = [s for s in STRATEGIES if not any(r["strategy"] == s for r in rows)]
@@ -755,7 +789,8 @@ def report(path: Path, rerun: Path | None = None, previous: Path | None = None) 
         "for every strategy; seeds change the start pose and the noise."
         + _missing_buildings(rows)
         + _missing_strategies(rows)
-        + _machines(rows),
+        + _machines(rows)
+        + _codes(rows),
         "",
         "Medians over the runs of each strategy; path and views to 95 % are medians over the runs that "
         "reached 95 % (their number is given). Coverage: share of the reachable true free space covered by "

@@ -120,3 +120,17 @@ def test_strategies_missing_from_the_csv_are_named(bench):
     rows = [_row("p", s, 1, 10.0, "m") for s in bench.STRATEGIES if s != "nbv_pg_zeta"]
     assert "`nbv_pg_zeta`" in bench._missing_strategies(rows)
     assert bench._missing_strategies([*rows, _row("p", "nbv_pg_zeta", 1, 9.0, "m")]) == ""
+
+
+def test_code_id_names_the_commit_the_benchmark_runs(bench):
+    code = bench.code_id()
+    head = code.removesuffix("-dirty")
+    assert head == "?" or (len(head) >= 7 and int(head, 16) >= 0)
+
+
+def test_strategies_run_with_different_code_are_named(bench):
+    rows = [{**_row("p", s, 1, 10.0, "m"), "code": "abc1234"} for s in ("nbv", "frontier")]
+    assert bench._codes(rows) == ""  # one version: nothing to say
+    rows[1]["code"] = "def5678"
+    text = bench._codes([*rows, _row("q", "frontier", 1, 9.0, "m")])
+    assert "`nbv` abc1234 (1 runs)" in text and "`frontier` def5678 (1 runs), not recorded (1 runs)" in text
