@@ -158,7 +158,9 @@ def test_exploration_of_the_loop_lab(tmp_path, seed):
     is 0.02 % outside, so its 0.61 % is drift (a 0.17 deg heading error along the featureless middle
     corridor, 6.6 cm at its end), not the local model: the bound is 0.75 %."""
     out = tmp_path / "loop"
-    report = _run(out, "default.toml", "world.path=loop_lab", "run.max_views=150", f"run.seed={seed}")
+    # the 150-view limit ends a run, not the clock: a CI machine under load must not change the result
+    over = ("world.path=loop_lab", "run.max_views=150", "run.time_budget_s=3600", f"run.seed={seed}")
+    report = _run(out, "default.toml", *over)
     assert report["coverage"] >= 0.95, report["coverage"]
     assert report["outside_free_space_fraction"] < 0.0075, report["outside_free_space_fraction"]
     assert report["termination"].startswith("complete"), report["termination"]
