@@ -156,7 +156,9 @@ def test_exploration_of_the_loop_lab(tmp_path, seed):
     round a robot beside a wall, and the leg guard, which cut nothing here): 92, 110, 107, 104, 101, 81
     views, 0.32, 0.32, 0.34, 0.21, 0.23, 0.61 %, ATE at most 3.5 cm; seed 6's map rebuilt at the true poses
     is 0.02 % outside, so its 0.61 % is drift (a 0.17 deg heading error along the featureless middle
-    corridor, 6.6 cm at its end), not the local model: the bound is 0.75 %."""
+    corridor, 6.6 cm at its end), not the local model: the bound is 0.75 %. Session 13 (the leg guard keeps
+    the planner's disc, radius plus safety margin, clear of the walls in view): 94, 108, 105, 100, 118, 90
+    views, 0.31, 0.32, 0.18, 0.47, 0.20, 0.20 %, ATE max at most 7.0 cm, 1-5 legs the guard gave up."""
     out = tmp_path / "loop"
     # the 150-view limit ends a run, not the clock: a CI machine under load must not change the result
     over = ("world.path=loop_lab", "run.max_views=150", "run.time_budget_s=3600", f"run.seed={seed}")
