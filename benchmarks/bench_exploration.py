@@ -201,7 +201,7 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
     import shapely
 
     from hybridmap.config import load_config
-    from hybridmap.explore import explore, load_config_world, planner_disc_radius
+    from hybridmap.explore import explore, load_config_world
     from hybridmap.run_report import reachable_free_space
 
     overrides = [
@@ -219,7 +219,7 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
 
     def on_step(step, mapper):
         if state["reach"] is None:
-            state["reach"] = reachable_free_space(w, step.true_pose[:2], planner_disc_radius(cfg))
+            state["reach"] = reachable_free_space(w, step.true_pose[:2], cfg.robot.planning_radius)
         p = step.true_pose[:2]
         if state["last"] is not None:
             state["path"] += float(np.hypot(*(p - state["last"])))

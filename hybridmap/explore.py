@@ -329,7 +329,7 @@ class _Session:
             walls = self.latest_walls()
             # the polylines lie within eps + noise of the walls and the odometry errs over the leg: the
             # disc keeps the planner's margin from them, as it does from the map's boundary
-            kept = confirmed_leg(whole, walls, planner_disc_radius(self.cfg))
+            kept = confirmed_leg(whole, walls, self.cfg.robot.planning_radius)
             cut = not leg_is_whole_path(kept, whole)
             if cut and np.hypot(*np.diff(kept, axis=0).T).sum() < MIN_GUARDED_LEG_M:
                 # the wall in the way, which the map does not hold where the robot sees it, is kept out
@@ -409,7 +409,7 @@ def explore(
     mapper = run.mapper
     planner = nbv.make_planner(cfg.planner.strategy, _planner_config(cfg))
     blacklist = nbv.Blacklist(radius=max(0.4, 2 * cfg.robot.radius))
-    plan_radius = planner_disc_radius(cfg)
+    plan_radius = cfg.robot.planning_radius
     sensor = run.laser.sensor_model()
     t_plan = 0.0
     reached = None  # (goal, safe area before its sensing operation) when the robot got to its goal
@@ -616,8 +616,3 @@ def robot_pose_in_map(mapper: Mapper, robot: SimulatedRobot) -> np.ndarray:
 def _notify(cb, step, mapper) -> None:
     if cb is not None:
         cb(step, mapper)
-
-
-def planner_disc_radius(cfg: Config) -> float:
-    """Radius (m) of the disc the planner moves: the robot's radius plus its safety margin."""
-    return cfg.robot.planning_radius
