@@ -9,8 +9,8 @@ graph), ``nbv_no_overlap`` (NBV without the overlap constraint, with the pose gr
 instead of the default 0.5 (the sweep the default was chosen from), ``nbv_pg_mingain`` (``nbv_pg`` with
 ``planner.min_gain`` 1 m^2: slivers of frontier are not chosen while a candidate sees more) and
 ``nbv_pg_mingain_commit`` (the same, keeping the goal across legs), ``nbv_pg_exhaust`` /
-``frontier_exhaust`` (``[run] exhaust_frontiers``), ``nbv_pg_blind`` (``planner.blind_view``) and
-``nbv_pg_blind_exhaust`` (both). Every run records its
+``frontier_exhaust`` (``[run] exhaust_frontiers``) and ``nbv_pg_noblind`` (``planner.blind_view``
+false: the paper stops where no candidate overlaps the map). Every run records its
 coverage against path length after each sensing operation; the table reports path length and sensing
 operations to reach 90 % and 95 % coverage, final coverage, the safe area outside the true free space, the
 trajectory error and the decision time.
@@ -20,7 +20,7 @@ otherwise the repository's bundled worlds. Runs in parallel worker processes and
 runs are kept in the CSV and skipped on the next call.
 
     make exploration-benchmark       # the whole of docs/benchmarks.md: these commands, and the opt-in
-                                     # variants (exhaust, blind) on both sets of plans
+                                     # variants (exhaust, noblind) on both sets of plans
     .venv/bin/python benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
         --csv docs/exploration_results.csv
     .venv/bin/python benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
@@ -60,6 +60,8 @@ STRATEGIES = {
         "slam.pose_graph=true",
         "planner.min_overlap_angle_deg=0",
         "planner.relax_overlap=false",
+        "planner.blind_view=false",
+        "planner.useful_gain=0",
     ],
     # nbv_pg keeping its goal across the legs of a long path (run.commit_to_goal) instead of deciding
     # anew after every leg
@@ -78,10 +80,9 @@ SWEEP["nbv_pg_mingain_commit"] = [*SWEEP["nbv_pg_mingain"], "run.commit_to_goal=
 #: exhausted (run.exhaust_frontiers), for nbv_pg and for nearest frontier alike
 SWEEP["nbv_pg_exhaust"] = [*STRATEGIES["nbv_pg"], "run.exhaust_frontiers=true"]
 SWEEP["frontier_exhaust"] = [*STRATEGIES["frontier"], "run.exhaust_frontiers=true"]
-#: run only when asked for: nbv_pg taking candidates without overlap when none has any, even relaxed
-#: (planner.blind_view), e.g. into a hall whose walls are beyond r_max, alone and with exhaust_frontiers
-SWEEP["nbv_pg_blind"] = [*STRATEGIES["nbv_pg"], "planner.blind_view=true"]
-SWEEP["nbv_pg_blind_exhaust"] = [*SWEEP["nbv_pg_blind"], "run.exhaust_frontiers=true"]
+#: run only when asked for: nbv_pg stopping where no candidate has even the quartered overlap, as the
+#: paper does, instead of taking a view without overlap (planner.blind_view, the default since session 14)
+SWEEP["nbv_pg_noblind"] = [*STRATEGIES["nbv_pg"], "planner.blind_view=false"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
@@ -530,8 +531,7 @@ PAIRED = {
     "nbv_pg_mingain": "nbv_pg",
     "nbv_pg_exhaust": "nbv_pg",
     "frontier_exhaust": "frontier",
-    "nbv_pg_blind": "nbv_pg",
-    "nbv_pg_blind_exhaust": "nbv_pg",
+    "nbv_pg_noblind": "nbv_pg",
 }
 
 
@@ -548,10 +548,10 @@ def _paired(rows: list[dict]) -> list[str]:
         "plan and seed: the same start pose and odometry noise until their decisions part). *Path to 95 %*: "
         "the sum over the runs where both reached 95 %, variant over base. `_exhaust`: "
         "`[run] exhaust_frontiers` (frontiers an unproductive sensing operation saw from about as close "
-        "as the robot can get are no longer explored, `nbv.exhaustion`); `_blind`: `planner.blind_view` "
-        "(no candidate meets even the quartered overlap: candidates without overlap). Only runs made on "
-        "the same machine are paired (the CSV's `machine` column; see the last section for why); *runs* "
-        "says how many pairs were left out for that.",
+        "as the robot can get are no longer explored, `nbv.exhaustion`); `_noblind`: `planner.blind_view` "
+        "false (no candidate meets even the quartered overlap: stop, rather than a view without overlap). "
+        "Only runs made on the same machine are paired (the CSV's `machine` column; see the last section "
+        "for why); *runs* says how many pairs were left out for that.",
         "",
         "| variant | base | runs | path to 95 % | reached 95 % | sensing operations | runs > 0.5 % | "
         "runs with contact |",

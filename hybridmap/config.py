@@ -116,10 +116,19 @@ class PlannerConfig:
     min_overlap_angle_deg: float = 30.0
     # no candidate meets the overlap thresholds: try them halved, then quartered, before stopping
     relax_overlap: bool = True
-    # no candidate meets even the relaxed overlap: take candidates without overlap (one view on
-    # odometry into a hall larger than r_max) instead of stopping there (the paper stops: false)
-    blind_view: bool = False
+    # no candidate meets even the relaxed overlap (or none that does sees useful_gain): take candidates
+    # without overlap (a view on odometry and the pose graph into a hall larger than r_max) instead of
+    # stopping there (the paper stops: false)
+    blind_view: bool = True
+    # m^2: the overlap is relaxed (then, with blind_view, dropped) also while the best candidate meeting
+    # it sees less unexplored area than this (a sliver beside the map would keep the robot from the hall
+    # beyond a door, nbv.PlannerConfig.useful_gain); 0: only when no candidate meets it
+    useful_gain: float = 2.0
     free_edge_threshold: float = 0.5  # m (4.4)
+    # m: a free edge lying, along its whole length, within this of a wall some view saw is no frontier
+    # (the far side of a misregistered view's sliver through that wall; GlobalMap.walled_free_edges).
+    # 0: every free edge is one (the paper)
+    walled_frontier_reach: float = 0.15
     n_rays: int = 180
     max_candidates: int = 300
 
@@ -241,6 +250,8 @@ _NON_NEGATIVE = {
     ("planner", "min_overlap"),
     ("planner", "min_cross_overlap"),
     ("planner", "min_overlap_angle_deg"),
+    ("planner", "walled_frontier_reach"),
+    ("planner", "useful_gain"),
     ("robot", "safety_margin"),
     ("run", "track_every_m"),
 }

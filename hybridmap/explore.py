@@ -122,7 +122,8 @@ def snapshot_of(
     ``bumps``: points (map frame) where the robot touched an obstacle; each is cut out like a small
     obstacle, a disc of ``BUMP_RADIUS_M`` (the bumper's obstacle layer).
 
-    ``exhausted``: ``(e, 2, 2)`` frontier segments marked exhausted (``[run] exhaust_frontiers``)."""
+    ``exhausted``: ``(e, 2, 2)`` frontier segments marked exhausted (``[run] exhaust_frontiers``, and the
+    walled free edges of ``[planner] walled_frontier_reach``)."""
     region, solid, free = model.region, model.solid_edges(), model.free_edges()
     if robot_disc is not None:
         xy, r = robot_disc
@@ -166,6 +167,7 @@ def _planner_config(cfg: Config) -> nbv.PlannerConfig:
         min_overlap_angle=float(np.deg2rad(p.min_overlap_angle_deg)),
         relax_overlap=p.relax_overlap,
         blind_view=p.blind_view,
+        useful_gain=p.useful_gain,
         free_edge_threshold=p.free_edge_threshold,
         n_rays=p.n_rays,
         max_candidates=p.max_candidates,
@@ -391,7 +393,8 @@ class _Session:
             self.collisions,
         )
         report["timings_s"]["total"] = time.perf_counter() - self.t_start
-        report["exhausted_frontier_m"] = float(np.hypot(*np.diff(self.exhausted, axis=1)[:, 0].T).sum())
+        report["exhausted_frontier_m"] = _length(self.exhausted)
+        report["walled_frontier_m"] = _length(model.walled_free_edges(self.cfg.planner.walled_frontier_reach))
         report["guard_blocks"] = self.guard_blocks
         return ExplorationResult(
             model, layers, self.world, np.asarray(self.stamps), est, truth, report, self.steps, mapper
@@ -420,15 +423,19 @@ def explore(
             step = run.sense()
         blocked = False
         model = mapper.global_map()
+        # no frontier: what unproductive views looked at ([run] exhaust_frontiers), and free edges along
+        # seen walls (a misregistered view's sliver through a wall, GlobalMap.walled_free_edges)
+        marks = np.concatenate([run.exhausted, model.walled_free_edges(cfg.planner.walled_frontier_reach)])
         # a goal reached whose view added (almost) nothing is not chosen again: its gain was an artefact
         # (a frontier seen at grazing incidence, or one that only a view from elsewhere resolves), and
         # the planner, whose map did not change, would send the robot back and forth round it forever
         if reached is not None and model.region.area - reached[1] < UNPRODUCTIVE_M2:
             blacklist.add(reached[0])
             if cfg.run.exhaust_frontiers:  # and what it looked at is not looked for again
-                snap = snapshot_of(model, bumps=run.bumps, exhausted=run.exhausted)
+                snap = snapshot_of(model, bumps=run.bumps, exhausted=marks)
                 seen = nbv.unresolved_frontiers(snap, step.pose, sensor.r_max, plan_radius)
                 run.exhausted = np.concatenate([run.exhausted, seen])
+                marks = np.concatenate([marks, seen])
         reached = None
         if model.region.is_empty:
             run.stop(step, "empty safe region (nothing seen)")
@@ -444,7 +451,7 @@ def explore(
             break
         t0 = time.perf_counter()
         try:
-            snap = snapshot_of(model, bumps=run.bumps, exhausted=run.exhausted)
+            snap = snapshot_of(model, bumps=run.bumps, exhausted=marks)
             result = None
             if committed is not None:
                 result = committed.keep(snap, step.pose, plan_radius, sensor, planner, blacklist)
@@ -453,7 +460,7 @@ def explore(
                 result = planner.plan(snap, step.pose, sensor, plan_radius, blacklist=blacklist)
                 if result.stop_reason == nbv.StopReason.ROBOT_OUTSIDE:  # see snapshot_of(robot_disc)
                     disc = (step.pose[:2], plan_radius + 0.02)
-                    snap = snapshot_of(model, robot_disc=disc, bumps=run.bumps, exhausted=run.exhausted)
+                    snap = snapshot_of(model, robot_disc=disc, bumps=run.bumps, exhausted=marks)
                     result = planner.plan(snap, step.pose, sensor, plan_radius, blacklist=blacklist)
                 # a goal where the robot already stands was just sensed from and did not resolve its
                 # frontier: it is blacklisted like an unreachable one, and the planner asked again
@@ -601,6 +608,11 @@ class Moved:
         """The leg guard confirmed nothing of the path, and the robot did not move. (A move that ended
         on contact at once is not blocked: it needs the bumper's recovery.)"""
         return self.cut and not self.collided and self.distance == 0.0
+
+
+def _length(edges: np.ndarray) -> float:
+    """Summed length (m) of ``(k, 2, 2)`` edges."""
+    return float(np.hypot(*np.diff(edges, axis=1)[:, 0].T).sum()) if len(edges) else 0.0
 
 
 def robot_pose_in_map(mapper: Mapper, robot: SimulatedRobot) -> np.ndarray:

@@ -26,7 +26,7 @@ from .safe_region import LocalSafeRegion, ring_edges
 GRID = 1e-6  # m: precision grid of the union (far below the sensor's resolution)
 OUTWARD_TOL = 1e-4  # m: how far collinear fusion may move the boundary out of the union
 
-__all__ = ["GlobalMap", "free_chains", "label_boundary", "merge_local_models", "rings_of"]
+__all__ = ["GlobalMap", "edges_along", "free_chains", "label_boundary", "merge_local_models", "rings_of"]
 
 
 @dataclass(frozen=True)
@@ -80,6 +80,19 @@ class GlobalMap:
         """Section 4.4: the layout is complete when this is below the threshold."""
         lengths = self.free_curve_lengths()
         return float(lengths.max(initial=0.0))
+
+    def walled_free_edges(self, reach: float) -> np.ndarray:
+        """Free edges (w, 2, 2) that lie, along their whole length, within ``reach`` of a wall some view
+        saw (:attr:`sources`): no frontier. The union only grows, so a view registered a few centimetres
+        off leaves its sliver through a wall for good, and the sliver's far side is a free edge behind a
+        seen wall; the gain's rays pass the wall (inside the union it is no boundary) and count the room
+        beyond, which no view from this side will ever see (measured on the HouseExpo plan 7d66e6a53e8a:
+        a 2 m sliver 4-9 cm deep held the NBV robot for 230 sensing operations). On the near side of a
+        wall, such an edge closes a strip narrower than ``reach``."""
+        free = self.free_edges()
+        if reach <= 0 or len(free) == 0:
+            return free[:0]
+        return free[edges_along(free, self.sources, reach)]
 
     def free_curves_longer_than(self, threshold: float) -> list[np.ndarray]:
         return [c for c in self.free_curves() if np.hypot(*np.diff(c, axis=0).T).sum() > threshold]
@@ -143,15 +156,24 @@ def label_boundary(rings: Sequence[np.ndarray], solid_segments: np.ndarray, tol:
     included, are all within ``tol`` of some solid segment: not necessarily the same one, since an edge
     of an extended model may be the fused edge of a base model that spans several local models' views
     of one wall (testing only against single segments labelled 10 m of seen corridor wall free).
-    Vectorised: one STRtree query for all sample points.
     """
-    if len(solid_segments) == 0:
-        return [np.zeros(len(r), dtype=bool) for r in rings]
     if not rings:
         return []
-    tree = shapely.STRtree(shapely.linestrings(solid_segments))
     a = np.concatenate(rings)
     b = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
+    solid = edges_along(np.stack((a, b), axis=1), solid_segments, tol)
+    return np.split(solid, np.cumsum([len(r) for r in rings])[:-1])
+
+
+def edges_along(edges: np.ndarray, segments: np.ndarray, tol: float) -> np.ndarray:
+    """``(k,)`` True for each of ``edges`` (k, 2, 2) whose points, sampled at most ``LABEL_SAMPLE``
+    apart (end points included), all lie within ``tol`` of some of ``segments`` (n, 2, 2).
+    Vectorised: one STRtree query for all sample points."""
+    edges = np.asarray(edges, dtype=float).reshape(-1, 2, 2)
+    if len(segments) == 0 or len(edges) == 0:
+        return np.zeros(len(edges), dtype=bool)
+    tree = shapely.STRtree(shapely.linestrings(segments))
+    a, b = edges[:, 0], edges[:, 1]
     n_samples = np.maximum(np.ceil(np.hypot(*(b - a).T) / LABEL_SAMPLE).astype(int), 1) + 1
     edge = np.repeat(np.arange(len(a)), n_samples)
     first = np.concatenate(([0], np.cumsum(n_samples)[:-1]))
@@ -160,8 +182,7 @@ def label_boundary(rings: Sequence[np.ndarray], solid_segments: np.ndarray, tol:
     hit = np.zeros(edge.size, dtype=bool)
     q = tree.query(shapely.points(pts), predicate="dwithin", distance=tol)
     hit[q[0]] = True
-    solid = np.logical_and.reduceat(hit, first)
-    return np.split(solid, np.cumsum([len(r) for r in rings])[:-1])
+    return np.logical_and.reduceat(hit, first)
 
 
 def _fuse_collinear(

@@ -42,6 +42,14 @@ class PlannerConfig:
             (its path driven in legs with a sensing operation after each) into a space larger than the
             sensor's range, e.g. a hall beyond a door whose walls are farther than ``r_max``, instead of
             ending the exploration there.  False (the default): stop; the paper has no such view.
+        useful_gain: with ``relax_overlap`` (and ``blind_view``), the overlap thresholds are relaxed not
+            only when no candidate meets them but also while the best of those that do (eq. 1) would see
+            less unexplored area ``A(q)`` than this (m^2, or m with ``gain_form="length"``); when no level's
+            best sees that much, the candidates of the first level that had any are kept. Without it,
+            views that overlap the map but see a sliver win over the hall beyond a door, which only
+            views without overlap see into, and the robot dithers between doorways (measured on
+            7d66e6a53e8a: 200 sensing operations without a square metre of new safe region). 0 (the
+            default): relax only when no candidate qualifies.
         free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is
             longer than this (m).  Only curves longer than it are sampled for candidates.
         n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``
@@ -74,6 +82,7 @@ class PlannerConfig:
     min_overlap_angle: float = 0.0
     relax_overlap: bool = False
     blind_view: bool = False
+    useful_gain: float = 0.0
     free_edge_threshold: float = 0.5
     n_rays: int = 360
     max_candidates: int = 300
@@ -96,6 +105,7 @@ class PlannerConfig:
             "min_overlap",
             "min_cross_overlap",
             "min_overlap_angle",
+            "useful_gain",
             "free_edge_threshold",
         )
         for name in (*non_negative, "fuse_angle"):

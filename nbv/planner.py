@@ -261,23 +261,31 @@ class NBVPlanner:
             )
             counts["free_curve_points"] = len(stars.base)
         tree = None
-        found: list[tuple[Array, Array, Array, Array, Array]] = []
-        # with relax_overlap, when no candidate meets the overlap constraint it is relaxed (halved, then
-        # quartered) rather than the exploration ended in the doorway of an unmapped hall; noted
-        for scale in OVERLAP_RELAXATION if self.use_overlap and cfg.relax_overlap else (1.0,):
+        # with relax_overlap, when no candidate meets the overlap constraint (or the best of those that
+        # do sees less than useful_gain of unexplored area) it is relaxed (halved, then quartered; then,
+        # with blind_view, dropped) rather than the exploration ended in the doorway of an unmapped hall
+        levels = OVERLAP_RELAXATION if self.use_overlap and cfg.relax_overlap else (1.0,)
+        if self.use_overlap and cfg.blind_view:
+            levels = (*levels, 0.0)
+        chosen: tuple[float, list] | None = None  # (scale, candidates) of the level planned with
+        for scale in levels:
             counts["overlap_scale"] = scale
             tree, found = self._rounds(snapshot, ctx, stars, sensor, blacklist, timer, counts, tree, scale)
-            if found:
+            if not found:
+                continue
+            useful = cfg.useful_gain <= 0 or _best_gain(found, cfg.lam) >= cfg.useful_gain
+            if chosen is None or useful:
+                chosen = (scale, found)
+            if useful:
                 break
-        if not found and self.use_overlap and cfg.blind_view:
-            counts["overlap_scale"] = 0.0
-            tree, found = self._rounds(snapshot, ctx, stars, sensor, blacklist, timer, counts, tree, 0.0)
-        if not found:
+        if chosen is None:
             return stop()
-        if counts["overlap_scale"] == 0.0:
+        scale, found = chosen
+        counts["overlap_scale"] = scale
+        if scale == 0.0:
             ctx.notes.append("no candidate has overlap: a blind view, on odometry alone")
-        elif counts["overlap_scale"] < 1.0:
-            ctx.notes.append(f"overlap constraint relaxed to {counts['overlap_scale']:g} of its thresholds")
+        elif scale < 1.0:
+            ctx.notes.append(f"overlap constraint relaxed to {scale:g} of its thresholds")
         pts, A, zeta, L, via = (np.concatenate(a) for a in zip(*found, strict=True))
         if cfg.min_gain > 0:
             big = cfg.min_gain <= A
@@ -374,3 +382,10 @@ class NBVPlanner:
         with timer.step("gain"):
             A = visibility_gain(hits, snapshot.boundary.is_opaque, cfg.gain_form)[rows]
         return pts[rows], A, zeta[rows], L, via
+
+
+def _best_gain(found: list[tuple[Array, Array, Array, Array, Array]], lam: float) -> float:
+    """``A`` of the candidate eq. 1 ranks first among ``found`` (rounds of ``(points, A, zeta, L, via)``)."""
+    A = np.concatenate([f[1] for f in found])
+    L = np.concatenate([f[3] for f in found])
+    return float(A[np.argmax(A * np.exp(-lam * L))])

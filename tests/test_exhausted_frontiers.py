@@ -151,7 +151,10 @@ def test_exploration_marks_what_it_cannot_resolve_and_ends_complete(tmp_path):
     termination test, with the same coverage of the reachable room; without it, when no candidate is
     left. It used to take fewer sensing operations too (23 against 27); since the safe region keeps the
     room round a robot beside a wall (safe_region._thales_bound) the views by the gap each add a little,
-    fewer are unproductive, and it takes more (33 against 29, 23.9 m against 16.7 m)."""
+    fewer are unproductive, and it takes more (33 against 29, 23.9 m against 16.7 m). Run with
+    ``[planner] useful_gain`` and ``walled_frontier_reach`` off, which leave fewer unproductive views to
+    mark: with the defaults both runs end with no reachable candidate (24 sensing operations, 16.6 m, and
+    29, 19.5 m with the option), at the same coverage."""
     import json
 
     from hybridmap.config import load_config
@@ -170,6 +173,7 @@ def test_exploration_marks_what_it_cannot_resolve_and_ends_complete(tmp_path):
     reports = {}
     for on in (False, True):
         over = [f"world.path={json.dumps(str(world))}", "world.start=[1.0, 2.0, 0.0]", "run.max_views=60"]
+        over += ["planner.useful_gain=0", "planner.walled_frontier_reach=0"]
         cfg = load_config(None, [*over, "run.progress=false", f"run.exhaust_frontiers={str(on).lower()}"])
         reports[on] = explore(cfg).report
     off, on = reports[False], reports[True]

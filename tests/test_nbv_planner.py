@@ -124,6 +124,42 @@ def test_blind_view_goes_on_where_no_candidate_has_any_overlap():
     assert a.goal == b.goal and b.counts["overlap_scale"] > 0
 
 
+def room_and_hall() -> nbv.MapSnapshot:
+    """A 4 x 4 m room, every wall seen but a 0.1 m gap in its north wall (x 1.0-1.1), opening east
+    (y 1-3) onto a 5 x 10 m hall seen from the doorway, whose whole boundary is frontier and whose nearest
+    seen wall (the room's) is farther than ``r_max`` = 1.2 m from the hall's far side."""
+    ring = [
+        (0, 0), (4, 0), (4, 1), (4.1, 1), (4.1, -3), (9, -3), (9, 7), (4.1, 7), (4.1, 3), (4, 3), (4, 4),
+        (1.1, 4), (1.0, 4), (0, 4),
+    ]  # fmt: skip
+    labels = [True, True, True, False, False, False, False, False, True, True, True, False, True, True]
+    return nbv.MapSnapshot.from_labelled_rings([ring], [labels])
+
+
+def test_overlap_is_relaxed_while_the_views_that_meet_it_see_too_little():
+    """The views that overlap the map are in the room and see through its 0.1 m gap (well under 1 m2);
+    the hall's frontier is seen only from views without overlap. With ``useful_gain`` 1 m2 and
+    ``blind_view`` the robot goes into the hall; without it (or without a blind view to relax to) it goes
+    to the gap."""
+    snap, robot = room_and_hall(), (2.0, 2.0, 0.0)
+    sensor = nbv.SensorModel.from_degrees(1.2, 80.0)
+    base = dict(seed=4, min_overlap=1.5, relax_overlap=True, free_edge_threshold=0.05, max_rounds=1)
+
+    def plan(**kw):
+        return nbv.make_planner("nbv", nbv.PlannerConfig(**base, **kw)).plan(snap, robot, sensor, 0.15)
+
+    gap = plan(blind_view=True)  # useful_gain 0: the first level with candidates
+    assert gap.goal[0] < 4 and gap.counts["overlap_scale"] == 1.0
+    assert max(c.A for c in gap.candidates) < 1.0
+    hall = plan(blind_view=True, useful_gain=1.0)
+    assert hall.goal[0] > 4.1 and hall.counts["overlap_scale"] == 0.0
+    assert hall.candidates[0].A >= 1.0 and any("blind view" in n for n in hall.notes)
+    # no level has a useful candidate: the first level that had any is kept, the thresholds unrelaxed
+    kept = plan(useful_gain=1.0)
+    assert kept.goal == gap.goal and kept.counts["overlap_scale"] == 1.0
+    assert not any("relaxed" in n for n in kept.notes)
+
+
 def test_nearest_frontier_goes_to_the_closest_frontier():
     # a 20 x 4 m hall: a 1 m doorway frontier in the north wall near the robot, the whole east end far away
     ring = [(0, 0), (20, 0), (20, 4), (5, 4), (4, 4), (0, 4)]
