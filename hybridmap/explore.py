@@ -425,7 +425,9 @@ def explore(
         model = mapper.global_map()
         # no frontier: what unproductive views looked at ([run] exhaust_frontiers), and free edges along
         # seen walls (a misregistered view's sliver through a wall, GlobalMap.walled_free_edges)
+        t0 = time.perf_counter()
         marks = np.concatenate([run.exhausted, model.walled_free_edges(cfg.planner.walled_frontier_reach)])
+        t_plan += time.perf_counter() - t0  # part of the decision
         # a goal reached whose view added (almost) nothing is not chosen again: its gain was an artefact
         # (a frontier seen at grazing incidence, or one that only a view from elsewhere resolves), and
         # the planner, whose map did not change, would send the robot back and forth round it forever

@@ -47,6 +47,7 @@ class GlobalMap:
     solid: tuple[np.ndarray, ...]
     small_obstacles: tuple[np.ndarray, ...] = field(default=())
     sources: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)), repr=False)
+    sources_tree: shapely.STRtree | None = field(default=None, repr=False, compare=False)  # of sources
 
     @property
     def edges(self) -> np.ndarray:
@@ -92,7 +93,7 @@ class GlobalMap:
         free = self.free_edges()
         if reach <= 0 or len(free) == 0:
             return free[:0]
-        return free[edges_along(free, self.sources, reach)]
+        return free[edges_along(free, self.sources, reach, self.sources_tree)]
 
     def free_curves_longer_than(self, threshold: float) -> list[np.ndarray]:
         return [c for c in self.free_curves() if np.hypot(*np.diff(c, axis=0).T).sum() > threshold]
@@ -149,31 +150,44 @@ def rings_of(geom) -> list[np.ndarray]:
 LABEL_SAMPLE = 0.05  # m: spacing of the points at which a boundary edge is tested against solid edges
 
 
-def label_boundary(rings: Sequence[np.ndarray], solid_segments: np.ndarray, tol: float) -> list[np.ndarray]:
+def label_boundary(
+    rings: Sequence[np.ndarray], solid_segments: np.ndarray, tol: float, tree: shapely.STRtree | None = None
+) -> list[np.ndarray]:
     """Label every ring edge solid when it lies on the solid segments (within ``tol``), else free.
 
     An edge lies on them when points along it, at most ``LABEL_SAMPLE`` apart and its endpoints
     included, are all within ``tol`` of some solid segment: not necessarily the same one, since an edge
     of an extended model may be the fused edge of a base model that spans several local models' views
     of one wall (testing only against single segments labelled 10 m of seen corridor wall free).
+    ``tree``: an STRtree of ``solid_segments`` as linestrings, if one was built already.
     """
     if not rings:
         return []
     a = np.concatenate(rings)
     b = np.concatenate([np.roll(r, -1, axis=0) for r in rings])
-    solid = edges_along(np.stack((a, b), axis=1), solid_segments, tol)
+    solid = edges_along(np.stack((a, b), axis=1), solid_segments, tol, tree)
     return np.split(solid, np.cumsum([len(r) for r in rings])[:-1])
 
 
-def edges_along(edges: np.ndarray, segments: np.ndarray, tol: float) -> np.ndarray:
+def edges_along(
+    edges: np.ndarray, segments: np.ndarray, tol: float, tree: shapely.STRtree | None = None
+) -> np.ndarray:
     """``(k,)`` True for each of ``edges`` (k, 2, 2) whose points, sampled at most ``LABEL_SAMPLE``
     apart (end points included), all lie within ``tol`` of some of ``segments`` (n, 2, 2).
-    Vectorised: one STRtree query for all sample points."""
+    Vectorised: STRtree queries of the end points, then of the samples of the edges whose end points
+    both passed. ``tree``: an STRtree of ``segments`` as linestrings, if one was built already."""
     edges = np.asarray(edges, dtype=float).reshape(-1, 2, 2)
+    out = np.zeros(len(edges), dtype=bool)
     if len(segments) == 0 or len(edges) == 0:
-        return np.zeros(len(edges), dtype=bool)
-    tree = shapely.STRtree(shapely.linestrings(segments))
-    a, b = edges[:, 0], edges[:, 1]
+        return out
+    if tree is None:
+        tree = shapely.STRtree(shapely.linestrings(segments))
+    ends = np.zeros(2 * len(edges), dtype=bool)
+    ends[tree.query(shapely.points(edges.reshape(-1, 2)), predicate="dwithin", distance=tol)[0]] = True
+    both = np.flatnonzero(ends.reshape(-1, 2).all(axis=1))
+    if both.size == 0:
+        return out
+    a, b = edges[both, 0], edges[both, 1]
     n_samples = np.maximum(np.ceil(np.hypot(*(b - a).T) / LABEL_SAMPLE).astype(int), 1) + 1
     edge = np.repeat(np.arange(len(a)), n_samples)
     first = np.concatenate(([0], np.cumsum(n_samples)[:-1]))
@@ -182,7 +196,8 @@ def edges_along(edges: np.ndarray, segments: np.ndarray, tol: float) -> np.ndarr
     hit = np.zeros(edge.size, dtype=bool)
     q = tree.query(shapely.points(pts), predicate="dwithin", distance=tol)
     hit[q[0]] = True
-    return np.logical_and.reduceat(hit, first)
+    out[both] = np.logical_and.reduceat(hit, first)
+    return out
 
 
 def _fuse_collinear(
@@ -297,7 +312,8 @@ def merge_local_models(
         [np.asarray(g.exterior.coords)[:-1], *(np.asarray(h.coords)[:-1] for h in g.interiors)] for g in parts
     ]
     rings = [r for grp in groups for r in grp]
-    labels = label_boundary(rings, solid_all, tol=resolution if label_tol is None else label_tol)
+    tree = shapely.STRtree(shapely.linestrings(solid_all)) if len(solid_all) else None
+    labels = label_boundary(rings, solid_all, tol=resolution if label_tol is None else label_tol, tree=tree)
     rings_f: list[np.ndarray] = []
     labels_f: list[np.ndarray] = []
     polys_f = []
@@ -321,7 +337,7 @@ def merge_local_models(
     if not region_f.is_valid:  # fused polygons overlapping one another: fall back to the exact union
         rings_f, labels_f = list(rings), list(labels)
         region_f = _polygon_from_rings(rings_f)
-    return GlobalMap(region_f, tuple(rings_f), tuple(labels_f), tuple(small_obstacles), solid_all)
+    return GlobalMap(region_f, tuple(rings_f), tuple(labels_f), tuple(small_obstacles), solid_all, tree)
 
 
 def _polygonal(geom):
