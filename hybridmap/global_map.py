@@ -26,7 +26,15 @@ from .safe_region import LocalSafeRegion, ring_edges
 GRID = 1e-6  # m: precision grid of the union (far below the sensor's resolution)
 OUTWARD_TOL = 1e-4  # m: how far collinear fusion may move the boundary out of the union
 
-__all__ = ["GlobalMap", "edges_along", "free_chains", "label_boundary", "merge_local_models", "rings_of"]
+__all__ = [
+    "GlobalMap",
+    "edges_along",
+    "edges_behind",
+    "free_chains",
+    "label_boundary",
+    "merge_local_models",
+    "rings_of",
+]
 
 
 @dataclass(frozen=True)
@@ -83,17 +91,18 @@ class GlobalMap:
         return float(lengths.max(initial=0.0))
 
     def walled_free_edges(self, reach: float) -> np.ndarray:
-        """Free edges (w, 2, 2) that lie, along their whole length, within ``reach`` of a wall some view
-        saw (:attr:`sources`): no frontier. The union only grows, so a view registered a few centimetres
-        off leaves its sliver through a wall for good, and the sliver's far side is a free edge behind a
-        seen wall; the gain's rays pass the wall (inside the union it is no boundary) and count the room
-        beyond, which no view from this side will ever see (measured on the HouseExpo plan 7d66e6a53e8a:
-        a 2 m sliver 4-9 cm deep held the NBV robot for 230 sensing operations). On the near side of a
-        wall, such an edge closes a strip narrower than ``reach``."""
+        """Free edges (w, 2, 2) that lie, along their whole length, behind a wall some view saw
+        (:attr:`sources`, free space on their left) and within ``reach`` of it: no frontier. The union
+        only grows, so a view registered a few centimetres off leaves its sliver through a wall for good,
+        and the sliver's far side is a free edge behind a seen wall; the gain's rays pass the wall (inside
+        the union it is no boundary) and count the room beyond, which no view from this side will ever
+        see (measured on the HouseExpo plan 7d66e6a53e8a: a 2 m sliver 1-6 cm deep held the NBV robot for
+        230 sensing operations). Only behind: a doorway's frontier lies beside the jambs, not behind them
+        (the first version, any free edge within ``reach`` of a wall, closed 0.54 m doors)."""
         free = self.free_edges()
         if reach <= 0 or len(free) == 0:
             return free[:0]
-        return free[edges_along(free, self.sources, reach, self.sources_tree)]
+        return free[edges_behind(free, self.sources, reach, self.sources_tree)]
 
     def free_curves_longer_than(self, threshold: float) -> list[np.ndarray]:
         return [c for c in self.free_curves() if np.hypot(*np.diff(c, axis=0).T).sum() > threshold]
@@ -197,6 +206,49 @@ def edges_along(
     q = tree.query(shapely.points(pts), predicate="dwithin", distance=tol)
     hit[q[0]] = True
     out[both] = np.logical_and.reduceat(hit, first)
+    return out
+
+
+#: m: a point this far in front of a wall (on its free side) still counts as behind it (the wall's face)
+BEHIND_SLACK = 0.02
+
+
+def edges_behind(
+    edges: np.ndarray, walls: np.ndarray, reach: float, tree: shapely.STRtree | None = None
+) -> np.ndarray:
+    """``(k,)`` True for each of ``edges`` (k, 2, 2) whose points, sampled at most ``LABEL_SAMPLE``
+    apart (end points included), all lie behind some of ``walls`` (n, 2, 2; oriented, free space on
+    their left) within ``reach``: on the obstacle side of its line (or at most ``BEHIND_SLACK`` in
+    front), projecting onto the segment itself. Vectorised like :func:`edges_along`."""
+    edges = np.asarray(edges, dtype=float).reshape(-1, 2, 2)
+    out = np.zeros(len(edges), dtype=bool)
+    if len(walls) == 0 or len(edges) == 0:
+        return out
+    walls = np.asarray(walls, dtype=float)
+    if tree is None:
+        tree = shapely.STRtree(shapely.linestrings(walls))
+
+    def behind(pts: np.ndarray) -> np.ndarray:
+        i, j = tree.query(shapely.points(pts), predicate="dwithin", distance=reach)
+        a, d = walls[j, 0], walls[j, 1] - walls[j, 0]
+        length = np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)
+        q = pts[i] - a
+        along = (q[:, 0] * d[:, 0] + q[:, 1] * d[:, 1]) / length
+        side = (d[:, 0] * q[:, 1] - d[:, 1] * q[:, 0]) / length  # > 0: the free side
+        ok = (along >= -BEHIND_SLACK) & (along <= length + BEHIND_SLACK) & (side <= BEHIND_SLACK)
+        hit = np.zeros(len(pts), dtype=bool)
+        hit[i[ok]] = True
+        return hit
+
+    both = np.flatnonzero(behind(edges.reshape(-1, 2)).reshape(-1, 2).all(axis=1))
+    if both.size == 0:
+        return out
+    a, b = edges[both, 0], edges[both, 1]
+    n_samples = np.maximum(np.ceil(np.hypot(*(b - a).T) / LABEL_SAMPLE).astype(int), 1) + 1
+    edge = np.repeat(np.arange(len(a)), n_samples)
+    first = np.concatenate(([0], np.cumsum(n_samples)[:-1]))
+    t = (np.arange(edge.size) - first[edge]) / (n_samples[edge] - 1)
+    out[both] = np.logical_and.reduceat(behind(a[edge] + t[:, None] * (b[edge] - a[edge])), first)
     return out
 
 

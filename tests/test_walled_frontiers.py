@@ -12,17 +12,17 @@ from hypothesis import strategies as st
 
 import nbv
 from hybridmap.explore import snapshot_of
-from hybridmap.global_map import edges_along, merge_local_models
+from hybridmap.global_map import edges_along, edges_behind, merge_local_models
 from hybridmap.safe_region import LocalSafeRegion
 
 SENSOR = nbv.SensorModel.from_degrees(5.5, 85.0)
 REACH = 0.15
 
 
-def room_view() -> LocalSafeRegion:
-    """A 4 x 3 m room seen whole from inside: every wall solid but a 1 m doorway in the west wall
-    (y 1-2), the only frontier."""
-    ring = np.array([(0, 0), (4, 0), (4, 3), (0, 3), (0, 2), (0, 1)], float)
+def room_view(door: tuple[float, float] = (1.0, 2.0)) -> LocalSafeRegion:
+    """A 4 x 3 m room seen whole from inside: every wall solid but a doorway in the west wall (y from
+    ``door[0]`` to ``door[1]``, 1 m by default), the only frontier."""
+    ring = np.array([(0, 0), (4, 0), (4, 3), (0, 3), (0, door[1]), (0, door[0])], float)
     return LocalSafeRegion(ring, np.array([True, True, True, True, False, True]))
 
 
@@ -33,8 +33,8 @@ def sliver_view(depth: float) -> LocalSafeRegion:
     return LocalSafeRegion(ring, np.zeros(4, bool))
 
 
-def merged(depth: float, pose=(0.0, 0.0, 0.0)):
-    items = [(np.asarray(pose, float), room_view()), (np.asarray(pose, float), sliver_view(depth))]
+def merged(depth: float, pose=(0.0, 0.0, 0.0), door: tuple[float, float] = (1.0, 2.0)):
+    items = [(np.asarray(pose, float), room_view(door)), (np.asarray(pose, float), sliver_view(depth))]
     return merge_local_models(items, resolution=0.01, label_tol=0.02)
 
 
@@ -57,7 +57,13 @@ def test_the_far_side_of_a_sliver_is_walled_and_the_doorway_is_not():
         np.sort(walled.reshape(-1, 4), axis=0), np.sort(free[beyond].reshape(-1, 4), axis=0)
     )
     door = free[~beyond]
-    assert len(door) and not edges_along(door, model.sources, REACH).any()
+    assert len(door) and not edges_behind(door, model.sources, REACH).any()
+    # a door narrower than twice the reach lies within it of the jambs all along, but beside them, not
+    # behind: still a frontier (the first rule, distance alone, closed the 0.54 m doors of a plan)
+    narrow = merged(0.06, door=(1.4, 1.65))
+    door = narrow.free_edges()[~on_east_wall(narrow.free_edges())]
+    assert edges_along(door, narrow.sources, REACH).all()
+    assert len(door) and not edges_behind(door, narrow.sources, REACH).any()
     # a sliver deeper than the reach is a real opening (a wall seen from one side, a room behind it)
     deep = merged(0.4)
     assert not on_east_wall(deep.walled_free_edges(REACH)).any()
