@@ -159,24 +159,20 @@ def test_exploration_of_the_loop_lab(tmp_path, seed):
     corridor, 6.6 cm at its end), not the local model: the bound is 0.75 %. Session 13 (the leg guard keeps
     the planner's disc, radius plus safety margin, clear of the walls in view): 94, 108, 105, 100, 118, 90
     views, 0.31, 0.32, 0.18, 0.47, 0.20, 0.20 %, ATE max at most 7.0 cm, 1-5 legs the guard gave up.
-    Session 14 (free edges along seen walls are no frontier; the overlap relaxed, then dropped, while the
-    best view meeting it sees under 2 m2): 107, 97, 104, 101, 100, 101 views, 0.41, 0.24, 0.62, 0.22,
-    0.19, 0.76 %, ATE max at most 12.2 cm. Seeds 7-12, the same code: 0.48, 0.55, 0.31, 0.72, 0.78,
-    0.44 %; with the relaxing off (useful_gain 0): 0.48, 0.54, 0.51, 0.75, 0.64, 0.40 %. The drift along
-    the featureless corridors spreads this figure up to about 0.8 % whichever the settings: the bound is
-    0.8 % (it was 0.75 %, set on seeds 1-6 alone). Seed 6 (no view relaxed its overlap; the walled marks
-    changed its route) ends in the x = 23 m corridor, whose scan links leave its axis to the odometry
-    (0.5 m sigma along it): its last three views drift 4, 8, 12 cm along it, ATE RMSE 4.03 cm; the RMSE
-    bound goes from 4 to 5 cm."""
+    Session 14 (free edges behind seen walls are no frontier; the overlap relaxed, then dropped, while
+    the best view meeting it sees under 2 m2): 104, 104, 107, 104, 117, 99 views, 0.47, 0.29, 0.46, 0.17,
+    0.53, 0.26 %, ATE max at most 6.6 cm, RMSE at most 2.7 cm. (With a first rule that took free edges
+    merely near seen walls, seed 6 drifted along the featureless x = 23 m corridor at the end of its run:
+    0.76 % outside, ATE RMSE 4.03 cm; seeds 7-12 gave 0.31-0.78 %.)"""
     out = tmp_path / "loop"
     # the 150-view limit ends a run, not the clock: a CI machine under load must not change the result
     over = ("world.path=loop_lab", "run.max_views=150", "run.time_budget_s=3600", f"run.seed={seed}")
     report = _run(out, "default.toml", *over)
     assert report["coverage"] >= 0.95, report["coverage"]
-    assert report["outside_free_space_fraction"] < 0.008, report["outside_free_space_fraction"]
+    assert report["outside_free_space_fraction"] < 0.0075, report["outside_free_space_fraction"]
     assert report["termination"].startswith("complete"), report["termination"]
     assert report["trajectory_error"]["ate_max_m"] < 0.15
-    assert report["trajectory_error"]["ate_rmse_m"] < 0.05
+    assert report["trajectory_error"]["ate_rmse_m"] < 0.04
     _check_contract(out, report)
 
 
