@@ -125,8 +125,9 @@ class PlannerConfig:
     # beyond a door, nbv.PlannerConfig.useful_gain); 0: only when no candidate meets it
     useful_gain: float = 2.0
     free_edge_threshold: float = 0.5  # m (4.4)
-    # m: a free edge lying, along its whole length, within this of a wall some view saw is no frontier
-    # (the far side of a misregistered view's sliver through that wall; GlobalMap.walled_free_edges).
+    # m: a free edge lying, along its whole length, behind a wall some view saw and within this of it is
+    # no frontier (the far side of a misregistered view's sliver through that wall;
+    # GlobalMap.walled_free_edges).
     # 0: every free edge is one (the paper)
     walled_frontier_reach: float = 0.15
     n_rays: int = 180

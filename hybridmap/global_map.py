@@ -183,30 +183,18 @@ def edges_along(
 ) -> np.ndarray:
     """``(k,)`` True for each of ``edges`` (k, 2, 2) whose points, sampled at most ``LABEL_SAMPLE``
     apart (end points included), all lie within ``tol`` of some of ``segments`` (n, 2, 2).
-    Vectorised: STRtree queries of the end points, then of the samples of the edges whose end points
-    both passed. ``tree``: an STRtree of ``segments`` as linestrings, if one was built already."""
-    edges = np.asarray(edges, dtype=float).reshape(-1, 2, 2)
-    out = np.zeros(len(edges), dtype=bool)
-    if len(segments) == 0 or len(edges) == 0:
-        return out
+    ``tree``: an STRtree of ``segments`` as linestrings, if one was built already."""
+    if len(segments) == 0:
+        return np.zeros(len(np.asarray(edges).reshape(-1, 2, 2)), dtype=bool)
     if tree is None:
         tree = shapely.STRtree(shapely.linestrings(segments))
-    ends = np.zeros(2 * len(edges), dtype=bool)
-    ends[tree.query(shapely.points(edges.reshape(-1, 2)), predicate="dwithin", distance=tol)[0]] = True
-    both = np.flatnonzero(ends.reshape(-1, 2).all(axis=1))
-    if both.size == 0:
-        return out
-    a, b = edges[both, 0], edges[both, 1]
-    n_samples = np.maximum(np.ceil(np.hypot(*(b - a).T) / LABEL_SAMPLE).astype(int), 1) + 1
-    edge = np.repeat(np.arange(len(a)), n_samples)
-    first = np.concatenate(([0], np.cumsum(n_samples)[:-1]))
-    t = (np.arange(edge.size) - first[edge]) / (n_samples[edge] - 1)
-    pts = a[edge] + t[:, None] * (b[edge] - a[edge])
-    hit = np.zeros(edge.size, dtype=bool)
-    q = tree.query(shapely.points(pts), predicate="dwithin", distance=tol)
-    hit[q[0]] = True
-    out[both] = np.logical_and.reduceat(hit, first)
-    return out
+
+    def near(pts: np.ndarray) -> np.ndarray:
+        hit = np.zeros(len(pts), dtype=bool)
+        hit[tree.query(shapely.points(pts), predicate="dwithin", distance=tol)[0]] = True
+        return hit
+
+    return _all_samples(edges, near)
 
 
 #: m: a point this far in front of a wall (on its free side) still counts as behind it (the wall's face)
@@ -219,11 +207,9 @@ def edges_behind(
     """``(k,)`` True for each of ``edges`` (k, 2, 2) whose points, sampled at most ``LABEL_SAMPLE``
     apart (end points included), all lie behind some of ``walls`` (n, 2, 2; oriented, free space on
     their left) within ``reach``: on the obstacle side of its line (or at most ``BEHIND_SLACK`` in
-    front), projecting onto the segment itself. Vectorised like :func:`edges_along`."""
-    edges = np.asarray(edges, dtype=float).reshape(-1, 2, 2)
-    out = np.zeros(len(edges), dtype=bool)
-    if len(walls) == 0 or len(edges) == 0:
-        return out
+    front), projecting onto the segment itself."""
+    if len(walls) == 0:
+        return np.zeros(len(np.asarray(edges).reshape(-1, 2, 2)), dtype=bool)
     walls = np.asarray(walls, dtype=float)
     if tree is None:
         tree = shapely.STRtree(shapely.linestrings(walls))
@@ -240,7 +226,18 @@ def edges_behind(
         hit[i[ok]] = True
         return hit
 
-    both = np.flatnonzero(behind(edges.reshape(-1, 2)).reshape(-1, 2).all(axis=1))
+    return _all_samples(edges, behind)
+
+
+def _all_samples(edges: np.ndarray, passes) -> np.ndarray:
+    """``(k,)`` True for each of ``edges`` (k, 2, 2) all of whose points, sampled at most ``LABEL_SAMPLE``
+    apart (end points included), pass ``passes`` (``(p, 2)`` points -> ``(p,)`` bool, vectorised). The
+    end points are tested first; only the edges whose both ends pass are sampled."""
+    edges = np.asarray(edges, dtype=float).reshape(-1, 2, 2)
+    out = np.zeros(len(edges), dtype=bool)
+    if len(edges) == 0:
+        return out
+    both = np.flatnonzero(passes(edges.reshape(-1, 2)).reshape(-1, 2).all(axis=1))
     if both.size == 0:
         return out
     a, b = edges[both, 0], edges[both, 1]
@@ -248,7 +245,7 @@ def edges_behind(
     edge = np.repeat(np.arange(len(a)), n_samples)
     first = np.concatenate(([0], np.cumsum(n_samples)[:-1]))
     t = (np.arange(edge.size) - first[edge]) / (n_samples[edge] - 1)
-    out[both] = np.logical_and.reduceat(behind(a[edge] + t[:, None] * (b[edge] - a[edge])), first)
+    out[both] = np.logical_and.reduceat(passes(a[edge] + t[:, None] * (b[edge] - a[edge])), first)
     return out
 
 
