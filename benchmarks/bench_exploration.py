@@ -411,6 +411,49 @@ def path_ratios(rows: list[dict], plans: list[str], strategy: str, goal: int, st
     return out
 
 
+def _plan_ratio(a: np.ndarray, b: np.ndarray, strict: bool) -> np.ndarray:
+    """:func:`path_ratios`' rule, element-wise: ``strategy``'s median path ``a`` over frontier's ``b``
+    (infinite where never reached), NaN where the plan does not count."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(np.isinf(b), 0.0, a / b)
+    r = np.where(b == 0.0, np.inf, r)
+    r = np.where(a == b, 1.0, r)
+    r = np.where(np.isinf(a) & np.isinf(b), np.nan, r)
+    if strict:
+        r = np.where(np.isfinite(a) & np.isfinite(b), r, np.nan)
+    return r
+
+
+def ratio_interval(
+    rows: list[dict], plans: list[str], strategy: str, goal: int, strict: bool, n: int = 2000, seed: int = 0
+) -> tuple[float, float, float]:
+    """How far the median-plan ratio of :func:`path_ratios` rests on the seeds drawn: the seeds of every
+    plan and strategy are resampled with replacement (bootstrap, ``n`` draws), the ratio recomputed.
+    Returns its 5th and 95th percentiles and the share of draws at or under 0.75 (the issue's goal)."""
+    rng = np.random.default_rng(seed)
+    per_plan = []
+    for w in plans:
+        meds = []
+        for s in (strategy, "frontier"):
+            v = np.array(
+                [
+                    float(r[f"path_to_{goal}"]) if r[f"path_to_{goal}"] != "" else np.inf
+                    for r in rows
+                    if r["world"] == w and r["strategy"] == s
+                ]
+            )
+            meds.append(np.median(v[rng.integers(0, len(v), (n, len(v)))], axis=1) if len(v) else None)
+        if meds[0] is not None and meds[1] is not None:
+            per_plan.append(_plan_ratio(meds[0], meds[1], strict))
+    if not per_plan:
+        return float("nan"), float("nan"), float("nan")
+    with np.errstate(invalid="ignore"):
+        ratio = np.nanmedian(np.array(per_plan), axis=0)
+    ratio = ratio[~np.isnan(ratio)]
+    lo, hi = np.percentile(ratio, [5, 95], method="inverted_cdf")  # no interpolation: ratios may be inf
+    return float(lo), float(hi), float(np.mean(ratio <= 0.75))
+
+
 def _ratio_cell(rows: list[dict], plans: list[str], strategy: str, goal: int, strict: bool) -> str:
     r = path_ratios(rows, plans, strategy, goal, strict)
     if not r:
@@ -440,6 +483,13 @@ def _verdict(rows: list[dict], strategies: list[str]) -> list[str]:
             f"infinite ({verdict[m_all <= 0.75]}), {m_both:.2f}x where both reached it "
             f"({verdict[m_both <= 0.75]}); {n_over} of {len(runs)} runs over 0.5 % outside the free space, "
             f"{n_touched} with a contact ({safe})."
+        )
+        intervals = [ratio_interval(rows, plans, s, 95, strict) for strict in (False, True)]
+        out.append(
+            "  Resampling the seeds of every plan (bootstrap, 2000 draws), the first figure lies between "
+            f"{intervals[0][0]:.2f}x and {intervals[0][1]:.2f}x in 90 % of draws and is at or under 0.75x in "
+            f"{100 * intervals[0][2]:.0f} %; the second between {intervals[1][0]:.2f}x and "
+            f"{intervals[1][1]:.2f}x, at or under 0.75x in {100 * intervals[1][2]:.0f} %."
         )
     return out
 

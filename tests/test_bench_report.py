@@ -134,3 +134,30 @@ def test_strategies_run_with_different_code_are_named(bench):
     rows[1]["code"] = "def5678"
     text = bench._codes([*rows, _row("q", "frontier", 1, 9.0, "m")])
     assert "`nbv` abc1234 (1 runs)" in text and "`frontier` def5678 (1 runs), not recorded (1 runs)" in text
+
+
+def test_the_goal_figure_gets_a_bootstrap_interval_over_seeds(bench):
+    # three plans where nbv_pg is always half of frontier's path: every draw gives 0.5x
+    rows = [
+        _row(p, s, k, 5.0 if s == "nbv_pg" else 10.0, "m")
+        for p in "abc"
+        for s in ("nbv_pg", "frontier")
+        for k in (1, 2, 3)
+    ]
+    lo, hi, share = bench.ratio_interval(rows, ["a", "b", "c"], "nbv_pg", 95, strict=False, n=200)
+    assert (lo, hi, share) == (0.5, 0.5, 1.0)
+    # one plan, one lucky seed of three: the median is 0.5x, but a draw holding the slow seed twice is 2x,
+    # and a seed never reaching 95 % (infinite) drawn twice makes the plan a loss
+    rows = [_row("a", "frontier", k, 10.0, "m") for k in (1, 2, 3)]
+    rows += [
+        _row("a", "nbv_pg", 1, 5.0, "m"),
+        _row("a", "nbv_pg", 2, 5.0, "m"),
+        _row("a", "nbv_pg", 3, None, "m"),
+    ]
+    assert bench.path_ratios(rows, ["a"], "nbv_pg", 95, strict=False) == [0.5]
+    lo, hi, share = bench.ratio_interval(rows, ["a"], "nbv_pg", 95, strict=False, n=2000)
+    assert lo == 0.5 and hi == float("inf")
+    assert share == pytest.approx(20 / 27, abs=0.05)  # P(at most one of 3 draws is the slow seed)
+    # where both must reach it, draws with the slow seed's median infinite drop the plan: no figure
+    lo, hi, share = bench.ratio_interval(rows, ["a"], "nbv_pg", 95, strict=True, n=2000)
+    assert lo == hi == 0.5 and share == 1.0
