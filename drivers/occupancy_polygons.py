@@ -9,7 +9,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, MultiPolygon, Polygon
 
-from drivers.world import Geometry, WorldError, _polygonal_part
+from drivers.world import Geometry, WorldError, polygonal_part
 
 
 def occupancy_to_free_space(
@@ -66,7 +66,7 @@ def occupancy_to_free_space(
         if not poly.is_valid:
             poly = poly.buffer(0)
         parts.append(poly)
-    free = _polygonal_part(shapely.union_all(parts))
+    free = polygonal_part(shapely.union_all(parts))
     if free.is_empty:
         raise WorldError(source, "no free region could be traced")
     comps = sorted(free.geoms if isinstance(free, MultiPolygon) else [free], key=lambda g: -g.area)
@@ -78,7 +78,7 @@ def occupancy_to_free_space(
         keep = [simplify_within(g, 0.5 * resolution) for g in keep]
     out = keep[0] if len(keep) == 1 else MultiPolygon(keep)
     if not out.is_valid:
-        out = _polygonal_part(shapely.make_valid(out))
+        out = polygonal_part(shapely.make_valid(out))
     return out
 
 

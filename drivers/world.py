@@ -332,7 +332,7 @@ def boundary_segments(free: Geometry) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(segs), np.concatenate(nexts)
 
 
-def _polygonal_part(g: shapely.Geometry) -> Geometry:
+def polygonal_part(g: shapely.Geometry) -> Geometry:
     """The polygons of a geometry (drops points and lines that ``make_valid`` may leave)."""
     parts = [p for p in shapely.get_parts(g) if isinstance(p, Polygon | MultiPolygon) and not p.is_empty]
     polys: list[Polygon] = []
@@ -346,9 +346,9 @@ def _polygonal_part(g: shapely.Geometry) -> Geometry:
 def _clean_free(free: shapely.Geometry, where: str) -> Geometry:
     if free is None or free.is_empty:
         raise WorldError(where, "the free space is empty")
-    free = _polygonal_part(free)
+    free = polygonal_part(free)
     if not free.is_empty and not free.is_valid:
-        free = _polygonal_part(shapely.make_valid(free))
+        free = polygonal_part(shapely.make_valid(free))
         if not free.is_valid:
             raise WorldError(where, "the free space is not a valid polygon and could not be repaired")
     if free.is_empty or free.area <= 0:

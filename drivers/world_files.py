@@ -23,7 +23,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from drivers.occupancy_polygons import occupancy_to_free_space
-from drivers.world import Geometry, World, WorldError, _polygonal_part
+from drivers.world import Geometry, World, WorldError, polygonal_part
 
 WORLDS_DIR = Path(__file__).resolve().parent / "worlds"
 WORLD_SUFFIXES = (".json", ".geojson", ".png", ".pgm", ".yaml", ".yml")
@@ -37,7 +37,7 @@ def _repair_ring_polygon(poly: Polygon, where: str, what: str) -> Geometry:
     if poly.is_valid:
         return poly
     reason = shapely.is_valid_reason(poly)
-    repaired = _polygonal_part(shapely.make_valid(poly))
+    repaired = polygonal_part(shapely.make_valid(poly))
     if repaired.is_empty or repaired.area <= 1e-12:
         raise WorldError(where, f"{what} encloses zero area ({reason})")
     signed = abs(_shoelace(np.asarray(poly.exterior.coords))) - sum(
@@ -258,7 +258,7 @@ def _load_geojson(p: Path, name: str) -> World:
     space = shapely.union_all(free)
     if holes:
         space = shapely.difference(space, shapely.union_all(holes))
-    space = _polygonal_part(space)
+    space = polygonal_part(space)
     if space.is_empty or space.area <= 0:
         raise WorldError(p, "the free space is empty after subtracting the obstacles")
     space = shapely.simplify(space, 0.0)  # drop collinear vertices left by the boolean operations
