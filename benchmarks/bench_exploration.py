@@ -83,6 +83,9 @@ SWEEP["frontier_exhaust"] = [*STRATEGIES["frontier"], "run.exhaust_frontiers=tru
 #: run only when asked for: nbv_pg stopping where no candidate has even the quartered overlap, as the
 #: paper does, instead of taking a view without overlap (planner.blind_view, the default since session 14)
 SWEEP["nbv_pg_noblind"] = [*STRATEGIES["nbv_pg"], "planner.blind_view=false"]
+#: run only when asked for: nbv_pg with the paper's gain, without the walls that end at a frontier
+#: continued (planner.wall_continuation, the default since session 15; nbv.wall_continuation)
+SWEEP["nbv_pg_nocont"] = [*STRATEGIES["nbv_pg"], "planner.wall_continuation=0"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (

@@ -124,6 +124,10 @@ class PlannerConfig:
     # it sees less unexplored area than this (a sliver beside the map would keep the robot from the hall
     # beyond a door, nbv.PlannerConfig.useful_gain); 0: only when no candidate meets it
     useful_gain: float = 2.0
+    # m: a straight wall at least this long that ends at a free edge is taken to go on, and the gain's
+    # rays stop at its line in unexplored space (a room's unseen corner is not credited with the outside
+    # of the building; nbv.PlannerConfig.wall_continuation). 0: the paper's gain
+    wall_continuation: float = 0.5
     free_edge_threshold: float = 0.5  # m (4.4)
     # m: a free edge lying, along its whole length, behind a wall some view saw and within this of it is
     # no frontier (the far side of a misregistered view's sliver through that wall;
@@ -253,6 +257,7 @@ _NON_NEGATIVE = {
     ("planner", "min_overlap_angle_deg"),
     ("planner", "walled_frontier_reach"),
     ("planner", "useful_gain"),
+    ("planner", "wall_continuation"),
     ("robot", "safety_margin"),
     ("run", "track_every_m"),
 }

@@ -17,9 +17,18 @@ import shapely
 from nbv.blacklist import Blacklist
 from nbv.candidates import INWARD_OFFSET, inward_normals, points_along_curves, prepared_region
 from nbv.config import PlannerConfig
-from nbv.gain import visibility_gain
 from nbv.paths import SLACK, shortest_paths
-from nbv.planner import NBVPlanner, PlanResult, Timer, cast_from, finish, first_hits, overlap_of, prepare
+from nbv.planner import (
+    NBVPlanner,
+    PlanResult,
+    Timer,
+    cast_from,
+    finish,
+    first_hits,
+    gain_of,
+    overlap_of,
+    prepare,
+)
 from nbv.result import StopReason
 from nbv.sensor import SensorModel
 from nbv.snapshot import MapSnapshot
@@ -134,7 +143,7 @@ class NearestFrontierPlanner:
             zeta[rows] = overlap_of(snapshot, sight, sensor, cfg.overlap_step)
         with timer.step("gain"):
             A = np.full(len(pts), np.nan)
-            A[rows] = visibility_gain(hits, snapshot.boundary.is_opaque, cfg.gain_form)
+            A[rows] = gain_of(snapshot, pts[rows], hits, cfg)
         pts, A, zeta, L, via = pts[ok], A[ok], zeta[ok], L[ok], via[ok]
         return finish(pts, A, zeta, L, -L, via, tree, ctx, timer, counts, self.name)
 

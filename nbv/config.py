@@ -50,6 +50,10 @@ class PlannerConfig:
             views without overlap see into, and the robot dithers between doorways (measured on
             7d66e6a53e8a: 200 sensing operations without a square metre of new safe region). 0 (the
             default): relax only when no candidate qualifies.
+        wall_continuation: not in the paper: straight walls at least this long (m) that end at a free curve
+            are taken to go on, and the gain's rays stop where they would cross such a wall's line in
+            unexplored space (:mod:`nbv.wall_continuation`): a room's unseen corner is not credited with
+            the outside of the building.  0 (the default): the paper's gain.
         free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is
             longer than this (m).  Only curves longer than it are sampled for candidates.
         n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``
@@ -83,6 +87,7 @@ class PlannerConfig:
     relax_overlap: bool = False
     blind_view: bool = False
     useful_gain: float = 0.0
+    wall_continuation: float = 0.0
     free_edge_threshold: float = 0.5
     n_rays: int = 360
     max_candidates: int = 300
@@ -106,6 +111,7 @@ class PlannerConfig:
             "min_cross_overlap",
             "min_overlap_angle",
             "useful_gain",
+            "wall_continuation",
             "free_edge_threshold",
         )
         for name in (*non_negative, "fuse_angle"):

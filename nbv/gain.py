@@ -24,7 +24,9 @@ from nbv.raycast import TWO_PI, RayHits
 Array = np.ndarray
 
 
-def gain_per_ray(hits: RayHits, is_solid: Array, form: Literal["area", "length"] = "area") -> Array:
+def gain_per_ray(
+    hits: RayHits, is_solid: Array, form: Literal["area", "length"] = "area", stops: Array | None = None
+) -> Array:
     """``(P, n_rays)`` contribution of every ray to ``A``.
 
     Args:
@@ -32,10 +34,12 @@ def gain_per_ray(hits: RayHits, is_solid: Array, form: Literal["area", "length"]
         is_solid: per boundary piece, True where a ray stops (solid; the planner passes
             ``BoundaryPieces.is_opaque``, which adds the exhausted free pieces).
         form: ``"area"`` or ``"length"`` (see the module docstring).
+        stops: optional ``(P * n_rays,)`` distances at which the rays stop as well (the continued walls
+            of :mod:`nbv.wall_continuation`).
     """
     size = hits.n_origins * hits.n_rays
     solid_hit = is_solid[hits.segment]
-    cut = np.full(size, hits.r_max)
+    cut = np.full(size, hits.r_max) if stops is None else np.minimum(stops, hits.r_max)
     np.minimum.at(cut, hits.key[solid_hit], hits.t[solid_hit])
     key = hits.key
     before = hits.t < cut[key]
@@ -54,6 +58,8 @@ def gain_per_ray(hits: RayHits, is_solid: Array, form: Literal["area", "length"]
     return np.maximum(out, 0.0).reshape(hits.n_origins, hits.n_rays)
 
 
-def visibility_gain(hits: RayHits, is_solid: Array, form: Literal["area", "length"] = "area") -> Array:
+def visibility_gain(
+    hits: RayHits, is_solid: Array, form: Literal["area", "length"] = "area", stops: Array | None = None
+) -> Array:
     """``A(q)`` for every origin of ``hits`` (m^2 for ``"area"``, m for ``"length"``)."""
-    return gain_per_ray(hits, is_solid, form).sum(axis=1)
+    return gain_per_ray(hits, is_solid, form, stops).sum(axis=1)

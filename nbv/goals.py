@@ -16,10 +16,9 @@ import shapely
 
 from nbv.blacklist import Blacklist
 from nbv.config import PlannerConfig
-from nbv.gain import visibility_gain
 from nbv.overlap import visible_solid_angle
 from nbv.paths import free_space, locate_start, shortest_paths
-from nbv.planner import cast_from, check_pose, first_hits_and_distance, overlap_of
+from nbv.planner import cast_from, check_pose, first_hits_and_distance, gain_of, overlap_of
 from nbv.sensor import SensorModel
 from nbv.snapshot import MapSnapshot
 
@@ -117,7 +116,7 @@ def validate_goal(
         hits = cast_from(snapshot, goal[None], sensor, cfg.n_rays)
         sight, dist = first_hits_and_distance(snapshot, goal[None], hits)
         zeta = float(overlap_of(snapshot, sight, sensor, cfg.overlap_step)[0])
-        A = float(visibility_gain(hits, snapshot.boundary.is_opaque, cfg.gain_form)[0])
+        A = float(gain_of(snapshot, goal[None], hits, cfg)[0])
         if require_overlap and zeta < cfg.min_overlap:
             raise GoalRefused(GoalRefusal.LOW_OVERLAP, f"{xy} sees {zeta:.3g} m < {cfg.min_overlap:g} m")
         if require_overlap and cfg.min_overlap_angle > 0:

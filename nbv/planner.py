@@ -33,6 +33,7 @@ from nbv.result import Candidate, PlanResult, StopReason
 from nbv.sensor import SensorModel
 from nbv.snapshot import MapSnapshot
 from nbv.visibility import boundary_tree
+from nbv.wall_continuation import continuation_segments, stops_in_unexplored
 
 Array = np.ndarray
 
@@ -86,6 +87,19 @@ def cached_free_curves(snapshot: MapSnapshot, angle_tol: float) -> FreeCurves:
 def cast_from(snapshot: MapSnapshot, points: Array, sensor: SensorModel, n_rays: int) -> RayHits:
     """The candidates' rays against all boundary pieces (shared by overlap and gain)."""
     return cast_rays(points, snapshot.boundary.segments, n_rays, sensor.r_max, tree=boundary_tree(snapshot))
+
+
+def gain_of(snapshot: MapSnapshot, points: Array, hits: RayHits, config: PlannerConfig) -> Array:
+    """``A(q)`` of every origin of ``hits`` (Section 6.3), with the rays also stopped at the continued
+    walls of ``config.wall_continuation`` (:mod:`nbv.wall_continuation`) when it is set."""
+    stops = None
+    if config.wall_continuation > 0:
+        walls = snapshot.cached(
+            ("wall_continuation", float(config.wall_continuation), hits.r_max),
+            lambda: continuation_segments(snapshot.boundary, hits.r_max, config.wall_continuation),
+        )
+        stops = stops_in_unexplored(hits, cast_rays(points, walls, hits.n_rays, hits.r_max))
+    return visibility_gain(hits, snapshot.boundary.is_opaque, config.gain_form, stops)
 
 
 def first_hits_and_distance(snapshot: MapSnapshot, points: Array, hits: RayHits) -> tuple[FirstHits, Array]:
@@ -380,7 +394,7 @@ class NBVPlanner:
             rows, L, via = rows[ok], L[ok], via[ok]
             counts["reachable"] = counts.get("reachable", 0) + int(rows.size)
         with timer.step("gain"):
-            A = visibility_gain(hits, snapshot.boundary.is_opaque, cfg.gain_form)[rows]
+            A = gain_of(snapshot, pts, hits, cfg)[rows]
         return pts[rows], A, zeta[rows], L, via
 
 
