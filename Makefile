@@ -23,7 +23,7 @@ bench: $(STAMP)  ## the benchmarks (some read ../shared/data when it exists)
 EXPLORATION_CSV := docs/exploration_results.csv
 # the same runs made with the previous code (session 12's), compared run by run in the report's last section
 EXPLORATION_PREVIOUS := docs/exploration_results_s12.csv
-VARIANTS := nbv_pg_exhaust,frontier_exhaust,nbv_pg_noblind
+VARIANTS := nbv_pg_exhaust,frontier_exhaust,nbv_pg_noblind,nbv_pg_cont
 exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../shared plans (about 100 min on 2 cores; resumable)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 --csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \

@@ -9,18 +9,19 @@ graph), ``nbv_no_overlap`` (NBV without the overlap constraint, with the pose gr
 instead of the default 0.5 (the sweep the default was chosen from), ``nbv_pg_mingain`` (``nbv_pg`` with
 ``planner.min_gain`` 1 m^2: slivers of frontier are not chosen while a candidate sees more) and
 ``nbv_pg_mingain_commit`` (the same, keeping the goal across legs), ``nbv_pg_exhaust`` /
-``frontier_exhaust`` (``[run] exhaust_frontiers``) and ``nbv_pg_noblind`` (``planner.blind_view``
-false: the paper stops where no candidate overlaps the map). Every run records its
-coverage against path length after each sensing operation; the table reports path length and sensing
-operations to reach 90 % and 95 % coverage, final coverage, the safe area outside the true free space, the
-trajectory error and the decision time.
+``frontier_exhaust`` (``[run] exhaust_frontiers``), ``nbv_pg_noblind`` (``planner.blind_view``
+false: the paper stops where no candidate overlaps the map) and ``nbv_pg_cont``
+(``planner.wall_continuation`` 0.5 m: the walls that end at a frontier continued for the gain).
+Every run records its coverage against path length after each sensing operation; the table reports
+path length and sensing operations to reach 90 % and 95 % coverage, final coverage, the safe area
+outside the true free space, the trajectory error and the decision time.
 
 Reads the HouseExpo plans of ``../shared/data/worlds/raw/houseexpo`` when that folder exists (it says so),
 otherwise the repository's bundled worlds. Runs in parallel worker processes and is resumable: finished
 runs are kept in the CSV and skipped on the next call.
 
     make exploration-benchmark       # the whole of docs/benchmarks.md: these commands, and the opt-in
-                                     # variants (exhaust, noblind) on both sets of plans
+                                     # variants (exhaust, noblind, cont) on both sets of plans
     .venv/bin/python benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
         --csv docs/exploration_results.csv
     .venv/bin/python benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
@@ -83,9 +84,9 @@ SWEEP["frontier_exhaust"] = [*STRATEGIES["frontier"], "run.exhaust_frontiers=tru
 #: run only when asked for: nbv_pg stopping where no candidate has even the quartered overlap, as the
 #: paper does, instead of taking a view without overlap (planner.blind_view, the default since session 14)
 SWEEP["nbv_pg_noblind"] = [*STRATEGIES["nbv_pg"], "planner.blind_view=false"]
-#: run only when asked for: nbv_pg with the paper's gain, without the walls that end at a frontier
-#: continued (planner.wall_continuation, the default since session 15; nbv.wall_continuation)
-SWEEP["nbv_pg_nocont"] = [*STRATEGIES["nbv_pg"], "planner.wall_continuation=0"]
+#: run only when asked for: nbv_pg with the walls that end at a frontier continued for the gain
+#: (planner.wall_continuation, nbv.wall_continuation)
+SWEEP["nbv_pg_cont"] = [*STRATEGIES["nbv_pg"], "planner.wall_continuation=0.5"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
@@ -585,6 +586,7 @@ PAIRED = {
     "nbv_pg_exhaust": "nbv_pg",
     "frontier_exhaust": "frontier",
     "nbv_pg_noblind": "nbv_pg",
+    "nbv_pg_cont": "nbv_pg",
 }
 
 
@@ -602,7 +604,10 @@ def _paired(rows: list[dict]) -> list[str]:
         "the sum over the runs where both reached 95 %, variant over base. `_exhaust`: "
         "`[run] exhaust_frontiers` (frontiers an unproductive sensing operation saw from about as close "
         "as the robot can get are no longer explored, `nbv.exhaustion`); `_noblind`: `planner.blind_view` "
-        "false (no candidate meets even the quartered overlap: stop, rather than a view without overlap). "
+        "false (no candidate meets even the quartered overlap: stop, rather than a view without overlap); "
+        "`_cont`: `planner.wall_continuation` 0.5 m (the gain's rays stop where they cross, in unexplored "
+        "space, the line of a straight wall that ends at a free edge, `nbv.wall_continuation`: an unseen "
+        "room corner is credited with the corner, not with the outside of the building). "
         "Only runs made on the same machine are paired (the CSV's `machine` column; see the last section "
         "for why); *runs* says how many pairs were left out for that.",
         "",
