@@ -21,8 +21,10 @@ bench: $(STAMP)  ## the benchmarks (some read ../shared/data when it exists)
 	$(PY) benchmarks/run_all.py
 
 EXPLORATION_CSV := docs/exploration_results.csv
-# the same runs made with the previous code (session 12's), compared run by run in the report's last section
-EXPLORATION_PREVIOUS := docs/exploration_results_s12.csv
+# the same runs made with the previous code (session 13's), compared run by run where made on the same machine
+EXPLORATION_PREVIOUS := docs/exploration_results_s13.csv
+# the same runs of the same code made on another machine (session 14's nbv_pg and frontier): the noise floor
+EXPLORATION_RERUN := docs/exploration_results_s14_houseexpo.csv
 VARIANTS := nbv_pg_exhaust,frontier_exhaust,nbv_pg_noblind,nbv_pg_cont
 exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../shared plans (about 100 min on 2 cores; resumable)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 --csv $(EXPLORATION_CSV)
@@ -36,4 +38,5 @@ exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../
 		--strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3,nbv_pg_mingain,nbv_pg_mingain_commit \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --report --csv $(EXPLORATION_CSV) \
-		$(if $(wildcard $(EXPLORATION_PREVIOUS)),--previous $(EXPLORATION_PREVIOUS))
+		$(if $(wildcard $(EXPLORATION_PREVIOUS)),--previous $(EXPLORATION_PREVIOUS)) \
+		$(if $(wildcard $(EXPLORATION_RERUN)),--rerun $(EXPLORATION_RERUN))

@@ -3,9 +3,9 @@
 The gain ``A(q)`` of Section 4.3 counts all unexplored space a candidate's rays reach through free
 curves, out to ``r_max``.  Where a free curve closes a room's corner that the sensor did not reach (an arc
 at ``r_max``, or a spiral where the walls were seen at grazing incidence), the rays through it run on
-beyond the two walls, outside the building: a view into the corner is credited with up to 30 m^2 that no
-sensor will ever see (measured on HouseExpo plan 66629d413160, where nbv_pg drove 33 m for 2 % of
-coverage after such corners).  Nearest-frontier exploration, which ignores the gain, is not misled.
+beyond the two walls, outside the building: a view into the corner is credited with 17-42 m^2 where
+0.5-1.7 m^2 is truly visible (measured on HouseExpo plan 66629d413160, where nbv_pg drove 33 m for 2 %
+of coverage after such corners).  Nearest-frontier exploration, which ignores the gain, is not misled.
 
 The remedy is the simplest prediction of the unknown that indoor maps allow: a straight wall that ends
 at a free curve goes on in the same direction.  Every junction of a straight solid chain (at least
@@ -14,6 +14,11 @@ direction, and a ray of the gain stops where it crosses such a segment *in unexp
 safe region).  A ray that crosses the line inside the safe region (a doorway the robot has seen
 through, the jamb of a room it looked into) is not stopped there, so a door beyond a jamb keeps its gain:
 only space that a ray reaches past a free curve *and* past the line of a known wall is not counted.
+
+Measured (``nbv_pg_cont`` in docs/benchmarks.md, 36 runs over 12 HouseExpo plans): the path to 95 %
+coverage unchanged run by run (0.99x), 24 % more sensing operations to finish, since the corners, no
+longer worth a detour while the robot is near, are visited at the end; hence off by default
+(``PlannerConfig.wall_continuation`` 0).
 """
 
 from __future__ import annotations
