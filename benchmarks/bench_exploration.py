@@ -24,6 +24,8 @@ runs are kept in the CSV and skipped on the next call.
                                      # variants (exhaust, noblind, cont) on both sets of plans
     .venv/bin/python benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
         --csv docs/exploration_results.csv
+    .venv/bin/python benchmarks/bench_exploration.py --plans 12 --seeds 6 --max-views 300 \
+        --strategies nbv_pg,frontier --csv docs/exploration_results.csv  # seeds 4-6 for the goal's two
     .venv/bin/python benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
         --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_zeta,nbv_pg_commit \
         --csv docs/exploration_results.csv  # ipa
