@@ -671,14 +671,16 @@ def _rerun(rows: list[dict], original: list[dict], name: str) -> list[str]:
     if others:
         out += [
             "",
-            f"The goal's figure, machine by machine, over the {len(plans)} plans of `{name}`: the path to "
-            "95 % over nearest frontier's on the median plan (unreached counted infinite).",
+            f"The goal's figure, machine by machine, over the {len(plans)} plans and the seeds of `{name}`: "
+            "the path to 95 % over nearest frontier's on the median plan (unreached counted infinite).",
             "",
             f"| strategy | this CSV | `{name}` |",
             "|---|---|---|",
         ]
+        keys = {run_key(r) for r in rows}
+        same_runs = [r for r in original if run_key(r) in keys]  # this CSV's runs that the other has
         for s in others:
-            here = _ratio_cell(original, plans, s, 95, strict=False)
+            here = _ratio_cell(same_runs, plans, s, 95, strict=False)
             there = _ratio_cell(rows, plans, s, 95, strict=False)
             out.append(f"| {s} | {here} | {there} |")
     return out

@@ -81,6 +81,15 @@ def test_the_same_runs_on_two_machines_are_compared(bench):
     # the goal's figure on each machine: per plan 0.8 and 1.2 here (median 1.00), 0.6 and 1.2 there
     goal = next(x for x in lines if x.startswith("| nbv_pg | 1.00x"))
     assert "0.90x (2 plans, shorter on 1)" in goal
+    # seeds this CSV has and the other does not are left out of the comparison of the goal's figure
+    extra = [
+        _row(w, s, k, 1.0 if s == "nbv_pg" else 10.0, "a")
+        for w in "pq"
+        for s in ("nbv_pg", "frontier")
+        for k in (2, 3)
+    ]
+    lines = bench._rerun(there, here + extra, "other.csv")
+    assert any(x.startswith("| nbv_pg | 1.00x") for x in lines)
 
 
 def test_a_csv_without_the_machine_column_still_pairs(bench, tmp_path):
