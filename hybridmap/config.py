@@ -127,7 +127,7 @@ class PlannerConfig:
     # m: a straight wall at least this long that ends at a free edge is taken to go on, and the gain's
     # rays stop at its line in unexplored space (a room's unseen corner is not credited with the outside
     # of the building; nbv.PlannerConfig.wall_continuation). 0 (the default): the paper's gain; 0.5 made
-    # no difference to the path to 95 % over 36 runs and doubled the decision time (docs/benchmarks.md)
+    # no difference to the path to 95 % over 42 runs and doubled the decision time (docs/benchmarks.md)
     wall_continuation: float = 0.0
     free_edge_threshold: float = 0.5  # m (4.4)
     # m: a free edge lying, along its whole length, behind a wall some view saw and within this of it is
