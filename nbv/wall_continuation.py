@@ -15,10 +15,10 @@ safe region).  A ray that crosses the line inside the safe region (a doorway the
 through, the jamb of a room it looked into) is not stopped there, so a door beyond a jamb keeps its gain:
 only space that a ray reaches past a free curve *and* past the line of a known wall is not counted.
 
-Measured (``nbv_pg_cont`` in docs/benchmarks.md, 42 runs over 12 HouseExpo plans and 2 buildings): the
-path to 95 % coverage unchanged run by run (0.98x), 21 % more sensing operations to finish, since the corners, no
-longer worth a detour while the robot is near, are visited at the end; hence off by default
-(``PlannerConfig.wall_continuation`` 0).
+Measured (``nbv_pg_cont`` in docs/benchmarks.md, 42 runs over 12 HouseExpo plans and 2 buildings):
+the path to 95 % coverage unchanged run by run (0.98x), 21 % more sensing operations to finish, since
+the corners, no longer worth a detour while the robot is near, are visited at the end; hence off by
+default (``PlannerConfig.wall_continuation`` 0).
 """
 
 from __future__ import annotations
