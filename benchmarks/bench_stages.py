@@ -13,6 +13,8 @@ keyframes, road-map nodes) and the time each stage took for that operation:
   (5.4), ``track`` (pose tracking on the way): deltas of ``Mapper.timings.seconds`` between sensing
   operations;
 * ``snapshot``: the planner's view of the map (``hybridmap.explore.snapshot_of``);
+* ``walled``: the free edges behind seen walls that are no frontier (``GlobalMap.walled_free_edges``,
+  part of the decision since session 14);
 * ``nbv``: the planning decision (all ``plan`` calls of the step), split into ``nbv_roadmap`` (shrunk
   region and reduced visibility graph, 6.2), ``nbv_candidates`` (6.1), ``nbv_raycast``, ``nbv_overlap``,
   ``nbv_paths`` (Dijkstra and connections), ``nbv_gain`` (6.3, eq. 1) and ``nbv_score``.
@@ -90,6 +92,7 @@ STAGES = (
     "local_rest",
     *(s for s in MAPPER_STAGES if s != "local_model"),  # local_model is split into the three above
     "snapshot",
+    "walled",
     "nbv",
     *NBV_STEPS.values(),
 )
@@ -188,6 +191,7 @@ def instrumented(probe: Probe, world: Any) -> Iterator[None]:
     import nbv
     from hybridmap import explore as ex
     from hybridmap import local_model as lm
+    from hybridmap.global_map import GlobalMap
 
     saved = (
         lm.extract_polylines,
@@ -195,18 +199,20 @@ def instrumented(probe: Probe, world: Any) -> Iterator[None]:
         ex.snapshot_of,
         nbv.make_planner,
         ex.load_config_world,
+        GlobalMap.walled_free_edges,
     )
     make = nbv.make_planner
     lm.extract_polylines = probe.timed("polylines", lm.extract_polylines)
     lm.local_safe_region = probe.timed("safe_region", lm.local_safe_region)
     ex.snapshot_of = probe.timed("snapshot", ex.snapshot_of)
+    GlobalMap.walled_free_edges = probe.timed("walled", GlobalMap.walled_free_edges)
     nbv.make_planner = lambda *a, **k: probe.planner(make(*a, **k))
     ex.load_config_world = lambda cfg: world  # the ipa images need a resolution the config cannot give
     try:
         yield
     finally:
         lm.extract_polylines, lm.local_safe_region, ex.snapshot_of, nbv.make_planner = saved[:4]
-        ex.load_config_world = saved[4]
+        ex.load_config_world, GlobalMap.walled_free_edges = saved[4:]
 
 
 def progress(total: int, desc: str) -> Any:
@@ -321,7 +327,8 @@ def load_rows(path: Path) -> list[dict[str, str]]:
 
 
 def column(rows: list[dict[str, str]], key: str) -> np.ndarray:
-    return np.array([float(r[key]) if r[key] not in ("", None) else np.nan for r in rows])
+    # a CSV written before a stage was timed has no column for it: NaN (the stage is left out)
+    return np.array([float(r[key]) if r.get(key) not in ("", None) else np.nan for r in rows])
 
 
 COST_LINK = (
@@ -456,7 +463,7 @@ def report(
             for r in wr
             for s in ("polylines", "safe_region", "local_rest", "align", "graph", "loop_closure", "merge")
         )
-        plan = sum(float(r["nbv"]) + float(r["snapshot"]) for r in wr)
+        plan = sum(float(r["nbv"]) + float(r["snapshot"]) + float(r.get("walled") or 0.0) for r in wr)
         nodes = max((int(r["reflex"]) for r in wr if r["reflex"]), default=0)
         lines.append(
             f"| {w} | {last['area_m2']} | {len(wr)} | {last['edges']} | {last['free_edges']} | "
