@@ -360,8 +360,10 @@ RECOMMENDATIONS = [
     "unites cached partial unions of blocks of 16 consecutive keyframes, re-uniting only the blocks whose "
     "poses moved (k^0.61 per step in this run); the final union and labelling of the blocks remain O(k).",
     "* `align` (hybridmap/mapper.py `_map_segments_near`) builds LineStrings for all solid edges of the "
-    "global map and tests `dwithin` on each of them at every step (O(n)); cache an STRtree on the "
-    "`GlobalMap` and query the `r_max + 1` box (O(log n + output)).",
+    "global map and tests `dwithin` on each of them at every step (O(n)); an STRtree would make it "
+    "O(log n + output), but the linear scan takes about 4 ms for 8000 edges (session 15), so ALIGN's "
+    "0.5 s at the largest maps is spent elsewhere (presumably its segment matching where the walls near "
+    "the prior are many short polygon pieces, ipa_office_e; not profiled).",
     "* `snapshot` (hybridmap/explore.py `snapshot_of`) is O(n log n) in the MapSnapshot construction and "
     "grows about linearly: acceptable.",
     "",
