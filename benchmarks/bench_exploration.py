@@ -873,8 +873,11 @@ def report(path: Path, rerun: Path | None = None, previous: Path | None = None) 
         "Noise: a run is bit-reproducible on one machine, not across machines (floating-point last bits), "
         "and an exploration is chaotic; session 10 re-ran 108 runs on a second machine: 3-6 of 36 per "
         "strategy came out the same, single runs' path to 95 % moved by a median 1-5 % (up to 42 %), the "
-        "goal's figure by 6 % (`--rerun`, `exploration_results_s9machine.csv`). Differences of that size "
-        "with 3 seeds per plan are not measured effects.",
+        "goal's figure by 6 % (`--rerun`, `exploration_results_s9machine.csv`); in session 15 the same 72 "
+        "nbv_pg and frontier runs gave the goal's figure 0.85x on one machine and 0.78x on another, and "
+        "0.92x once seeds 4-6 were added (the bootstrap interval under *The goal, checked* says how far "
+        "the figure rests on the seeds drawn). Differences of that size with 3 seeds per plan are not "
+        "measured effects.",
         "",
         "Overlap (Section 4.2 step 2): every NBV strategy except `nbv_pg_zeta` and `nbv_no_overlap` asks "
         "for both the paper's 1.5 m of visible known wall and known walls filling 30 deg of the view "
