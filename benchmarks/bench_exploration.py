@@ -388,15 +388,23 @@ def _per_plan(rows: list[dict], strategies: list[str]) -> list[str]:
     return out
 
 
+def seed_paths(rows: list[dict], plan: str, strategy: str, goal: int) -> np.ndarray:
+    """The path to ``goal`` % coverage of every seed of ``strategy`` on ``plan``, infinite for a seed
+    that never reached it."""
+    return np.array(
+        [
+            float(r[f"path_to_{goal}"]) if r[f"path_to_{goal}"] != "" else np.inf
+            for r in rows
+            if r["world"] == plan and r["strategy"] == strategy
+        ]
+    )
+
+
 def path_to(rows: list[dict], plan: str, strategy: str, goal: int) -> float:
     """Median over seeds of the path to ``goal`` % coverage, a seed that never reached it counting as
     infinite (NaN when the strategy has no run on the plan)."""
-    v = [
-        float(r[f"path_to_{goal}"]) if r[f"path_to_{goal}"] != "" else np.inf
-        for r in rows
-        if r["world"] == plan and r["strategy"] == strategy
-    ]
-    return float(np.median(v)) if v else float("nan")
+    v = seed_paths(rows, plan, strategy, goal)
+    return float(np.median(v)) if len(v) else float("nan")
 
 
 def path_ratios(rows: list[dict], plans: list[str], strategy: str, goal: int, strict: bool) -> list[float]:
@@ -441,13 +449,7 @@ def ratio_interval(
     for w in plans:
         meds = []
         for s in (strategy, "frontier"):
-            v = np.array(
-                [
-                    float(r[f"path_to_{goal}"]) if r[f"path_to_{goal}"] != "" else np.inf
-                    for r in rows
-                    if r["world"] == w and r["strategy"] == s
-                ]
-            )
+            v = seed_paths(rows, w, s, goal)
             meds.append(np.median(v[rng.integers(0, len(v), (n, len(v)))], axis=1) if len(v) else None)
         if meds[0] is not None and meds[1] is not None:
             per_plan.append(_plan_ratio(meds[0], meds[1], strict))

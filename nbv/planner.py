@@ -20,6 +20,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from nbv.blacklist import Blacklist
 from nbv.candidates import VisibilityStars, draw_candidates, visibility_stars
@@ -94,11 +95,15 @@ def gain_of(snapshot: MapSnapshot, points: Array, hits: RayHits, config: Planner
     walls of ``config.wall_continuation`` (:mod:`nbv.wall_continuation`) when it is set."""
     stops = None
     if config.wall_continuation > 0:
-        walls = snapshot.cached(
-            ("wall_continuation", float(config.wall_continuation), hits.r_max),
-            lambda: continuation_segments(snapshot.boundary, hits.r_max, config.wall_continuation),
+
+        def walls_and_tree() -> tuple[Array, shapely.STRtree]:
+            walls = continuation_segments(snapshot.boundary, hits.r_max, config.wall_continuation)
+            return walls, shapely.STRtree(shapely.linestrings(walls))
+
+        walls, tree = snapshot.cached(
+            ("wall_continuation", float(config.wall_continuation), hits.r_max), walls_and_tree
         )
-        stops = stops_in_unexplored(hits, cast_rays(points, walls, hits.n_rays, hits.r_max))
+        stops = stops_in_unexplored(hits, cast_rays(points, walls, hits.n_rays, hits.r_max, tree=tree))
     return visibility_gain(hits, snapshot.boundary.is_opaque, config.gain_form, stops)
 
 

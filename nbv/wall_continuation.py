@@ -110,12 +110,13 @@ def stops_in_unexplored(hits: RayHits, walls: RayHits) -> Array:
     stop = np.full(size, np.inf)
     if len(walls) == 0:
         return stop
-    key = np.concatenate([hits.key, walls.key])
-    t = np.concatenate([hits.t, walls.t])
-    weight = np.concatenate([np.where(hits.leaving, -1, 1), np.zeros(len(walls), np.int64)])
+    crosses = np.isin(hits.key, walls.key)  # only the rays that cross a continuation need their depth
+    key = np.concatenate([hits.key[crosses], walls.key])
+    t = np.concatenate([hits.t[crosses], walls.t])
+    weight = np.concatenate([np.where(hits.leaving[crosses], -1, 1), np.zeros(len(walls), np.int64)])
     order = np.lexsort((t, key))
     key, t, weight = key[order], t[order], weight[order]
-    is_wall = order >= len(hits)
+    is_wall = order >= int(crosses.sum())
     total = np.cumsum(weight)
     first = np.r_[True, key[1:] != key[:-1]]
     start = np.maximum.accumulate(np.where(first, np.arange(len(key)), 0))  # each ray's first crossing

@@ -14,7 +14,6 @@ from nbv.raycast import cast_rays, ray_directions
 from nbv.wall_continuation import continuation_segments, stops_in_unexplored
 
 R_MAX, N_RAYS = 5.5, 360
-SENSOR = nbv.SensorModel(R_MAX, np.deg2rad(85.0))
 
 
 def corner_room(c: float = 1.0) -> tuple[list[np.ndarray], list[list[bool]]]:
@@ -30,15 +29,14 @@ def door_and_corridor() -> tuple[list[np.ndarray], list[list[bool]]]:
     return [ring], [[True, True, False, False, False, True, False, True]]
 
 
-def snapshot(rings, labels, angle: float = 0.0, shift=(0.0, 0.0)) -> nbv.MapSnapshot:
-    c, s = np.cos(angle), np.sin(angle)
-    rot = np.array([[c, -s], [s, c]])
-    return nbv.MapSnapshot.from_labelled_rings([r @ rot.T + shift for r in rings], labels)
-
-
 def frame(angle: float, shift, pts) -> np.ndarray:
+    """``pts`` rotated by ``angle`` and shifted by ``shift``."""
     c, s = np.cos(angle), np.sin(angle)
     return np.asarray(pts, float) @ np.array([[c, -s], [s, c]]).T + shift
+
+
+def snapshot(rings, labels, angle: float = 0.0, shift=(0.0, 0.0)) -> nbv.MapSnapshot:
+    return nbv.MapSnapshot.from_labelled_rings([frame(angle, shift, r) for r in rings], labels)
 
 
 def gains(snap: nbv.MapSnapshot, q: np.ndarray, min_wall: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
