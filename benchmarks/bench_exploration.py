@@ -117,6 +117,8 @@ FIELDS = [
     "curve",
     "machine",
     "code",
+    "outside_aligned",
+    "ate_aligned_m",
 ]
 
 
@@ -254,6 +256,9 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
         "curve": json.dumps(curve),
         "machine": machine_id(),
         "code": code_id(),
+        # after the rigid fit of the trajectory onto the truth (hybridmap.metrics.rigid_alignment)
+        "outside_aligned": round(r["outside_free_space_fraction_aligned"], 4),
+        "ate_aligned_m": round(r["trajectory_error"]["ate_aligned_rmse_m"], 4),
     }
     for goal in (90, 95):
         hit = [i for i, (_, c) in enumerate(curve) if c >= goal / 100]

@@ -7,11 +7,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
+import shapely.affinity
 from numpy.typing import ArrayLike
 
 from drivers.world import World
 
-from .metrics import loop_mismatch, trajectory_error
+from .metrics import loop_mismatch, rigid_alignment, trajectory_error
 
 if TYPE_CHECKING:
     from .config import Config
@@ -38,6 +39,17 @@ def reachable_free_space(world: World, start_xy: ArrayLike, radius: float = 0.0)
     return shapely.intersection(shapely.buffer(comp, radius, quad_segs=16), world.free)
 
 
+def outside_after(region: shapely.Geometry, world: World, pose: ArrayLike) -> float:
+    """Area (m^2) of the safe ``region`` lying outside the true free space once moved by the rigid motion
+    ``pose = (x, y, theta)`` (the trajectory's rigid fit onto the truth, :func:`metrics.rigid_alignment`)."""
+    if region.is_empty:
+        return 0.0
+    x, y, th = (float(v) for v in pose)
+    c, s = np.cos(th), np.sin(th)
+    moved = shapely.affinity.affine_transform(region, [c, -s, s, c, x, y])
+    return float(moved.difference(world.free).area)
+
+
 def run_report(
     cfg: Config,
     world: World,
@@ -59,6 +71,9 @@ def run_report(
     covered = region.intersection(reach).area if not region.is_empty else 0.0
     covered_component = region.intersection(component).area if not region.is_empty else 0.0
     outside = region.difference(world.free).area if not region.is_empty else 0.0
+    te = trajectory_error(est, truth)
+    fit = rigid_alignment(est[:, :2], truth[:, :2])
+    outside_aligned = outside_after(region, world, fit)
     counts = mapper.graph.factor_counts() if mapper.graph is not None else {}
     return {
         "status": "ok",
@@ -83,9 +98,12 @@ def run_report(
         "component_free_area_m2": float(component.area),
         "outside_free_space_m2": float(outside),
         "outside_free_space_fraction": float(outside / region.area) if region.area > 0 else 0.0,
+        # the same once the map is moved by the rigid fit of the trajectory onto the truth: what is left
+        # is the map's misregistration, not the frame's offset (hybridmap.metrics.rigid_alignment)
+        "outside_free_space_fraction_aligned": float(outside_aligned / region.area) if region.area > 0 else 0.0,
         "longest_free_curve_m": model.longest_free_curve(),
         "small_obstacles": len(model.small_obstacles),
-        "trajectory_error": trajectory_error(est, truth),
+        "trajectory_error": te,
         "loop_mismatch": loop_mismatch(est, truth, min_gap=cfg.slam.loop_exclude_recent),
         "timings_s": dict(mapper.timings.seconds),
     }
