@@ -495,7 +495,7 @@ def _verdict(rows: list[dict], strategies: list[str]) -> list[str]:
             f"* `{s}`: path to 95 % {m_all:.2f}x frontier's on the median plan with unreached counted "
             f"infinite ({verdict[m_all <= 0.75]}), {m_both:.2f}x where both reached it "
             f"({verdict[m_both <= 0.75]}); {n_over} of {len(runs)} runs over 0.5 % outside the free space, "
-            f"{n_touched} with a contact ({safe})."
+            f"{n_touched} with a contact ({safe})." + _aligned_verdict(runs)
         )
         intervals = [ratio_interval(rows, plans, s, 95, strict) for strict in (False, True)]
         out.append(
@@ -505,6 +505,19 @@ def _verdict(rows: list[dict], strategies: list[str]) -> list[str]:
             f"{intervals[1][1]:.2f}x, at or under 0.75x in {100 * intervals[1][2]:.0f} %."
         )
     return out
+
+
+def _aligned_verdict(runs: list[dict]) -> str:
+    """The safety count again once each map is moved by its trajectory's rigid fit onto the truth."""
+    flags = [over_aligned(r) for r in runs]
+    known = [f for f in flags if f is not None]
+    if not known:
+        return ""
+    return (
+        f" Moved by the rigid fit of its trajectory onto the truth (the frame's offset, such as the heading "
+        f"of moves made before any wall was in range, taken out), {sum(known)} of {len(known)} maps lie over "
+        "0.5 % outside."
+    )
 
 
 def _sweep_text(rows: list[dict]) -> str:
@@ -543,6 +556,22 @@ def views(r: dict) -> int:
 def over(r: dict) -> bool:
     """The run's safe region lies more than 0.5 % outside the true free space (the run issue's limit)."""
     return float(r["outside_fraction"]) > 0.005
+
+
+def over_aligned(r: dict) -> bool | None:
+    """:func:`over` once the map is moved by the rigid fit of its trajectory onto the truth; None for a
+    row written before the column existed."""
+    v = r.get("outside_aligned")
+    return None if v in ("", None) else float(v) > 0.005
+
+
+def _aligned_cells(runs: list[dict]) -> tuple[str, str]:
+    """(median / max outside after the rigid fit, runs over 0.5 % after it) of the rows that have it."""
+    vals = [float(r["outside_aligned"]) for r in runs if over_aligned(r) is not None]
+    if not vals:
+        return "-", "-"
+    n = f" (of {len(vals)})" if len(vals) < len(runs) else ""
+    return f"{100 * np.median(vals):.2f} / {100 * max(vals):.1f} %", f"{sum(v > 0.005 for v in vals)}{n}"
 
 
 def touched(r: dict) -> bool:
@@ -902,8 +931,9 @@ def report(path: Path, rerun: Path | None = None, previous: Path | None = None) 
         "keyframe). " + _sweep_text(rows),
         "",
         "| strategy | final coverage (component) | path to 95 % (m) | views to 95 % | path (m) | "
-        "outside (median / max) | runs > 0.5 % | runs with contact | ATE (m) | decision (ms) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "outside (median / max) | runs > 0.5 % | outside after the fit (median / max) | runs > 0.5 % after "
+        "it | runs with contact | ATE (m) | ATE after the fit (m) | decision (ms) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in strategies:
         c, _ = med("coverage", s)
@@ -917,9 +947,13 @@ def report(path: Path, rerun: Path | None = None, previous: Path | None = None) 
         runs = [r for r in rows if r["strategy"] == s]
         worst = max(float(r["outside_fraction"]) for r in runs)
         n_over, n_touched = sum(map(over, runs)), sum(map(touched, runs))
+        o_fit, n_fit = _aligned_cells(runs)
+        a_fit, n_a = med("ate_aligned_m", s)
+        a_fit_cell = f"{a_fit:.3f}" if n_a else "-"
         lines.append(
             f"| {s} | {c:.3f} ({cc:.3f}) | {p95:.1f} ({n95} of {len(runs)} runs reached 95 %) | {v95:.0f} |"
-            f" {p:.1f} | {100 * o:.2f} / {100 * worst:.1f} % | {n_over} | {n_touched} | {a:.3f} | {d:.0f} |"
+            f" {p:.1f} | {100 * o:.2f} / {100 * worst:.1f} % | {n_over} | {o_fit} | {n_fit} | {n_touched} |"
+            f" {a:.3f} | {a_fit_cell} | {d:.0f} |"
         )
     lines += _per_plan(rows, strategies)
     lines += _verdict(rows, strategies)

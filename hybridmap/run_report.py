@@ -73,7 +73,7 @@ def run_report(
     outside = region.difference(world.free).area if not region.is_empty else 0.0
     te = trajectory_error(est, truth)
     fit = rigid_alignment(est[:, :2], truth[:, :2])
-    outside_aligned = outside_after(region, world, fit)
+    outside_aligned = outside_after(region, world, fit) / region.area if region.area > 0 else 0.0
     counts = mapper.graph.factor_counts() if mapper.graph is not None else {}
     return {
         "status": "ok",
@@ -100,7 +100,7 @@ def run_report(
         "outside_free_space_fraction": float(outside / region.area) if region.area > 0 else 0.0,
         # the same once the map is moved by the rigid fit of the trajectory onto the truth: what is left
         # is the map's misregistration, not the frame's offset (hybridmap.metrics.rigid_alignment)
-        "outside_free_space_fraction_aligned": float(outside_aligned / region.area) if region.area > 0 else 0.0,
+        "outside_free_space_fraction_aligned": float(outside_aligned),
         "longest_free_curve_m": model.longest_free_curve(),
         "small_obstacles": len(model.small_obstacles),
         "trajectory_error": te,

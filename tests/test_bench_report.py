@@ -170,3 +170,19 @@ def test_the_goal_figure_gets_a_bootstrap_interval_over_seeds(bench):
     # where both must reach it, draws with the slow seed's median infinite drop the plan: no figure
     lo, hi, share = bench.ratio_interval(rows, ["a"], "nbv_pg", 95, strict=True, n=2000)
     assert lo == hi == 0.5 and share == 1.0
+
+
+def test_safety_after_the_rigid_fit_counts_only_rows_that_have_it(bench):
+    """Rows written before the outside_aligned column existed are not counted as safe: the cells say how
+    many rows carry the figure, and none at all gives '-'."""
+    rows = [
+        {**_row("p", "nbv_pg", 1, 10.0, "m", outside=0.02), "outside_aligned": "0.001"},
+        {**_row("p", "nbv_pg", 2, 10.0, "m", outside=0.03), "outside_aligned": "0.009"},
+        _row("p", "nbv_pg", 3, 10.0, "m", outside=0.04),  # an older row
+    ]
+    assert [bench.over_aligned(r) for r in rows] == [False, True, None]
+    assert bench._aligned_cells(rows) == ("0.50 / 0.9 %", "1 (of 2)")
+    assert bench._aligned_cells(rows[:2]) == ("0.50 / 0.9 %", "1")
+    assert bench._aligned_cells(rows[2:]) == ("-", "-")
+    assert "1 of 2 maps lie over 0.5 % outside" in bench._aligned_verdict(rows)
+    assert bench._aligned_verdict(rows[2:]) == ""
