@@ -287,6 +287,7 @@ def local_safe_region(
         raise ValueError(f"noise bound {noise_bound} leaves no range below r_max {r_max}")
     margin = eps + noise_bound
     d_beam = scan.angle_increment
+    curve = _CurveConstants(lam, sensor.tau, margin, d_beam, r_cap)
     full = scan.is_full_circle
     step = min(np.sqrt(8 * chord_tol / r_max), np.deg2rad(2.0))
     angles = scan.angles
@@ -391,7 +392,7 @@ def local_safe_region(
         nv = nxt.vertices
         a2 = nxt_a0
         s = new_sector(b1, a2)
-        _free_curve(P, s, b1, a2, verts, p_angles, nv, lam, sensor.tau, margin, d_beam, r_cap)
+        _free_curve(P, s, b1, a2, verts, nv, curve)
         layout.append(("sec", s, 0, 0))
 
     Pa = P.arrays()
@@ -483,20 +484,34 @@ def _thales_bound(P, p: np.ndarray, q: np.ndarray, chord, lo: float, hi: float, 
         P.add(np.log(arc), 0.0, 0.0, 0.0, lo, hi, s, _FREE)
 
 
-def _free_curve(P, s, b1, a2, verts, p_angles, nv, lam, tau, margin, d_beam, r_cap) -> None:
+@dataclass(frozen=True)
+class _CurveConstants:
+    """What every free curve of one scan shares: the spiral rate ``lam = tan(tau)`` (appendix), the
+    incidence bound ``tau``, the inset ``margin`` (eps + noise bound), the beam spacing ``d_beam`` and
+    the range circle's radius ``r_cap`` (r_max less the noise bound)."""
+
+    lam: float
+    tau: float
+    margin: float
+    d_beam: float
+    r_cap: float
+
+
+def _free_curve(P, s, b1, a2, verts, nv, k: _CurveConstants) -> None:
     """Add the primitives of the free curve between two successive polylines (appendix, all cases):
     the continuation of ``r1`` counter-clockwise from ``b1``, that of ``r2`` clockwise from ``a2``, and the
     range circle; their lower envelope is the free curve."""
     q1 = verts[-2] if len(verts) >= 2 else None
     q2 = nv[1] if len(nv) >= 2 else None
-    _end_continuation(P, s, verts[-1], q1, b1, +1, b1, a2, lam, tau, margin, d_beam)
-    _end_continuation(P, s, nv[0], q2, a2, -1, b1, a2, lam, tau, margin, d_beam)
-    P.add(np.log(r_cap), 0.0, 0.0, 0.0, b1, a2, s)
+    _end_continuation(P, s, verts[-1], q1, b1, +1, (b1, a2), k)
+    _end_continuation(P, s, nv[0], q2, a2, -1, (b1, a2), k)
+    P.add(np.log(k.r_cap), 0.0, 0.0, 0.0, b1, a2, s)
 
 
-def _end_continuation(P, s, p, q, th_e, d, lo, hi, lam, tau, margin, d_beam) -> None:
-    """Worst-case continuation of a polyline past its end point ``p`` (at angle ``th_e``), going in
-    direction ``d`` (+1 counter-clockwise, -1 clockwise) over the sector [lo, hi].
+def _end_continuation(P, s, p, q, th_e, d, sector: tuple[float, float], k: _CurveConstants) -> None:
+    """Worst-case continuation of a polyline past its end point ``p`` (at angle ``th_e``, ``q`` the
+    vertex before it or None), going in direction ``d`` (+1 counter-clockwise, -1 clockwise) over the
+    ``sector`` [lo, hi].
 
     Across the first beam gap the surface may still continue unseen: along the extension of the end
     segment ``q -> p`` when that segment is long enough to trust its direction (and only while its
@@ -504,8 +519,9 @@ def _end_continuation(P, s, p, q, th_e, d, lo, hi, lam, tau, margin, d_beam) -> 
     surface allows. From the end of that gap on, the boundary grows along the spiral ``r0 exp(lambda
     |theta - theta0|)`` (the {v} case of the appendix). Bases are pulled in by ``margin`` (eps + noise).
     """
-    width = hi - lo
-    gap = min(d_beam, width)
+    lo, hi = sector
+    lam, tau, margin = k.lam, k.tau, k.margin
+    gap = min(k.d_beam, hi - lo)
     base = np.log(max(float(np.hypot(*p)) - margin, 1e-6))
     t = th_e + d * gap
     ext = None
