@@ -45,6 +45,10 @@ class RunConfig:
     # just made sees (hybridmap.legs): a misregistered view in the map cannot lead it into a wall;
     # false: the paper's robot, which trusts the global safe region
     leg_guard: bool = True
+    # when no candidate is reachable by the planner's disc (robot radius plus safety margin), it is asked
+    # once more with the bare robot radius before the run ends: a robot standing in a door the margin
+    # closes (the shrunk region cut in two at it) goes on through it; false: stop there
+    retry_without_margin: bool = True
     time_budget_s: float = 900.0
     snapshots: bool = False  # snapshots/NNN.png after every sensing operation, and an animated GIF
     progress: bool = True  # progress bar on a terminal

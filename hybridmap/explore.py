@@ -250,6 +250,7 @@ class _Session:
         self.bumps: list[np.ndarray] = []
         self.reason = "limit on sensing operations"
         self.guard_blocks = 0  # paths the leg guard confirmed nothing of ([run] leg_guard)
+        self.margin_retries = 0  # goals planned with the bare robot radius ([run] retry_without_margin)
         self.last_views = range(0)  # keyframes of the last sensing operation
         self.exhausted = np.zeros((0, 2, 2))  # frontiers an unproductive view saw ([run] exhaust_frontiers)
 
@@ -306,7 +307,13 @@ class _Session:
         self.travelled += motion.distance
         self.collisions += int(motion.collided)
 
-    def move(self, path_map: np.ndarray, sense_after_turn: float | None = None, guard: bool = False):
+    def move(
+        self,
+        path_map: np.ndarray,
+        sense_after_turn: float | None = None,
+        guard: bool = False,
+        clearance: float | None = None,
+    ):
         """Follow a path given in the map frame: the robot steers by odometry, so the waypoints are carried
         into its odometry frame through the current pose estimate. With ``sense_after_turn`` (rad), a
         first turn larger than that is made on the spot and followed by a sensing operation, so that the
@@ -316,7 +323,8 @@ class _Session:
         updates the pose tracker (:meth:`Mapper.localise`), and the rest of the path is steered by the
         tracker's estimate: the heading error of a turn (alpha1) is measured before it is driven on.
         With ``guard``, the path is first cut where the robot's disc would touch a wall the last sensing
-        operation sees (:func:`legs.confirmed_leg`); ``Moved.cut`` says it was."""
+        operation sees (:func:`legs.confirmed_leg`), keeping ``clearance`` from them (default: the
+        planner's radius); ``Moved.cut`` says it was."""
         if sense_after_turn is not None and len(path_map):
             est = robot_pose_in_map(self.mapper, self.robot)
             turn = _turn_towards(est, path_map[0])
@@ -332,7 +340,7 @@ class _Session:
             walls = self.latest_walls()
             # the polylines lie within eps + noise of the walls and the odometry errs over the leg: the
             # disc keeps the planner's margin from them, as it does from the map's boundary
-            kept = confirmed_leg(whole, walls, self.cfg.robot.planning_radius)
+            kept = confirmed_leg(whole, walls, clearance or self.cfg.robot.planning_radius)
             cut = not leg_is_whole_path(kept, whole)
             if cut and np.hypot(*np.diff(kept, axis=0).T).sum() < MIN_GUARDED_LEG_M:
                 # the wall in the way, which the map does not hold where the robot sees it, is kept out
@@ -397,6 +405,7 @@ class _Session:
         report["exhausted_frontier_m"] = _length(self.exhausted)
         report["walled_frontier_m"] = _length(model.walled_free_edges(self.cfg.planner.walled_frontier_reach))
         report["guard_blocks"] = self.guard_blocks
+        report["margin_retries"] = self.margin_retries
         return ExplorationResult(
             model, layers, self.world, np.asarray(self.stamps), est, truth, report, self.steps, mapper
         )
@@ -455,7 +464,7 @@ def explore(
         t0 = time.perf_counter()
         try:
             snap = snapshot_of(model, bumps=run.bumps, exhausted=marks)
-            result = None
+            result, clearance = None, None  # clearance: the leg guard's, None for the planner's radius
             if committed is not None:
                 result = committed.keep(snap, step.pose, plan_radius, sensor, planner, blacklist)
                 committed = None
@@ -470,6 +479,14 @@ def explore(
                 if result.stopped or np.hypot(*(np.asarray(result.goal) - step.pose[:2])) > cfg.robot.radius:
                     break
                 blacklist.add(result.goal)
+            tight_radius = retry_radius(cfg, result)
+            if tight_radius is not None:
+                # the margin closes a door the robot fits through (often the one it stands in): a smaller
+                # disc still lies inside the safe region, which lies inside the free space
+                tight = planner.plan(snap, step.pose, sensor, tight_radius, blacklist=blacklist)
+                if not tight.stopped:
+                    result, clearance = tight, tight_radius
+                    run.margin_retries += 1
         except ValueError as e:
             run.stop(step, f"planner refused the map: {e}")
             break
@@ -487,7 +504,7 @@ def explore(
         leg = truncate_path(result.path, cfg.run.max_leg_m, LEG_SLACK_M)
         whole = leg_is_whole_path(leg, result.path)
         turn = np.deg2rad(cfg.run.sense_after_turn_deg)
-        motion = run.move(leg[1:], sense_after_turn=turn, guard=cfg.run.leg_guard)
+        motion = run.move(leg[1:], sense_after_turn=turn, guard=cfg.run.leg_guard, clearance=clearance)
         whole = whole and not motion.cut
         if motion.blocked:
             # what the robot sees now does not confirm the way the map gives (a misregistered view):
@@ -506,6 +523,26 @@ def explore(
             run.back_off(BACK_OFF_M)  # a robot left touching a wall would bump into it at every start
     mapper.timings.seconds["plan"] += t_plan
     return run.result()
+
+
+def retry_radius(cfg: Config, result: nbv.PlanResult | None) -> float | None:
+    """The radius to ask the planner again with when it found no reachable candidate (``[run]
+    retry_without_margin``), or None. A robot standing outside the region its planning disc (radius plus
+    safety margin) may occupy, in a spot tighter than the margin (a door it drove into), gets the bare
+    robot radius, to get out; a robot in the open gets half the margin, which opens a door the
+    conservative safe region draws a little narrower than it is but not one barely wider than the robot
+    (measured: a 0.46 m door and a 0.40 m robot, driven through with the bare radius, gave a contact)."""
+    if result is None or not cfg.run.retry_without_margin or cfg.robot.safety_margin <= 0:
+        return None
+    if result.stop_reason == nbv.StopReason.ROBOT_OUTSIDE or (
+        result.stop_reason == nbv.StopReason.NO_CANDIDATE
+        and result.start is not None
+        and result.start.snapped
+    ):
+        return cfg.robot.radius
+    if result.stop_reason == nbv.StopReason.NO_CANDIDATE:
+        return cfg.robot.radius + 0.5 * cfg.robot.safety_margin
+    return None
 
 
 #: a leg the guard cuts shorter than this (m) is not driven: the goal is given up instead
