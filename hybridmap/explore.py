@@ -428,6 +428,7 @@ def explore(
     reached = None  # (goal, safe area before its sensing operation) when the robot got to its goal
     committed: Commitment | None = None  # the goal of a path driven in legs ([run] commit_to_goal)
     blocked = False  # the leg guard confirmed nothing of the last path: plan again without sensing
+    last_clearance = None  # the last path's, when a retry without the full margin planned it
     while mapper.n < cfg.run.max_views:
         if not blocked:
             step = run.sense()
@@ -479,7 +480,7 @@ def explore(
                 if result.stopped or np.hypot(*(np.asarray(result.goal) - step.pose[:2])) > cfg.robot.radius:
                     break
                 blacklist.add(result.goal)
-            tight_radius = retry_radius(cfg, result)
+            tight_radius = retry_radius(cfg, result, after_retry=last_clearance is not None)
             if tight_radius is not None:
                 # the margin closes a door the robot fits through (often the one it stands in): a smaller
                 # disc still lies inside the safe region, which lies inside the free space
@@ -505,6 +506,7 @@ def explore(
         whole = leg_is_whole_path(leg, result.path)
         turn = np.deg2rad(cfg.run.sense_after_turn_deg)
         motion = run.move(leg[1:], sense_after_turn=turn, guard=cfg.run.leg_guard, clearance=clearance)
+        last_clearance = clearance
         whole = whole and not motion.cut
         if motion.blocked:
             # what the robot sees now does not confirm the way the map gives (a misregistered view):
@@ -525,23 +527,24 @@ def explore(
     return run.result()
 
 
-def retry_radius(cfg: Config, result: nbv.PlanResult | None) -> float | None:
+def retry_radius(cfg: Config, result: nbv.PlanResult | None, after_retry: bool = False) -> float | None:
     """The radius to ask the planner again with when it found no reachable candidate (``[run]
     retry_without_margin``), or None. A robot standing outside the region its planning disc (radius plus
-    safety margin) may occupy, in a spot tighter than the margin (a door it drove into), gets the bare
-    robot radius, to get out; a robot in the open gets half the margin, which opens a door the
+    safety margin) may occupy, in a spot tighter than the margin (a door it drove into with the margin),
+    gets the bare robot radius, to get out; a robot in the open, or one that a retry led into that spot
+    (``after_retry``: no ratchet into ever tighter places), gets half the margin, which opens a door the
     conservative safe region draws a little narrower than it is but not one barely wider than the robot
     (measured: a 0.46 m door and a 0.40 m robot, driven through with the bare radius, gave a contact)."""
     if result is None or not cfg.run.retry_without_margin or cfg.robot.safety_margin <= 0:
         return None
+    half = cfg.robot.radius + 0.5 * cfg.robot.safety_margin
+    snapped = result.start is not None and result.start.snapped
     if result.stop_reason == nbv.StopReason.ROBOT_OUTSIDE or (
-        result.stop_reason == nbv.StopReason.NO_CANDIDATE
-        and result.start is not None
-        and result.start.snapped
+        result.stop_reason == nbv.StopReason.NO_CANDIDATE and snapped
     ):
-        return cfg.robot.radius
+        return half if after_retry else cfg.robot.radius
     if result.stop_reason == nbv.StopReason.NO_CANDIDATE:
-        return cfg.robot.radius + 0.5 * cfg.robot.safety_margin
+        return half
     return None
 
 
