@@ -21,8 +21,9 @@ bench: $(STAMP)  ## the benchmarks (some read ../shared/data when it exists)
 	$(PY) benchmarks/run_all.py
 
 EXPLORATION_CSV := docs/exploration_results.csv
-# the same runs made with the previous code (session 13's), compared run by run where made on the same machine
-EXPLORATION_PREVIOUS := docs/exploration_results_s13.csv
+# the same runs made with the previous code (session 15's, before [run] retry_without_margin), compared run
+# by run where made on the same machine
+EXPLORATION_PREVIOUS := docs/exploration_results_s15.csv
 # the same runs of the same code made on another machine (session 14's nbv_pg and frontier): the noise floor
 EXPLORATION_RERUN := docs/exploration_results_s14_houseexpo.csv
 VARIANTS := nbv_pg_exhaust,frontier_exhaust,nbv_pg_noblind,nbv_pg_cont

@@ -250,7 +250,7 @@ class _Session:
         self.bumps: list[np.ndarray] = []
         self.reason = "limit on sensing operations"
         self.guard_blocks = 0  # paths the leg guard confirmed nothing of ([run] leg_guard)
-        self.margin_retries = 0  # goals planned with the bare robot radius ([run] retry_without_margin)
+        self.margin_retries = 0  # goals planned with a smaller disc ([run] retry_without_margin)
         self.last_views = range(0)  # keyframes of the last sensing operation
         self.exhausted = np.zeros((0, 2, 2))  # frontiers an unproductive view saw ([run] exhaust_frontiers)
 
