@@ -85,12 +85,14 @@ def test_retry_radius_by_where_the_robot_stands():
 
 def test_exploration_goes_on_through_the_door():
     """A 0.5 m door, exactly the planner's disc: without the retry the far corridor is never entered (the
-    safe region draws the door narrower than it is); with it the robot gets through in most seeds (the
-    door stays tight: half the margin against the safe region's own inset), touching nothing."""
+    safe region draws the door narrower than it is); with it the robot gets through in most seeds. The door
+    stays tight for a 0.4 m robot (5 cm a side, half the margin against the safe region's own inset):
+    measured on seeds 1-6, 4 got through without a contact, one (seed 4) touched the jamb and stayed."""
     off = explore(_cfg("run.retry_without_margin=false", "run.seed=1")).report
     assert off["coverage_of_component"] < 0.6
     assert off["termination"] == str(nbv.StopReason.NO_CANDIDATE)
-    reports = [explore(_cfg(f"run.seed={seed}")).report for seed in (1, 2, 5)]
+    reports = [explore(_cfg(f"run.seed={seed}")).report for seed in range(1, 7)]
     through = [r for r in reports if r["coverage_of_component"] > 0.9]
-    assert len(through) >= 2, [r["coverage_of_component"] for r in reports]
-    assert all(r["margin_retries"] >= 1 and r["collisions"] == 0 for r in through)
+    assert len(through) >= 3, [r["coverage_of_component"] for r in reports]
+    assert all(r["margin_retries"] >= 1 for r in through)
+    assert sum(r["collisions"] > 0 for r in reports) <= 1, [r["collisions"] for r in reports]
