@@ -89,6 +89,10 @@ SWEEP["nbv_pg_noblind"] = [*STRATEGIES["nbv_pg"], "planner.blind_view=false"]
 #: run only when asked for: nbv_pg with the walls that end at a frontier continued for the gain
 #: (planner.wall_continuation, nbv.wall_continuation)
 SWEEP["nbv_pg_cont"] = [*STRATEGIES["nbv_pg"], "planner.wall_continuation=0.5"]
+#: run only when asked for: the leg guard's bump only on a wall the map does not hold
+#: (run.guard_bump_unmapped_only: a seen door jamb no longer closes its door for the planner)
+SWEEP["nbv_pg_gbump"] = [*STRATEGIES["nbv_pg"], "run.guard_bump_unmapped_only=true"]
+SWEEP["frontier_gbump"] = [*STRATEGIES["frontier"], "run.guard_bump_unmapped_only=true"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
@@ -625,6 +629,8 @@ PAIRED = {
     "frontier_exhaust": "frontier",
     "nbv_pg_noblind": "nbv_pg",
     "nbv_pg_cont": "nbv_pg",
+    "nbv_pg_gbump": "nbv_pg",
+    "frontier_gbump": "frontier",
 }
 
 
@@ -645,7 +651,10 @@ def _paired(rows: list[dict]) -> list[str]:
         "false (no candidate meets even the quartered overlap: stop, rather than a view without overlap); "
         "`_cont`: `planner.wall_continuation` 0.5 m (the gain's rays stop where they cross, in unexplored "
         "space, the line of a straight wall that ends at a free edge, `nbv.wall_continuation`: an unseen "
-        "room corner is credited with the corner, not with the outside of the building). "
+        "room corner is credited with the corner, not with the outside of the building); `_gbump`: "
+        "`[run] guard_bump_unmapped_only` (a leg the guard stops at once leaves a bump only on a wall "
+        "that lies inside the map's safe region, and one just covering it: a 0.1 m disc on each jamb of a "
+        "seen 0.55 m door had shut it for the planner). "
         "Only runs made on the same machine are paired (the CSV's `machine` column; see the last section "
         "for why); *runs* says how many pairs were left out for that.",
         "",

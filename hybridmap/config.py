@@ -45,6 +45,10 @@ class RunConfig:
     # just made sees (hybridmap.legs): a misregistered view in the map cannot lead it into a wall;
     # false: the paper's robot, which trusts the global safe region
     leg_guard: bool = True
+    # a leg the guard stops at once leaves a bump (a 0.1 m disc) on the wall in the way; true: only where
+    # that wall lies inside the map's safe region (a wall the map does not hold), a disc just covering it,
+    # so that a seen door jamb does not close its door for the planner (opt-in, not yet benchmarked)
+    guard_bump_unmapped_only: bool = False
     # when no candidate is reachable by the planner's disc (robot radius plus safety margin), it is asked
     # once more with the bare robot radius before the run ends: a robot standing in a door the margin
     # closes (the shrunk region cut in two at it) goes on through it; false: stop there

@@ -120,7 +120,8 @@ def snapshot_of(
     outside the shrunk region with nowhere to go.
 
     ``bumps``: points (map frame) where the robot touched an obstacle; each is cut out like a small
-    obstacle, a disc of ``BUMP_RADIUS_M`` (the bumper's obstacle layer).
+    obstacle, a disc of ``BUMP_RADIUS_M`` (the bumper's obstacle layer), or of its third value when it
+    has one (:func:`guard_bump`).
 
     ``exhausted``: ``(e, 2, 2)`` frontier segments marked exhausted (``[run] exhaust_frontiers``, and the
     walled free edges of ``[planner] walled_frontier_reach``)."""
@@ -133,7 +134,7 @@ def snapshot_of(
     if model.small_obstacles or len(bumps):
         blobs = shapely.union_all(
             [shapely.MultiPoint(a).buffer(small_clearance, 8) for a in model.small_obstacles]
-            + [shapely.Point(*b).buffer(BUMP_RADIUS_M, 8) for b in bumps]
+            + [shapely.Point(b[0], b[1]).buffer(b[2] if len(b) > 2 else BUMP_RADIUS_M, 8) for b in bumps]
         )
         cut = region.difference(blobs, grid_size=1e-6)
         if isinstance(cut, shapely.Polygon | shapely.MultiPolygon) and not cut.is_empty and cut.is_valid:
@@ -346,7 +347,11 @@ class _Session:
                 # the wall in the way, which the map does not hold where the robot sees it, is kept out
                 # of the planner's free space like a bump, so that the next path does not run into it
                 ahead = shapely.points(split_path(whole, MIN_GUARDED_LEG_M)[0][-1])
-                self.bumps.append(shapely.get_coordinates(shapely.shortest_line(ahead, walls))[1])
+                wall = shapely.get_coordinates(shapely.shortest_line(ahead, walls))[1]
+                region = self.mapper.global_map().region
+                bump = guard_bump(wall, region, self.cfg.run.guard_bump_unmapped_only)
+                if bump is not None:
+                    self.bumps.append(bump)
                 return Moved(False, False, 0.0, cut=True)
             path_map = kept[1:]
         # straight pieces: cut at every vertex of the path and every track_every_m metres
@@ -525,6 +530,26 @@ def explore(
             run.back_off(BACK_OFF_M)  # a robot left touching a wall would bump into it at every start
     mapper.timings.seconds["plan"] += t_plan
     return run.result()
+
+
+#: a wall the guard stopped at is "not in the map" only when it lies deeper than this inside the safe region
+GUARD_BUMP_MIN_DEPTH_M = 0.01
+
+
+def guard_bump(wall: np.ndarray, region: shapely.Geometry, unmapped_only: bool) -> np.ndarray | None:
+    """The bump left where the leg guard stopped the robot at once, on the point ``wall`` of the walls it
+    sees: ``wall`` itself (a disc of ``BUMP_RADIUS_M``), or with ``unmapped_only`` (``[run]
+    guard_bump_unmapped_only``) ``(x, y, radius)`` with a radius just covering how deep the point lies inside
+    the map's safe ``region``, and None where the map already holds that wall (a door jamb the robot sees
+    where the map has it: a 0.1 m disc on each jamb cut a 0.55 m door shut for the planner's 0.5 m disc,
+    4650545388fd nbv_pg s4, which then spent 22 of its 30 sensing operations in one room)."""
+    if not unmapped_only:
+        return np.asarray(wall, dtype=float)
+    pt = shapely.Point(wall[0], wall[1])
+    depth = float(shapely.distance(pt, region.boundary)) if region.contains(pt) else 0.0
+    if depth <= GUARD_BUMP_MIN_DEPTH_M:
+        return None
+    return np.array([wall[0], wall[1], min(BUMP_RADIUS_M, depth + 0.02)])
 
 
 def retry_radius(cfg: Config, result: nbv.PlanResult | None, after_retry: bool = False) -> float | None:

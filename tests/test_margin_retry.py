@@ -96,3 +96,45 @@ def test_exploration_goes_on_through_the_door():
     assert len(through) >= 3, [r["coverage_of_component"] for r in reports]
     assert all(r["margin_retries"] >= 1 for r in through)
     assert sum(r["collisions"] > 0 for r in reports) <= 1, [r["collisions"] for r in reports]
+
+
+def test_guard_bump_only_where_the_map_does_not_hold_the_wall():
+    """``[run] guard_bump_unmapped_only``: a wall point on the safe region's boundary (a seen door jamb) or
+    outside it leaves no bump; one 4 cm inside the region leaves a disc just covering it; off, every stop
+    leaves the 0.1 m disc (BUMP_RADIUS_M). A 0.1 m disc on each jamb of a 0.55 m door shuts it for a
+    0.5 m planning disc; without them the door stays open."""
+    from hybridmap.explore import BUMP_RADIUS_M, guard_bump, snapshot_of
+
+    region = shapely.box(0, 0, 4, 3)
+    assert guard_bump(np.array([4.0, 1.0]), region, True) is None  # on the boundary
+    assert guard_bump(np.array([4.2, 1.0]), region, True) is None  # outside
+    inside = guard_bump(np.array([3.96, 1.0]), region, True)
+    assert inside[:2] == pytest.approx([3.96, 1.0]) and inside[2] == pytest.approx(0.06)
+    deep = guard_bump(np.array([2.0, 1.5]), region, True)
+    assert deep[2] == pytest.approx(BUMP_RADIUS_M)
+    assert guard_bump(np.array([4.0, 1.0]), region, False) == pytest.approx([4.0, 1.0])
+
+    class _Model:  # the GlobalMap interface snapshot_of reads
+        def __init__(self, region):
+            self.region, self.small_obstacles = region, []
+
+        def solid_edges(self):
+            ring = np.asarray(shapely.get_coordinates(self.region.exterior))
+            return np.stack([ring[:-1], ring[1:]], axis=1)
+
+        def free_edges(self):
+            return np.zeros((0, 2, 2))
+
+    door = 0.55
+    two = shapely.union_all(
+        [
+            shapely.box(0, 0, 3, 3),
+            shapely.box(3.1, 0, 6.1, 3),
+            shapely.box(2.99, 1.5 - door / 2, 3.11, 1.5 + door / 2),
+        ]
+    )
+    jambs = [np.array([3.05, 1.5 - door / 2]), np.array([3.05, 1.5 + door / 2])]
+    model = _Model(two)
+    parts = [len(nbv.free_space(snapshot_of(model, bumps=b), 0.25).parts) for b in ([], jambs)]
+    assert parts == [1, 2]
+    assert all(guard_bump(j, two, True) is None for j in jambs)
