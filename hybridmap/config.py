@@ -47,11 +47,12 @@ class RunConfig:
     leg_guard: bool = True
     # a leg the guard stops at once leaves a bump (a 0.1 m disc) on the wall in the way; true: only where
     # that wall lies inside the map's safe region (a wall the map does not hold), a disc just covering it,
-    # so that a seen door jamb does not close its door for the planner (opt-in, not yet benchmarked)
+    # so that a seen door jamb does not close its door for the planner (opt-in: docs/benchmarks.md's
+    # nbv_pg_gbump, one run more at 95 % but 3 of 6 building runs ended early)
     guard_bump_unmapped_only: bool = False
     # when no candidate is reachable by the planner's disc (robot radius plus safety margin), it is asked
-    # once more with the bare robot radius before the run ends: a robot standing in a door the margin
-    # closes (the shrunk region cut in two at it) goes on through it; false: stop there
+    # once more with a smaller one before the run ends (hybridmap.explore.retry_radius: the bare radius
+    # for a robot standing in a door the margin closes, half the margin otherwise); false: stop there
     retry_without_margin: bool = True
     time_budget_s: float = 900.0
     snapshots: bool = False  # snapshots/NNN.png after every sensing operation, and an animated GIF

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from drivers.se2 import between, wrap_angle
+from drivers.se2 import between, transform_points, wrap_angle
 
-__all__ = ["apply_pose", "loop_mismatch", "rigid_alignment", "trajectory_error"]
+__all__ = ["loop_mismatch", "rigid_alignment", "trajectory_error"]
 
 
 def rigid_alignment(est_xy: np.ndarray, truth_xy: np.ndarray) -> np.ndarray:
@@ -34,18 +34,11 @@ def rigid_alignment(est_xy: np.ndarray, truth_xy: np.ndarray) -> np.ndarray:
     return np.array([t[0], t[1], theta])
 
 
-def apply_pose(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Points ``xy`` (n, 2) moved by the rigid motion ``pose = (x, y, theta)``."""
-    x, y, th = (float(v) for v in pose)
-    c, s = np.cos(th), np.sin(th)
-    return np.asarray(xy, dtype=float).reshape(-1, 2) @ np.array([[c, s], [-s, c]]) + (x, y)
-
-
-def trajectory_error(est: np.ndarray, truth: np.ndarray) -> dict[str, float]:
+def trajectory_error(est: np.ndarray, truth: np.ndarray, fit: np.ndarray | None = None) -> dict[str, float]:
     """Absolute trajectory error: RMSE and maximum of the position error, the last pose's error, and the
     RMSE of the heading error (deg), in the map frame; and the RMSE after :func:`rigid_alignment`
     (``ate_aligned_rmse_m``, the misregistration without the frame's offset) with that alignment's
-    rotation (``alignment_deg``)."""
+    rotation (``alignment_deg``); ``fit``: that alignment when the caller has it already."""
     est, truth = np.asarray(est, dtype=float), np.asarray(truth, dtype=float)
     d = np.hypot(*(est[:, :2] - truth[:, :2]).T)
     dth = np.abs(wrap_angle(est[:, 2] - truth[:, 2]))
@@ -58,8 +51,8 @@ def trajectory_error(est: np.ndarray, truth: np.ndarray) -> dict[str, float]:
             "ate_aligned_rmse_m": 0.0,
             "alignment_deg": 0.0,
         }
-    fit = rigid_alignment(est[:, :2], truth[:, :2])
-    d_aligned = np.hypot(*(apply_pose(fit, est[:, :2]) - truth[:, :2]).T)
+    fit = rigid_alignment(est[:, :2], truth[:, :2]) if fit is None else fit
+    d_aligned = np.hypot(*(transform_points(fit, est[:, :2]) - truth[:, :2]).T)
     return {
         "ate_rmse_m": float(np.sqrt(np.mean(d**2))),
         "ate_max_m": float(d.max()),

@@ -7,9 +7,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import shapely
-import shapely.affinity
 from numpy.typing import ArrayLike
 
+from drivers.se2 import transform_points
 from drivers.world import World
 
 from .metrics import loop_mismatch, rigid_alignment, trajectory_error
@@ -44,9 +44,7 @@ def outside_after(region: shapely.Geometry, world: World, pose: ArrayLike) -> fl
     ``pose = (x, y, theta)`` (the trajectory's rigid fit onto the truth, :func:`metrics.rigid_alignment`)."""
     if region.is_empty:
         return 0.0
-    x, y, th = (float(v) for v in pose)
-    c, s = np.cos(th), np.sin(th)
-    moved = shapely.affinity.affine_transform(region, [c, -s, s, c, x, y])
+    moved = shapely.transform(region, lambda xy: transform_points(pose, xy))
     return float(moved.difference(world.free).area)
 
 
@@ -71,8 +69,8 @@ def run_report(
     covered = region.intersection(reach).area if not region.is_empty else 0.0
     covered_component = region.intersection(component).area if not region.is_empty else 0.0
     outside = region.difference(world.free).area if not region.is_empty else 0.0
-    te = trajectory_error(est, truth)
     fit = rigid_alignment(est[:, :2], truth[:, :2])
+    te = trajectory_error(est, truth, fit)
     outside_aligned = outside_after(region, world, fit) / region.area if region.area > 0 else 0.0
     counts = mapper.graph.factor_counts() if mapper.graph is not None else {}
     return {

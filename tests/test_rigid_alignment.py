@@ -11,8 +11,9 @@ import shapely.affinity
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from drivers.se2 import transform_points
 from drivers.world_files import bundled_world
-from hybridmap.metrics import apply_pose, rigid_alignment, trajectory_error
+from hybridmap.metrics import rigid_alignment, trajectory_error
 from hybridmap.run_report import outside_after
 
 poses = st.tuples(st.floats(-20, 20), st.floats(-20, 20), st.floats(-np.pi + 1e-3, np.pi - 1e-3)).map(
@@ -29,11 +30,11 @@ def test_recovers_a_known_rigid_motion(motion, seed, n):
     truth = rng.uniform(-15, 15, (n, 2))
     if np.ptp(truth, axis=0).max() < 0.1:
         return
-    # est is the truth seen from the frame `motion`: apply_pose(motion, est) == truth
+    # est is the truth seen from the frame `motion`: transform_points(motion, est) == truth
     c, s = np.cos(motion[2]), np.sin(motion[2])
     est = (truth - motion[:2]) @ np.array([[c, -s], [s, c]])
     fit = rigid_alignment(est, truth)
-    assert np.allclose(apply_pose(fit, est), truth, atol=1e-8)
+    assert np.allclose(transform_points(fit, est), truth, atol=1e-8)
     assert fit[:2] == pytest.approx(motion[:2], abs=1e-7)
     assert np.cos(fit[2] - motion[2]) == pytest.approx(1.0, abs=1e-12)
 
@@ -48,7 +49,7 @@ def test_fit_is_least_squares(seed):
     fit = rigid_alignment(est, truth)
 
     def cost(p):
-        return float(np.sum((apply_pose(p, est) - truth) ** 2))
+        return float(np.sum((transform_points(p, est) - truth) ** 2))
 
     best = cost(fit)
     for d in rng.normal(0, [0.05, 0.05, 0.01], (50, 3)):
