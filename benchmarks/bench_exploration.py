@@ -93,6 +93,14 @@ SWEEP["nbv_pg_cont"] = [*STRATEGIES["nbv_pg"], "planner.wall_continuation=0.5"]
 #: (run.guard_bump_unmapped_only: a seen door jamb no longer closes its door for the planner)
 SWEEP["nbv_pg_gbump"] = [*STRATEGIES["nbv_pg"], "run.guard_bump_unmapped_only=true"]
 SWEEP["frontier_gbump"] = [*STRATEGIES["frontier"], "run.guard_bump_unmapped_only=true"]
+#: run only when asked for: ALIGN's factor of a keyframe no scan link holds tied to the keyframe whose
+#: walls it matched, not to the predecessor, and its covariance's data part times 25
+#: (slam.align_factor = "anchored", slam.align_factor_inflation; hybridmap.align_anchor)
+SWEEP["nbv_pg_anchored"] = [
+    *STRATEGIES["nbv_pg"],
+    "slam.align_factor=anchored",
+    "slam.align_factor_inflation=25",
+]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
@@ -631,6 +639,7 @@ PAIRED = {
     "nbv_pg_cont": "nbv_pg",
     "nbv_pg_gbump": "nbv_pg",
     "frontier_gbump": "frontier",
+    "nbv_pg_anchored": "nbv_pg",
 }
 
 
@@ -654,7 +663,11 @@ def _paired(rows: list[dict]) -> list[str]:
         "room corner is credited with the corner, not with the outside of the building); `_gbump`: "
         "`[run] guard_bump_unmapped_only` (a leg the guard stops at once leaves a bump only on a wall "
         "that lies inside the map's safe region, and one just covering it: a 0.1 m disc on each jamb of a "
-        "seen 0.55 m door had shut it for the planner). "
+        'seen 0.55 m door had shut it for the planner); `_anchored`: `slam.align_factor` "anchored" '
+        "and `slam.align_factor_inflation` 25 (ALIGN's factor of a keyframe no scan link holds is tied "
+        "to the earlier keyframe whose walls hold the scan, `hybridmap.align_anchor`, not to the "
+        "predecessor, whose own error it carried, and its covariance's data part is inflated for the "
+        "points along one wall sharing that wall's model error). "
         "Only runs made on the same machine are paired (the CSV's `machine` column; see the last section "
         "for why); *runs* says how many pairs were left out for that.",
         "",

@@ -161,8 +161,12 @@ class SlamConfig:
     scan_links: int = 3
     # pose graph, a keyframe no scan link holds: "pose" ALIGN's factor (a match against the whole model,
     # tied to the nearest earlier keyframe), "heading" ALIGN's heading change from the predecessor only,
-    # "none" its odometry factor only (see hybridmap/mapper.py MapperSettings.align_factor)
+    # "anchored" ALIGN's heading relative to the earlier keyframe whose walls hold the scan
+    # (hybridmap.align_anchor), "none" its odometry factor only (hybridmap/mapper.py MapperSettings)
     align_factor: str = "heading"
+    # variance factor on the data part of ALIGN's covariance in that factor (MapperSettings): its points
+    # along one wall share the wall's model error
+    align_factor_inflation: float = 1.0
     # log replay: "segments" (the paper's ALIGN of line segments against the map, in the mapper) or
     # "points" (every scan matched against a submap of recent keyframes, slam.scan_graph; for real data)
     matcher: str = "segments"
@@ -237,9 +241,10 @@ _CHOICES = {
     ("run", "mode"): ("explore", "route", "log", "tcp"),
     ("planner", "strategy"): ("nbv", "nbv_no_overlap", "nearest_frontier"),
     ("slam", "matcher"): ("segments", "points"),
-    ("slam", "align_factor"): ("pose", "heading", "none"),
+    ("slam", "align_factor"): ("pose", "heading", "anchored", "none"),
 }
 _POSITIVE = {
+    ("slam", "align_factor_inflation"),
     ("sensor", "r_max"),
     ("sensor", "n_beams"),
     ("robot", "radius"),

@@ -200,6 +200,7 @@ def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -
         align_window=cfg.slam.align_window,
         scan_links=cfg.slam.scan_links,
         align_factor=cfg.slam.align_factor,
+        align_factor_inflation=cfg.slam.align_factor_inflation,
         resolution=cfg.mapping.resolution,
     )
     odo = cfg.odometry

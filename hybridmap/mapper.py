@@ -33,6 +33,7 @@ from nbv.sensor import SensorModel
 from slam.pose_tracker import PoseTracker  # filterpy, no GTSAM
 from slam.scan_matcher import scan_points
 
+from .align_anchor import wall_owner
 from .global_map import GlobalMap, merge_local_models
 from .local_model import LocalModel, LocalModelParams, build_local_model
 from .map_layers import MapLayers
@@ -42,7 +43,7 @@ from .small_obstacles import fuse_small_obstacles
 __all__ = ["Keyframe", "Mapper", "MapperSettings"]
 
 MERGE_BLOCK = 16  # keyframes per cached partial union of the map rebuild
-ALIGN_FACTORS = ("pose", "heading", "none")  # MapperSettings.align_factor
+ALIGN_FACTORS = ("pose", "heading", "anchored", "none")  # MapperSettings.align_factor
 
 
 @dataclass(frozen=True)
@@ -66,11 +67,19 @@ class MapperSettings:
     # nearest earlier keyframe; but ALIGN matched the whole model, whose walls near the view may come from
     # other keyframes (the far side of a loop), so that factor carries their misregistration as if it
     # were a measurement of the motion. "heading": ALIGN's heading change from the predecessor only, the
-    # odometry's translation (the walls of the model agree in direction better than in position); "none":
+    # odometry's translation (the walls of the model agree in direction better than in position), which
+    # carries the predecessor's own error; "anchored": ALIGN's heading relative to the earlier keyframe
+    # whose walls hold the scan at ALIGN's pose (hybridmap.align_anchor; the predecessor if none); "none":
     # the odometry factor alone. Measured (loop lab, seeds 1-6, outside the free space): "pose" 1.48 /
     # 0.28 / 0.56 / 0.19 / 0.27 / 0.30 %, "heading" 0.34 / 0.28 / 0.26 / 0.20 / 0.27 / 0.10 %, "none" lost
     # the robot on seed 6 (a 3 deg heading error from an unlinked keyframe)
     align_factor: str = "heading"
+    # variance factor on the data part of ALIGN's covariance in its pose-graph factor: ALIGN's covariance
+    # treats the scan points as independent, but the points along one wall share that wall's model error
+    # (measured over 42 nbv_pg explorations, 235 ALIGN factors against the truth: heading errors 0.3 deg
+    # RMS at residuals under 1 cm, 1.0-1.3 deg above 1.5 cm, against a claimed 0.21-0.24 deg; the mean
+    # squared normalised error 4.4, the ideal 1; with the data part times 25 it is 1.04)
+    align_factor_inflation: float = 1.0
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
     rebuild_tol: float = 0.005  # m: poses that moved less keep their old place in the map (rad: /5)
@@ -299,7 +308,10 @@ class Mapper:
                     cov_turn = heading_only_covariance(turn.sigma**2)
                     self.graph.add_scan_link(j - 1, j, (delta[0], delta[1], turn.dtheta), cov_turn)
                 if kf.align_ok and not links:
-                    self._add_align_factor(j, pose, cov, anchor_recent, delta, turn is not None)
+                    cov_factor = self.settings.align_floor + self.settings.align_factor_inflation * (
+                        cov - self.settings.align_floor
+                    )
+                    self._add_align_factor(j, pose, cov_factor, anchor_recent, delta, turn is not None)
                 self._poses = self.graph.update()
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):
@@ -527,10 +539,25 @@ class Mapper:
         if kind == "pose":
             anchor = self._align_anchor(j, pose, matched_recent)
             self.graph.add_alignment(anchor, j, between(self._poses[anchor], pose), cov)
-        elif kind == "heading" and not turn_measured:  # a measured turn already gives the heading change
-            dtheta = float(wrap_angle(pose[2] - self._poses[j - 1][2]))
-            cov_heading = heading_only_covariance(cov[2, 2])
-            self.graph.add_alignment(j - 1, j, (delta[0], delta[1], dtheta), cov_heading)
+        elif kind in ("heading", "anchored") and not turn_measured:  # a turn already gives the heading
+            anchor = self._wall_anchor(j, pose) if kind == "anchored" else None
+            anchor = j - 1 if anchor is None else anchor
+            if anchor == j - 1:  # the odometry's translation, ALIGN's heading change
+                meas = (delta[0], delta[1], float(wrap_angle(pose[2] - self._poses[j - 1][2])))
+            else:
+                meas = between(self._poses[anchor], pose)
+            self.graph.add_alignment(anchor, j, meas, heading_only_covariance(cov[2, 2]))
+
+    def _wall_anchor(self, j: int, pose) -> int | None:
+        """The earlier keyframe whose walls hold the most of keyframe ``j``'s wall points at ALIGN's
+        ``pose`` (:func:`hybridmap.align_anchor.wall_owner` over the 30 nearest within ``r_max`` + 1 m);
+        None when none holds enough."""
+        d = np.hypot(*(self._poses[:j, :2] - np.asarray(pose[:2])).T)
+        near = [int(k) for k in np.argsort(d, kind="stable")[:30] if d[k] <= self.sensor.r_max + 1.0]
+        cands = [(k, self._poses[k], self.keyframes[k].local.wall_segments()) for k in near]
+        points = transform_points(pose, self.keyframes[j].local.wall_points())
+        owner = wall_owner(points, cands)
+        return None if owner is None else owner[0]
 
     def _align_anchor(self, j: int, pose, matched_recent: bool) -> int:
         """The node keyframe ``j``'s ALIGN factor is relative to: the predecessor when ALIGN matched the
