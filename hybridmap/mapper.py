@@ -78,7 +78,9 @@ class MapperSettings:
     # treats the scan points as independent, but the points along one wall share that wall's model error
     # (measured over 42 nbv_pg explorations, 235 ALIGN factors against the truth: heading errors 0.3 deg
     # RMS at residuals under 1 cm, 1.0-1.3 deg above 1.5 cm, against a claimed 0.21-0.24 deg; the mean
-    # squared normalised error 4.4, the ideal 1; with the data part times 25 it is 1.04)
+    # squared normalised error 4.4, the ideal 1; with the data part times 25 it is 1.04 on those factors,
+    # but a run made with 25 has the bulk over-conservative, median 0.08 against 0.45: the error grows
+    # with the residual, one constant does not model it; left at 1, see the session 17 note)
     align_factor_inflation: float = 1.0
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
