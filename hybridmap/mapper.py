@@ -31,6 +31,7 @@ from drivers.scan import Scan
 from drivers.se2 import between, compose, transform_points, wrap_angle
 from nbv.sensor import SensorModel
 from slam.pose_tracker import PoseTracker  # filterpy, no GTSAM
+from slam.scan_links import nearest_poses
 from slam.scan_matcher import scan_points
 
 from .align_anchor import wall_owner
@@ -280,8 +281,10 @@ class Mapper:
             kf.align_ok, kf.align_reason = bool(res.ok), res.reason
             if res.ok:
                 # ALIGN's covariance models the range noise of hundreds of points; the polyline fit and
-                # the map itself add errors of their own, so the factor is never trusted beyond a floor
-                pose, cov = res.pose, res.covariance + self.settings.align_floor
+                # the map itself add errors of their own, so the factor is never trusted beyond a floor;
+                # and the points along one wall share that wall's error (align_factor_inflation)
+                pose = res.pose
+                cov = self.settings.align_floor + self.settings.align_factor_inflation * res.covariance
         # a turn on the spot since the last keyframe: its heading change measured from the two scans
         turn = self._measure_turn(prev.scan, scan, delta, delta_cov) if self.settings.align else None
         self.turns_measured += int(turn is not None)
@@ -310,10 +313,7 @@ class Mapper:
                     cov_turn = heading_only_covariance(turn.sigma**2)
                     self.graph.add_scan_link(j - 1, j, (delta[0], delta[1], turn.dtheta), cov_turn)
                 if kf.align_ok and not links:
-                    cov_factor = self.settings.align_floor + self.settings.align_factor_inflation * (
-                        cov - self.settings.align_floor
-                    )
-                    self._add_align_factor(j, pose, cov_factor, anchor_recent, delta, turn is not None)
+                    self._add_align_factor(j, pose, cov, anchor_recent, delta, turn is not None)
                 self._poses = self.graph.update()
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):
@@ -554,9 +554,8 @@ class Mapper:
         """The earlier keyframe whose walls hold the most of keyframe ``j``'s wall points at ALIGN's
         ``pose`` (:func:`hybridmap.align_anchor.wall_owner` over the 30 nearest within ``r_max`` + 1 m);
         None when none holds enough."""
-        d = np.hypot(*(self._poses[:j, :2] - np.asarray(pose[:2])).T)
-        near = [int(k) for k in np.argsort(d, kind="stable")[:30] if d[k] <= self.sensor.r_max + 1.0]
-        cands = [(k, self._poses[k], self.keyframes[k].local.wall_segments()) for k in near]
+        near = nearest_poses(self._poses[:j], np.asarray(pose[:2]), 30, self.sensor.r_max + 1.0)
+        cands = [(int(k), self._poses[k], self.keyframes[k].local.wall_segments()) for k in near]
         points = transform_points(pose, self.keyframes[j].local.wall_points())
         owner = wall_owner(points, cands)
         return None if owner is None else owner[0]

@@ -24,7 +24,7 @@ from drivers.se2 import between, wrap_angle
 from .scan_matcher import MatchParams, MatchResult, match_scan
 from .submap import PointSubmap, SubmapParams
 
-__all__ = ["ScanLink", "ScanLinkParams", "ScanLinker"]
+__all__ = ["ScanLink", "ScanLinkParams", "ScanLinker", "nearest_poses"]
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class ScanLink:
 _WIDE = np.diag([0.5, 0.5, np.deg2rad(10.0)]) ** 2  # variance of the directions a scan cannot see
 
 
-def _nearest(poses: np.ndarray, xy: np.ndarray, k: int, max_distance: float = np.inf) -> np.ndarray:
+def nearest_poses(poses: np.ndarray, xy: np.ndarray, k: int, max_distance: float = np.inf) -> np.ndarray:
     """Indices of the ``k`` poses nearest to ``xy`` (ties in index order) within ``max_distance``."""
     d = np.hypot(*(poses[:, :2] - xy).T)
     order = np.argsort(d, kind="stable")
@@ -113,7 +113,7 @@ class ScanLinker:
 
     def neighbours(self, poses: np.ndarray, j: int) -> np.ndarray:
         """Earlier keyframes to link with ``j``: the nearest ``neighbours`` within ``max_distance``."""
-        return _nearest(poses[:j], poses[j, :2], self.params.neighbours, self.params.max_distance)
+        return nearest_poses(poses[:j], poses[j, :2], self.params.neighbours, self.params.max_distance)
 
     def relocalise(self, poses: np.ndarray, j: int, prior: np.ndarray, prior_cov: np.ndarray) -> MatchResult:
         """Where ALIGN failed: correlative search (Olson 2009) plus ICP of keyframe ``j``'s scan (already
@@ -137,7 +137,7 @@ class ScanLinker:
         normals: np.ndarray,
     ) -> MatchResult:
         p = self.params
-        near = _nearest(poses, prior[:2], max(p.neighbours, 3))
+        near = nearest_poses(poses, prior[:2], max(p.neighbours, 3))
         sub = PointSubmap(SubmapParams(voxel=self.params.voxel))
         for i in near:
             sub.add_keyframe(poses[i], self._points[i], key=int(i))

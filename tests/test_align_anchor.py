@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from sim_poses import free_pose_near
 
 from drivers.laser import LaserModel
 from drivers.se2 import compose, transform_points
@@ -24,19 +25,11 @@ SETTINGS = settings(
 )
 
 
-def _near_pose(a: np.ndarray, rng: np.random.Generator, dist: float) -> np.ndarray:
-    for _ in range(200):
-        b = compose(a, [rng.uniform(-dist, dist), rng.uniform(-dist, dist), rng.uniform(-1.0, 1.0)])
-        if bool(APARTMENT.contains(b[:2])) and float(APARTMENT.clearance(b[:2])) > 0.3:
-            return b
-    return a.copy()
-
-
 def _scene(seed: int):
     """A keyframe pose, a new pose up to 1 m from it, both local models."""
     rng = np.random.default_rng(seed)
     a = APARTMENT.auto_start_pose(rng, min_clearance=0.6)
-    b = _near_pose(a, rng, 1.0)
+    b = free_pose_near(APARTMENT, a, rng, 1.0)
     local = [build_local_model(LASER.scan(APARTMENT, p, rng), LASER.sensor_model(), PARAMS) for p in (a, b)]
     return a, b, local[0], local[1]
 

@@ -11,6 +11,7 @@ import pytest
 import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from sim_poses import free_pose_near
 
 from drivers.laser import LaserModel
 from drivers.se2 import between, compose, wrap_angle
@@ -27,18 +28,10 @@ SETTINGS = settings(
 )
 
 
-def _free_pose_near(world: World, a: np.ndarray, rng: np.random.Generator, dist: float) -> np.ndarray:
-    for _ in range(200):
-        b = compose(a, [rng.uniform(-dist, dist), rng.uniform(-dist, dist), rng.uniform(-1.0, 1.0)])
-        if bool(world.contains(b[:2])) and float(world.clearance(b[:2])) > 0.3:
-            return b
-    return a.copy()
-
-
 def _pair(world: World, seed: int, dist: float) -> tuple[np.ndarray, np.ndarray, ScanLinker]:
     rng = np.random.default_rng(seed)
     a = world.auto_start_pose(rng, min_clearance=0.6)
-    b = _free_pose_near(world, a, rng, dist)
+    b = free_pose_near(world, a, rng, dist)
     linker = ScanLinker()
     linker.add(scan_points(LASER.scan(world, a, rng)))
     linker.add(scan_points(LASER.scan(world, b, rng)))
@@ -121,7 +114,7 @@ def test_relocalise_recovers_a_pose_far_outside_the_gate() -> None:
     against the earlier scans to within 1 cm."""
     rng = np.random.default_rng(11)
     a = APARTMENT.auto_start_pose(rng, min_clearance=0.6)
-    b = _free_pose_near(APARTMENT, a, rng, 0.8)
+    b = free_pose_near(APARTMENT, a, rng, 0.8)
     linker = ScanLinker()
     linker.add(scan_points(LASER.scan(APARTMENT, a, rng)))
     linker.add(scan_points(LASER.scan(APARTMENT, b, rng)))
