@@ -114,6 +114,10 @@ SWEEP["nbv_pg_tour"] = [*STRATEGIES["nbv_pg"], "planner.tour=true"]
 #: run only when asked for: the score is the unexplored area per metre of path, A / (L + 1 m), not
 #: eq. 1's A exp(-lambda L) (planner.score_form)
 SWEEP["nbv_pg_rate"] = [*STRATEGIES["nbv_pg"], "planner.score_form=rate"]
+#: run only when asked for: the goal is the best view two steps ahead (its eq. 1 score plus the best second
+#: view's after it, less what both see) among the 10 best by g and every free curve's best view
+#: (planner.lookahead, nbv.lookahead)
+SWEEP["nbv_pg_look"] = [*STRATEGIES["nbv_pg"], "planner.lookahead=10"]
 #: run only when asked for: nbv_pg whose gain A(q) is the true visible area outside the safe region, an
 #: oracle (benchmarks/oracle_gain.py): what of the gap to the goal is the gain's estimate
 SWEEP["nbv_pg_oracle"] = list(STRATEGIES["nbv_pg"])
@@ -689,6 +693,7 @@ PAIRED = {
     "nbv_pg_signed": "nbv_pg",
     "nbv_pg_tour": "nbv_pg",
     "nbv_pg_rate": "nbv_pg",
+    "nbv_pg_look": "nbv_pg",
     "nbv_pg_oracle": "nbv_pg",
 }
 

@@ -144,6 +144,10 @@ class PlannerConfig:
     # the goal is the first stop of a short open tour through the best view of every free curve, not the
     # best g (Kulich et al. 2011, FUEL: what a choice leaves behind counts; nbv.tour). false: eq. 1
     tour: bool = False
+    # the goal is the best view two steps ahead: its own eq. 1 score plus that of the best second view
+    # after it, less what both would see, among this many best by g and every free edge's best view
+    # (nbv.lookahead); 0: eq. 1 alone
+    lookahead: int = 0
     free_edge_threshold: float = 0.5  # m (4.4)
     # m: a free edge lying, along its whole length, behind a wall some view saw and within this of it is
     # no frontier (the far side of a misregistered view's sliver through that wall;
@@ -287,6 +291,7 @@ _NON_NEGATIVE = {
     ("planner", "walled_frontier_reach"),
     ("planner", "useful_gain"),
     ("planner", "wall_continuation"),
+    ("planner", "lookahead"),
     ("robot", "safety_margin"),
     ("run", "track_every_m"),
     ("slam", "loop_window"),
@@ -363,6 +368,11 @@ def _validate(cfg: Config) -> None:
         raise ConfigError(f"{src}: [sensor] fov_deg: must be in (0, 360], got {cfg.sensor.fov_deg}")
     if cfg.sensor.range_sigma < 0:
         raise ConfigError(f"{src}: [sensor] range_sigma: must be >= 0")
+    if cfg.planner.tour and cfg.planner.lookahead:
+        raise ConfigError(
+            f"{src}: [planner] lookahead: {cfg.planner.lookahead} together with tour = true (two ways of "
+            "choosing the goal: set one of them)"
+        )
     s = cfg.world.start
     if isinstance(s, str) and s != "auto":
         raise ConfigError(f"{src}: [world] start: 'auto' or [x, y, heading_deg], got {s!r}")

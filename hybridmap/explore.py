@@ -173,6 +173,7 @@ def planner_config(cfg: Config) -> nbv.PlannerConfig:
         wall_continuation=p.wall_continuation,
         score_form=p.score_form,
         tour=p.tour,
+        lookahead=p.lookahead,
         free_edge_threshold=p.free_edge_threshold,
         n_rays=p.n_rays,
         max_candidates=p.max_candidates,

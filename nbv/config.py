@@ -60,6 +60,10 @@ class PlannerConfig:
         tour: not in the paper: the goal is the first stop of a short open tour from the robot through the
             view of every free curve that sees the most unexplored area (:mod:`nbv.tour`), not the best
             ``g`` (which ranks the rest): what a choice leaves behind is counted. False (the default): eq. 1.
+        lookahead: not in the paper: the goal is the view with the best two-step value
+            (:mod:`nbv.lookahead`: its own discounted gain plus that of the best second view after it, less
+            what both would see), among the ``lookahead`` best candidates by ``g`` and the largest-gain
+            view of every free curve; the rest are ranked by ``g``. 0 (the default): eq. 1 alone.
         free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is
             longer than this (m).  Only curves longer than it are sampled for candidates.
         n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``
@@ -96,6 +100,7 @@ class PlannerConfig:
     wall_continuation: float = 0.0
     score_form: Literal["exp", "rate"] = "exp"
     tour: bool = False
+    lookahead: int = 0
     free_edge_threshold: float = 0.5
     n_rays: int = 360
     max_candidates: int = 300
@@ -130,12 +135,14 @@ class PlannerConfig:
             raise ValueError(f"n_rays must be an integer >= 8, got {self.n_rays}")
         if int(self.max_candidates) != self.max_candidates or self.max_candidates < 1:
             raise ValueError(f"max_candidates must be an integer >= 1, got {self.max_candidates}")
-        for name in ("min_candidates", "max_rounds"):
+        for name in ("min_candidates", "max_rounds", "lookahead"):
             v = getattr(self, name)
             if int(v) != v or v < 0:
                 raise ValueError(f"{name} must be an integer >= 0, got {v}")
         if self.score_form not in ("exp", "rate"):
             raise ValueError(f"score_form must be 'exp' or 'rate', got {self.score_form!r}")
+        if self.tour and self.lookahead:
+            raise ValueError("tour and lookahead are two ways of choosing the goal: set one of them")
         if self.gain_form not in ("area", "length"):
             raise ValueError(f"gain_form must be 'area' or 'length', got {self.gain_form!r}")
         if self.max_start_offset is not None and not (self.max_start_offset >= 0):

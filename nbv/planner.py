@@ -11,7 +11,8 @@ One decision, given the map ``M_g(q_k)`` and the robot at ``q_k``:
 5. gain (6.3): ``A(q)`` by ray casting, free curves transparent;
 6. score (4.3, eq. 1): ``g(q) = A(q) exp(-lambda L(q))`` (``config.score_form = "rate"``, not in the
    paper: ``A(q) / (L(q) + 1 m)``); the best candidate is the goal (with ``config.tour``, not in the
-   paper: the first stop of a tour through every free curve's best view).
+   paper: the first stop of a tour through every free curve's best view; with ``config.lookahead``, the
+   view of best two-step value).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from nbv.candidates import VisibilityStars, draw_candidates, visibility_stars
 from nbv.config import PlannerConfig
 from nbv.frontiers import FreeCurves, free_curves
 from nbv.gain import visibility_gain
+from nbv.lookahead import seen_cells, shared_share, two_step_value
 from nbv.overlap import visible_solid_angle, visible_solid_length, visible_solid_scatter, weakest_overlap
 from nbv.paths import FreeSpace, ShortestPathTree, Start, free_space, locate_start, shortest_paths
 from nbv.raycast import FirstHits, RayHits, cast_rays
@@ -48,6 +50,8 @@ OVERLAP_RELAXATION = (1.0, 0.5, 0.25)
 #: m added to the path length in the "rate" score ``A / (L + RATE_OFFSET_M)``: a view where the robot
 #: stands (L = 0) gets a finite score, comparable with one a leg (2 m) away
 RATE_OFFSET_M = 1.0
+#: m, side of the grid cells on which the lookahead counts what two views would both see
+LOOKAHEAD_CELL_M = 0.25
 
 
 class Timer:
@@ -333,6 +337,9 @@ class NBVPlanner:
         if cfg.tour:
             with timer.step("tour"):
                 first = tour_first(ctx, pts, A, L, curve, counts)
+        elif cfg.lookahead:
+            with timer.step("lookahead"):
+                first = lookahead_first(snapshot, ctx, sensor, pts, A, L, g, curve, cfg, counts)
         return finish(pts, A, zeta, L, g, via, tree, ctx, timer, counts, self.name, first)
 
     def _rounds(
@@ -440,6 +447,31 @@ def tour_first(ctx: PlanningContext, pts: Array, A: Array, L: Array, curve: Arra
         return int(views[0])
     dist = view_distances(ctx.space, ctx.start.part, pts[views])
     return int(views[open_tour(L[views], dist)[0]])
+
+
+def lookahead_first(
+    snapshot: MapSnapshot,
+    ctx: PlanningContext,
+    sensor: SensorModel,
+    pts: Array,
+    A: Array,
+    L: Array,
+    g: Array,
+    curve: Array,
+    config: PlannerConfig,
+    counts: dict,
+) -> int:
+    """The candidate of best two-step value (:mod:`nbv.lookahead`) among the ``config.lookahead`` best by
+    ``g`` and every free curve's largest-gain view (each also a second step for the others)."""
+    views = np.union1d(np.argsort(-g, kind="stable")[: config.lookahead], curve_views(curve, A))
+    counts["lookahead_views"] = int(views.size)
+    if views.size == 1:
+        return int(views[0])
+    hits = cast_from(snapshot, pts[views], sensor, config.n_rays)
+    seen = seen_cells(pts[views], hits, snapshot.boundary.is_opaque, LOOKAHEAD_CELL_M)
+    dist = view_distances(ctx.space, ctx.start.part, pts[views])
+    value = two_step_value(A[views], L[views], dist, shared_share(seen), config.lam)
+    return int(views[np.argmax(value)])
 
 
 def score(A: Array, L: Array, config: PlannerConfig) -> Array:
