@@ -730,6 +730,9 @@ def _paired(rows: list[dict]) -> list[str]:
         "room); `_tour`: `planner.tour` (the goal is the first stop of a short open tour from the robot "
         "through the largest-gain view of every free curve, `nbv.tour`); `_rate`: `planner.score_form` "
         '"rate" (the score is the unexplored area per metre of path, A / (L + 1 m), not eq. 1); '
+        "`_look`: `planner.lookahead` 10 (the goal is the view of best two-step value, its eq. 1 score "
+        "plus that of the best second view after it less what both see, among the 10 best by g and "
+        "every free curve's best view, `nbv.lookahead`); "
         "`_oracle`: not a strategy, an oracle: the gain A(q) is the area a view at q would truly see "
         "outside the safe region, among the world's walls (`benchmarks/oracle_gain.py`). "
         "*After the fit*: the runs over 0.5 % once the map is moved by the rigid fit of its trajectory "
