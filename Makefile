@@ -29,7 +29,7 @@ EXPLORATION_RERUN := docs/exploration_results_s14_houseexpo.csv
 VARIANTS := nbv_pg_exhaust,frontier_exhaust,nbv_pg_noblind,nbv_pg_cont,nbv_pg_gbump,frontier_gbump,nbv_pg_anchored,nbv_pg_relink,nbv_pg_signed,nbv_pg_tour,nbv_pg_rate,nbv_pg_look,nbv_pg_oracle
 # (the goal's two strategies, nbv_pg and frontier, and nbv_pg_relink, _signed, _tour, _rate and the oracle against nbv_pg also run seeds 4-6: the
 # goal's figure rests on the seeds)
-exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../shared plans (about 4 h on 2 cores; resumable)
+exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../shared plans (about 4.5 h on 2 cores; resumable)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 --csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 6 --max-views 300 --strategies nbv_pg,frontier,nbv_pg_relink,nbv_pg_signed,nbv_pg_tour,nbv_pg_rate,nbv_pg_look,nbv_pg_oracle \
 		--csv $(EXPLORATION_CSV)
