@@ -63,7 +63,8 @@ class PlannerConfig:
         lookahead: not in the paper: the goal is the view with the best two-step value
             (:mod:`nbv.lookahead`: its own discounted gain plus that of the best second view after it, less
             what both would see), among the ``lookahead`` best candidates by ``g`` and the largest-gain
-            view of every free curve; the rest are ranked by ``g``. 0 (the default): eq. 1 alone.
+            view of every free curve (discounted by eq. 1's ``exp(-lambda L)`` whatever ``score_form``); the
+            rest are ranked by ``g``. 0 (the default): eq. 1 alone.
         free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is
             longer than this (m).  Only curves longer than it are sampled for candidates.
         n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``

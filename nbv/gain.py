@@ -24,6 +24,16 @@ from nbv.raycast import TWO_PI, RayHits
 Array = np.ndarray
 
 
+def ray_cuts(hits: RayHits, is_solid: Array, stops: Array | None = None) -> Array:
+    """``(P * n_rays,)`` where every ray stops: its first crossing of a piece that ``is_solid`` (opaque),
+    ``r_max``, or ``stops`` (optional, per ray) if nearer."""
+    size = hits.n_origins * hits.n_rays
+    solid_hit = is_solid[hits.segment]
+    cut = np.full(size, hits.r_max) if stops is None else np.minimum(stops, hits.r_max)
+    np.minimum.at(cut, hits.key[solid_hit], hits.t[solid_hit])
+    return cut
+
+
 def gain_per_ray(
     hits: RayHits, is_solid: Array, form: Literal["area", "length"] = "area", stops: Array | None = None
 ) -> Array:
@@ -38,9 +48,7 @@ def gain_per_ray(
             of :mod:`nbv.wall_continuation`).
     """
     size = hits.n_origins * hits.n_rays
-    solid_hit = is_solid[hits.segment]
-    cut = np.full(size, hits.r_max) if stops is None else np.minimum(stops, hits.r_max)
-    np.minimum.at(cut, hits.key[solid_hit], hits.t[solid_hit])
+    cut = ray_cuts(hits, is_solid, stops)
     key = hits.key
     before = hits.t < cut[key]
     key, t, leaving = key[before], hits.t[before], hits.leaving[before]

@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
+from nbv.gain import ray_cuts
 from nbv.geometry import ragged_arange
 from nbv.raycast import RayHits, ray_directions
 
@@ -30,18 +31,14 @@ def outside_intervals(hits: RayHits, is_solid: Array) -> tuple[Array, Array, Arr
     crossing and ``r_max``; ``(key, t0, t1)`` with ``key = origin * n_rays + ray``. Origins lie strictly
     inside the region, so along a ray the crossings alternate: a leaving one opens a portion, the next
     crossing (an entry) or the cut closes it."""
-    size = hits.n_origins * hits.n_rays
-    cut = np.full(size, hits.r_max)
-    solid = is_solid[hits.segment]
-    np.minimum.at(cut, hits.key[solid], hits.t[solid])
+    cut = ray_cuts(hits, is_solid)
     before = hits.t < cut[hits.key]
     key, t, leaving = hits.key[before], hits.t[before], hits.leaving[before]
     order = np.lexsort((t, key))
     key, t, leaving = key[order], t[order], leaving[order]
     nxt_same = np.r_[key[1:] == key[:-1], False]
     end = np.where(nxt_same, np.r_[t[1:], 0.0], cut[key])
-    opens = leaving
-    return key[opens], t[opens], end[opens]
+    return key[leaving], t[leaving], end[leaving]
 
 
 def seen_cells(
