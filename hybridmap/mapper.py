@@ -212,6 +212,9 @@ class Mapper:
         self.loop_closures: list[tuple[int, int]] = []
         self.turns_measured = 0  # keyframes whose turn on the spot was measured (slam.turn_match)
         self.relinked = 0  # keyframes linked from the odometry's prediction (relink_from_odometry)
+        # keyframes placed by the odometry alone: neither ALIGN, a scan link nor a turn measurement held
+        # (their heading error stays in the map until a loop closure reaches back past them)
+        self.odometry_only = 0
         self.track_turns_measured = 0  # the same for the tracking scans between keyframes (localise)
         self._track_ref: tuple[Scan, np.ndarray, np.ndarray] | None = None  # last scan the tracker saw
         self.graph = None
@@ -325,6 +328,7 @@ class Mapper:
         self.keyframes.append(kf)
         if self.graph is None:  # the paper: the aligned pose is final
             self._poses = np.vstack((self._poses, pose))
+            self.odometry_only += int(not kf.align_ok and turn is None)
         else:
             # scan links from ALIGN's pose; ALIGN's own factor only where none holds: it matched the whole
             # model, and tying it to one keyframe (the nearest) makes a factor that carries the errors of
@@ -356,6 +360,7 @@ class Mapper:
                 if kf.align_ok and not links:
                     self._add_align_factor(j, pose, cov, anchor_recent, delta, turn is not None)
                 self._poses = self.graph.update()
+            self.odometry_only += int(not kf.align_ok and not links and turn is None)
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):
                     self._close_loops(j)
