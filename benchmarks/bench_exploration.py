@@ -152,6 +152,7 @@ FIELDS = [
     "code",
     "outside_aligned",
     "ate_aligned_m",
+    "odometry_only",
 ]
 
 
@@ -307,6 +308,8 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
         # after the rigid fit of the trajectory onto the truth (hybridmap.metrics.rigid_alignment)
         "outside_aligned": round(r["outside_free_space_fraction_aligned"], 4),
         "ate_aligned_m": round(r["trajectory_error"]["ate_aligned_rmse_m"], 4),
+        # keyframes placed by the odometry alone (neither ALIGN, a scan link nor a turn measurement)
+        "odometry_only": r["odometry_only_keyframes"],
     }
     for goal in (90, 95):
         hit = [i for i, (_, c) in enumerate(curve) if c >= goal / 100]
