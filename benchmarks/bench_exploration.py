@@ -118,6 +118,10 @@ SWEEP["nbv_pg_rate"] = [*STRATEGIES["nbv_pg"], "planner.score_form=rate"]
 #: view's after it, less what both see) among the 10 best by g and every free curve's best view
 #: (planner.lookahead, nbv.lookahead)
 SWEEP["nbv_pg_look"] = [*STRATEGIES["nbv_pg"], "planner.lookahead=10"]
+#: run only when asked for: a leg ends where its sensing operation sees the planner's overlap of mapped
+#: wall, not every max_leg_m (run.leg_stops_in_view): no keyframe placed by the odometry alone in the open
+SWEEP["nbv_pg_legview"] = [*STRATEGIES["nbv_pg"], "run.leg_stops_in_view=true"]
+SWEEP["frontier_legview"] = [*STRATEGIES["frontier"], "run.leg_stops_in_view=true"]
 #: run only when asked for: nbv_pg whose gain A(q) is the true visible area outside the safe region, an
 #: oracle (benchmarks/oracle_gain.py): what of the gap to the goal is the gain's estimate
 SWEEP["nbv_pg_oracle"] = list(STRATEGIES["nbv_pg"])
@@ -697,6 +701,8 @@ PAIRED = {
     "nbv_pg_tour": "nbv_pg",
     "nbv_pg_rate": "nbv_pg",
     "nbv_pg_look": "nbv_pg",
+    "nbv_pg_legview": "nbv_pg",
+    "frontier_legview": "frontier",
     "nbv_pg_oracle": "nbv_pg",
 }
 

@@ -29,6 +29,11 @@ class RunConfig:
     seed: int = 1
     max_views: int = 80  # limit on sensing operations
     max_leg_m: float = 2.0  # m: longer paths are driven in legs, sensing after each (short ALIGN priors)
+    # a leg ends where its sensing operation sees [planner] min_overlap of mapped wall (shortened, but
+    # to no less than 1 m, or lengthened up to the whole path): a stop in the open, no wall in range,
+    # places its keyframe by the odometry alone (hybridmap.legs.leg_length_in_view); false: every
+    # max_leg_m
+    leg_stops_in_view: bool = False
     # m: on the way, a scan every this many metres (and after every turn over 10 deg) updates the pose
     # tracker (no keyframe), which the robot steers by; 0: the paper's robot, blind between its goals
     track_every_m: float = 0.5

@@ -30,7 +30,7 @@ from drivers.world_files import bundled_world, bundled_world_names, load_world
 
 from .config import Config, ConfigError
 from .global_map import GlobalMap, label_boundary, rings_of
-from .legs import confirmed_leg, leg_is_whole_path, split_path, truncate_path
+from .legs import confirmed_leg, leg_is_whole_path, leg_length_in_view, split_path, truncate_path
 from .local_model import LocalModelParams
 from .map_layers import MapLayers
 from .mapper import Mapper, MapperSettings
@@ -528,7 +528,17 @@ def explore(
         _notify(on_step, step, mapper)
         # a long path is cut into legs of at most max_leg_m with a sensing operation after each: the
         # odometry prior of every alignment stays short, so ALIGN's window stays small (Section 5.3)
-        leg = truncate_path(result.path, cfg.run.max_leg_m, LEG_SLACK_M)
+        if cfg.run.leg_stops_in_view:
+            length = leg_length_in_view(
+                result.path,
+                lambda xy, snap=snap: nbv.overlap_at(snap, xy, sensor),
+                cfg.run.max_leg_m,
+                LEG_SLACK_M,
+                cfg.planner.min_overlap,
+            )
+            leg = truncate_path(result.path, length)
+        else:
+            leg = truncate_path(result.path, cfg.run.max_leg_m, LEG_SLACK_M)
         whole = leg_is_whole_path(leg, result.path)
         turn = np.deg2rad(cfg.run.sense_after_turn_deg)
         motion = run.move(leg[1:], sense_after_turn=turn, guard=cfg.run.leg_guard, clearance=clearance)

@@ -18,6 +18,7 @@ measured on the default run: 11 goals given up, 28 sensing operations instead of
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 
 import numpy as np
 import shapely
@@ -67,6 +68,41 @@ def truncate_path(path: np.ndarray, max_length: float, slack: float = 0.0) -> np
     t = (max_length - cum[k - 1]) / max(seg[k - 1], 1e-12)
     end = path[k - 1] + t * (path[k] - path[k - 1])
     return np.vstack((path[:k], end))
+
+
+#: m between the points of a path where a leg's end is tried (leg_length_in_view)
+LEG_STOP_STEP_M = 0.25
+
+
+def leg_length_in_view(
+    path: np.ndarray,
+    overlap: Callable[[np.ndarray], np.ndarray],
+    max_length: float,
+    slack: float,
+    min_overlap: float,
+    min_length: float = 1.0,
+) -> float:
+    """Where along ``path`` (m of arc) the first leg should end so that its sensing operation sees at
+    least ``min_overlap`` m of mapped wall (``overlap(points)``: ``zeta``, Section 4.2 step 2, the
+    paper's condition for ALIGN, which it asks of the goal only): ``max_length`` when that point sees
+    enough (the legs of :func:`truncate_path`); else the farthest point before it, but not nearer than
+    ``min_length``, that does; else the nearest beyond it that does; else the whole path (its goal met
+    the overlap when it was chosen). A stop in the open, with no wall in range, would place its
+    keyframe by the odometry alone and map what the next views see with that error. Points are tried
+    every ``LEG_STOP_STEP_M``; a path at most ``max_length + slack`` long is one leg."""
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    cum = np.concatenate(([0.0], np.cumsum(seg)))
+    total = float(cum[-1])
+    if total <= max_length + slack:
+        return total
+    back = np.arange(max_length, min_length - 1e-9, -LEG_STOP_STEP_M)
+    ahead = np.arange(max_length + LEG_STOP_STEP_M, total - slack + 1e-9, LEG_STOP_STEP_M)
+    s = np.concatenate((back, ahead))
+    xy = np.stack([np.interp(s, cum, path[:, 0]), np.interp(s, cum, path[:, 1])], axis=1)
+    good = np.asarray(overlap(xy)) >= min_overlap
+    if good.any():
+        return float(s[np.argmax(good)])  # back (farthest first), then ahead (nearest first)
+    return total
 
 
 def leg_is_whole_path(leg: np.ndarray, path: np.ndarray) -> bool:

@@ -20,7 +20,7 @@ from nbv.gain import gain_per_ray, visibility_gain
 from nbv.goals import GoalCheck, GoalRefusal, GoalRefused, validate_goal
 from nbv.overlap import visible_solid_length
 from nbv.paths import FreeSpace, ShortestPathTree, Start, free_space, locate_start, shortest_paths
-from nbv.planner import NBVPlanner
+from nbv.planner import NBVPlanner, overlap_at
 from nbv.raycast import FirstHits, RayHits, cast_rays, ray_directions
 from nbv.result import Candidate, PlanResult, StopReason
 from nbv.sensor import SensorModel
@@ -57,6 +57,7 @@ __all__ = [
     "gain_per_ray",
     "locate_start",
     "make_planner",
+    "overlap_at",
     "ray_directions",
     "shortest_paths",
     "unresolved_frontiers",

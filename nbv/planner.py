@@ -131,6 +131,20 @@ def overlap_of(snapshot: MapSnapshot, sight: FirstHits, sensor: SensorModel, ste
     return visible_solid_length(snapshot, sight.origins, sensor.r_max, sensor.tau, sight.piece, step)
 
 
+def overlap_at(
+    snapshot: MapSnapshot, points: Array, sensor: SensorModel, n_rays: int = 360, step: float = 0.05
+) -> Array:
+    """``zeta`` at each point (Section 4.2 step 2): the length (m) of solid curve in sight within ``r_max``
+    and incidence ``tau``, as the planner measures it for a candidate; points must lie strictly inside the
+    safe region."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) == 0:
+        return np.zeros(0)
+    return overlap_of(
+        snapshot, first_hits(snapshot, pts, cast_from(snapshot, pts, sensor, n_rays)), sensor, step
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class PlanningContext:
     space: FreeSpace
