@@ -630,6 +630,12 @@ def _aligned_cells(runs: list[dict]) -> tuple[str, str]:
     return f"{100 * np.median(vals):.2f} / {100 * max(vals):.1f} %", f"{sum(v > 0.005 for v in vals)}{n}"
 
 
+def odometry_only(r: dict) -> int | None:
+    """The run's keyframes placed by the odometry alone; None for a row written before the column."""
+    v = r.get("odometry_only")
+    return None if v in ("", None) else int(v)
+
+
 def touched(r: dict) -> bool:
     """The robot touched a wall in the run."""
     return int(r.get("collisions") or 0) > 0
@@ -748,11 +754,13 @@ def _paired(rows: list[dict]) -> list[str]:
         "onto the truth (pairs with the column on both sides). "
         "Only runs made on the same machine are paired (the CSV's `machine` column; see the last section "
         "for why); *runs* says how many pairs were left out for that. *Whole path*: the path of the whole "
-        "run, summed over the pairs where both ended with exploration complete, variant over base.",
+        "run, summed over the pairs where both ended with exploration complete, variant over base. "
+        "*Odometry only*: the keyframes that neither ALIGN, a scan link nor a turn measurement placed, "
+        "summed over the pairs with the column on both sides (since session 20).",
         "",
         "| variant | base | runs | path to 95 % | reached 95 % | sensing operations | runs > 0.5 % | "
-        "after the fit | runs with contact | whole path |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "after the fit | runs with contact | whole path | odometry only |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     header = len(out)
     for variant, base in PAIRED.items():
@@ -771,9 +779,10 @@ def _paired(rows: list[dict]) -> list[str]:
         aligned = _pair_counts(over_aligned, fitted) + (
             f" (of {len(fitted)})" if len(fitted) < len(pairs) else ""
         )
+        counted = [(a, b) for a, b in pairs if odometry_only(a) is not None and odometry_only(b) is not None]
         cells = (
             f"{counts} | {aligned if fitted else '-'} | {_pair_counts(touched, pairs)} | "
-            f"{_pair_whole_path_ratio(pairs)}"
+            f"{_pair_whole_path_ratio(pairs)} | {_pair_counts(odometry_only, counted) if counted else '-'}"
         )
         out.append(f"| {variant} | {base} | {len(pairs)}{left_out} | {ratio} | {cells} |")
     return out if len(out) > header else []

@@ -211,4 +211,17 @@ def test_paired_variants_compare_the_whole_path_of_runs_both_completed(bench):
             r["termination"] = "complete: no free curve longer than the threshold" if done else "view limit"
             rows.append(r)
     line = next(x for x in bench._paired(rows) if x.startswith("| nbv_pg_tour "))
-    assert line.rstrip(" |").endswith("0.84x (2 runs)")  # (15 + 27) / (20 + 30); the third did not end
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[9] == "0.84x (2 runs)"  # (15 + 27) / (20 + 30); the third did not end
+    assert cells[10] == "-"  # rows written before the odometry-only column
+
+
+def test_paired_variants_sum_the_odometry_only_keyframes_where_both_have_them(bench):
+    rows = []
+    for seed, (base, variant) in enumerate([(3, 1), (5, 0), ("", 2)], 1):
+        for strategy, count in (("nbv_pg", base), ("nbv_pg_legview", variant)):
+            r = _row("p", strategy, seed, 10.0, "m")
+            r["odometry_only"] = str(count)
+            rows.append(r)
+    line = next(x for x in bench._paired(rows) if x.startswith("| nbv_pg_legview "))
+    assert [c.strip() for c in line.strip("|").split("|")][10] == "8 -> 1"  # the third pair lacks a base
