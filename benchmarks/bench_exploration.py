@@ -122,6 +122,10 @@ SWEEP["nbv_pg_look"] = [*STRATEGIES["nbv_pg"], "planner.lookahead=10"]
 #: wall, not every max_leg_m (run.leg_stops_in_view): no keyframe placed by the odometry alone in the open
 SWEEP["nbv_pg_legview"] = [*STRATEGIES["nbv_pg"], "run.leg_stops_in_view=true"]
 SWEEP["frontier_legview"] = [*STRATEGIES["frontier"], "run.leg_stops_in_view=true"]
+#: run only when asked for: twice the safety margin, 0.1 m (robot.safety_margin): the planner's disc and
+#: with it the reachable space that coverage is measured on (gaps under 0.6 m cut off)
+SWEEP["nbv_pg_margin10"] = [*STRATEGIES["nbv_pg"], "robot.safety_margin=0.1"]
+SWEEP["frontier_margin10"] = [*STRATEGIES["frontier"], "robot.safety_margin=0.1"]
 #: run only when asked for: nbv_pg whose gain A(q) is the true visible area outside the safe region, an
 #: oracle (benchmarks/oracle_gain.py): what of the gap to the goal is the gain's estimate
 SWEEP["nbv_pg_oracle"] = list(STRATEGIES["nbv_pg"])
@@ -709,6 +713,8 @@ PAIRED = {
     "nbv_pg_look": "nbv_pg",
     "nbv_pg_legview": "nbv_pg",
     "frontier_legview": "frontier",
+    "nbv_pg_margin10": "nbv_pg",
+    "frontier_margin10": "frontier",
     "nbv_pg_oracle": "nbv_pg",
 }
 
