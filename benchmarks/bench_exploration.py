@@ -753,7 +753,10 @@ def _paired(rows: list[dict]) -> list[str]:
         '"rate" (the score is the unexplored area per metre of path, A / (L + 1 m), not eq. 1); '
         "`_look`: `planner.lookahead` 10 (the goal is the view of best two-step value, its eq. 1 score "
         "plus that of the best second view after it less what both see, among the 10 best by g and "
-        "every free curve's best view, `nbv.lookahead`); "
+        "every free curve's best view, `nbv.lookahead`); `_legview`: `[run] leg_stops_in_view` (a leg "
+        "ends where its sensing operation sees the planner's overlap of mapped wall, not every 2 m: "
+        "`hybridmap.legs.leg_length_in_view`); `_margin10`: `robot.safety_margin` 0.1 m instead of 0.05 "
+        "(the planner's disc, and with it the reachable space coverage is measured on); "
         "`_oracle`: not a strategy, an oracle: the gain A(q) is the area a view at q would truly see "
         "outside the safe region, among the world's walls (`benchmarks/oracle_gain.py`). "
         "*After the fit*: the runs over 0.5 % once the map is moved by the rigid fit of its trajectory "
