@@ -16,7 +16,7 @@ import shapely
 
 from drivers.world import World
 from nbv.planner import NBVPlanner
-from nbv.raycast import RayHits, cast_rays
+from nbv.raycast import RayHits, cast_rays, ray_directions
 from nbv.snapshot import MapSnapshot
 
 Array = np.ndarray
@@ -67,8 +67,7 @@ def true_gain(world: World, region: Raster, points: Array, n_rays: int, r_max: f
         return np.zeros(0)
     reach, _ = cast_rays(pts, world.walls, n_rays, r_max, tree=world.wall_tree).first()
     s = (np.arange(int(np.ceil(r_max / STEP_M))) + 0.5) * STEP_M  # sample radii
-    theta = 2 * np.pi * np.arange(n_rays) / n_rays
-    u = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    u = ray_directions(n_rays)
     out = np.zeros(len(pts))
     for lo in range(0, len(pts), CHUNK):  # (chunk, n_rays, samples) lookups at a time
         xy = pts[lo : lo + CHUNK, None, None, :] + u[None, :, None, :] * s[None, None, :, None]

@@ -326,16 +326,15 @@ class Mapper:
         if turn is not None and not kf.align_ok:
             pose = compose(self._poses[-1], (delta[0], delta[1], turn.dtheta))
         self.keyframes.append(kf)
+        links = []
         if self.graph is None:  # the paper: the aligned pose is final
             self._poses = np.vstack((self._poses, pose))
-            self.odometry_only += int(not kf.align_ok and turn is None)
         else:
             # scan links from ALIGN's pose; ALIGN's own factor only where none holds: it matched the whole
             # model, and tying it to one keyframe (the nearest) makes a factor that carries the errors of
             # other keyframes' walls (measured: an office room held 6 cm off by one such factor)
             self._poses = np.vstack((self._poses, pose))
             j = len(self._poses) - 1
-            links = []
             if self.linker is not None:
                 with self.timings.stage("scan_links"):
                     links = self.linker.link(self._poses, j)
@@ -360,10 +359,10 @@ class Mapper:
                 if kf.align_ok and not links:
                     self._add_align_factor(j, pose, cov, anchor_recent, delta, turn is not None)
                 self._poses = self.graph.update()
-            self.odometry_only += int(not kf.align_ok and not links and turn is None)
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):
                     self._close_loops(j)
+        self.odometry_only += int(not kf.align_ok and not links and turn is None)
         # the tracker restarts at the estimate: certain after an alignment that held (the map, not the
         # odometry, now carries the error), with the prior's uncertainty after one that failed
         after_cov = prior_cov.copy()

@@ -60,10 +60,10 @@ def seen_cells(
     ij = np.floor(xy / cell).astype(np.int64)
     if ij.size:
         ij -= ij.min(axis=0)
-    span = ij.max(axis=0, initial=0) + 1 if ij.size else np.ones(2, np.int64)
+    span = ij.max(axis=0, initial=0) + 1
     col = ij[:, 0] * span[1] + ij[:, 1]
+    # the conversion to CSR sums the samples that fall in one cell: each seen cell counts once
     m = sp.csr_matrix((np.ones(src.size), (src, col)), shape=(hits.n_origins, int(span[0] * span[1])))
-    m.sum_duplicates()
     m.data[:] = 1.0
     return m
 
