@@ -126,6 +126,10 @@ SWEEP["frontier_legview"] = [*STRATEGIES["frontier"], "run.leg_stops_in_view=tru
 #: with it the reachable space that coverage is measured on (gaps under 0.6 m cut off)
 SWEEP["nbv_pg_margin10"] = [*STRATEGIES["nbv_pg"], "robot.safety_margin=0.1"]
 SWEEP["frontier_margin10"] = [*STRATEGIES["frontier"], "robot.safety_margin=0.1"]
+#: run only when asked for: paths bend round convex corners up to 0.1 m farther than the planning radius
+#: where there is room (planner.corner_clearance, nbv.paths.keep_clear)
+SWEEP["nbv_pg_clear"] = [*STRATEGIES["nbv_pg"], "planner.corner_clearance=0.1"]
+SWEEP["frontier_clear"] = [*STRATEGIES["frontier"], "planner.corner_clearance=0.1"]
 #: run only when asked for: nbv_pg whose gain A(q) is the true visible area outside the safe region, an
 #: oracle (benchmarks/oracle_gain.py): what of the gap to the goal is the gain's estimate
 SWEEP["nbv_pg_oracle"] = list(STRATEGIES["nbv_pg"])

@@ -153,6 +153,10 @@ class PlannerConfig:
     # after it, less what both would see, among this many best by g and every free edge's best view
     # (nbv.lookahead); 0: eq. 1 alone
     lookahead: int = 0
+    # m: paths bend round convex corners up to this much farther than the planning radius where there is
+    # room (nbv.paths.keep_clear, a costmap's inflation at corners); 0: the shortest paths, which graze
+    # every corner they turn round at exactly robot radius plus safety margin
+    corner_clearance: float = 0.0
     free_edge_threshold: float = 0.5  # m (4.4)
     # m: a free edge lying, along its whole length, behind a wall some view saw and within this of it is
     # no frontier (the far side of a misregistered view's sliver through that wall;
@@ -297,6 +301,7 @@ _NON_NEGATIVE = {
     ("planner", "useful_gain"),
     ("planner", "wall_continuation"),
     ("planner", "lookahead"),
+    ("planner", "corner_clearance"),
     ("robot", "safety_margin"),
     ("run", "track_every_m"),
     ("slam", "loop_window"),

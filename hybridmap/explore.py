@@ -174,6 +174,7 @@ def planner_config(cfg: Config) -> nbv.PlannerConfig:
         score_form=p.score_form,
         tour=p.tour,
         lookahead=p.lookahead,
+        corner_clearance=p.corner_clearance,
         free_edge_threshold=p.free_edge_threshold,
         n_rays=p.n_rays,
         max_candidates=p.max_candidates,

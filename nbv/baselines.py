@@ -142,7 +142,7 @@ class NearestFrontierPlanner:
             hits = cast_from(snapshot, pts[rows], sensor, cfg.n_rays)
             sight = first_hits(snapshot, pts[rows], hits)
         with timer.step("paths"):
-            tree = shortest_paths(ctx.space, ctx.start)
+            tree = shortest_paths(ctx.space, ctx.start, cfg.corner_clearance)
             L = np.full(len(pts), np.inf)
             via = np.full(len(pts), -1, dtype=np.int64)
             L[rows], via[rows] = tree.connect(pts[rows], sight)
@@ -195,7 +195,7 @@ class NearestFrontierPlanner:
         if len(pts) == 0:
             return ctx.no_candidate(self.name, timer, counts)
         with timer.step("paths"):
-            tree = shortest_paths(ctx.space, ctx.start)
+            tree = shortest_paths(ctx.space, ctx.start, cfg.corner_clearance)
             L, via = tree.connect(pts)
             ok = np.flatnonzero(np.isfinite(L))
         if len(ok) == 0:

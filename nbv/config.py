@@ -65,6 +65,10 @@ class PlannerConfig:
             what both would see), among the ``lookahead`` best candidates by ``g`` and the largest-gain
             view of every free curve (discounted by eq. 1's ``exp(-lambda L)`` whatever ``score_form``); the
             rest are ranked by ``g``. 0 (the default): eq. 1 alone.
+        corner_clearance: not in the paper: the paths bend round convex corners up to this much (m)
+            farther than the planning radius where the shrunk region leaves room (:func:`nbv.paths.keep_clear`),
+            instead of grazing them at exactly that radius; path lengths ``L`` are still the shortest
+            paths'. 0 (the default): the paper's shortest paths.
         free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is
             longer than this (m).  Only curves longer than it are sampled for candidates.
         n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``
@@ -102,6 +106,7 @@ class PlannerConfig:
     score_form: Literal["exp", "rate"] = "exp"
     tour: bool = False
     lookahead: int = 0
+    corner_clearance: float = 0.0
     free_edge_threshold: float = 0.5
     n_rays: int = 360
     max_candidates: int = 300
@@ -126,6 +131,7 @@ class PlannerConfig:
             "min_overlap_angle",
             "useful_gain",
             "wall_continuation",
+            "corner_clearance",
             "free_edge_threshold",
         )
         for name in (*non_negative, "fuse_angle"):

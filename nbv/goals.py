@@ -107,7 +107,7 @@ def validate_goal(
         raise GoalRefused(GoalRefusal.ROBOT_OUTSIDE, f"robot at ({robot[0]:.3f}, {robot[1]:.3f})")
     if part != start.part:
         raise GoalRefused(GoalRefusal.UNREACHABLE, f"{xy} is in another connected part of the shrunk region")
-    tree = shortest_paths(space, start)
+    tree = shortest_paths(space, start, cfg.corner_clearance)
     L, via = tree.connect(goal[None])
     if not np.isfinite(L[0]):
         raise GoalRefused(GoalRefusal.UNREACHABLE, xy)

@@ -335,6 +335,7 @@ class ShortestPathTree:
     start: Start
     dist: Array
     pred: Array
+    clearance: float = 0.0  # paths keep up to this much more from corners (:func:`keep_clear`)
 
     @property
     def start_node(self) -> int:
@@ -444,7 +445,43 @@ class ShortestPathTree:
             pts.append(np.asarray(self.start.point))
         pts.extend(reversed(chain))
         pts.append(np.asarray(target, dtype=float).reshape(2))
-        return np.vstack(pts)
+        path = np.vstack(pts)
+        if self.clearance > 0 and len(chain):
+            path = keep_clear(path, self.space, self.start.part, self.clearance, 1 + int(self.start.snapped))
+        return path
+
+
+def keep_clear(path: Array, space: FreeSpace, part: int, extra: float, first: int = 1) -> Array:
+    """The shortest path with its bends moved up to ``extra`` (m) away from the corners they wrap.
+
+    A shortest path bends only at reflex vertices of the shrunk region (Section 6.2), so it grazes every
+    convex corner it turns round at exactly the planning radius; any error of the map or of the robot's
+    pose there is a contact.  Each bend from ``path[first]`` on (the start, and the point it is snapped
+    to, stay) is moved along the outside of its turn by ``extra``, else by half or a quarter of it, as far
+    as both segments meeting there stay inside component ``part`` of the shrunk region: the corner's
+    share of a ROS costmap's inflation, at the cost of a few centimetres of path per bend.  Bends are
+    taken in order, each checked against its moved predecessor, so the whole result lies inside.
+    """
+    out = np.array(path, dtype=float)
+    if extra <= 0 or len(out) < 3:
+        return out
+    steps = extra * np.array([1.0, 0.5, 0.25])
+    for k in range(first, len(out) - 1):
+        a, b = out[k] - out[k - 1], out[k + 1] - out[k]
+        na, nb = np.hypot(*a), np.hypot(*b)
+        if na == 0 or nb == 0:
+            continue
+        u = a / na - b / nb  # points away from the inside of the turn, where the corner is
+        nu = np.hypot(*u)
+        if nu < 1e-9:  # straight on: no corner to keep clear of
+            continue
+        moved = out[k] + steps[:, None] * (u / nu)
+        prev = np.repeat(out[k - 1][None], len(steps), axis=0)
+        nxt = np.repeat(out[k + 1][None], len(steps), axis=0)
+        ok = space.segments_inside(part, np.r_[prev, moved], np.r_[moved, nxt]).reshape(2, -1).all(axis=0)
+        if ok.any():
+            out[k] = moved[int(np.argmax(ok))]
+    return out
 
 
 def _pairs_within(a: Array, b: Array, radius: float) -> tuple[Array, Array]:
@@ -453,8 +490,10 @@ def _pairs_within(a: Array, b: Array, radius: float) -> tuple[Array, Array]:
     return m["i"].astype(np.int64), m["j"].astype(np.int64)
 
 
-def shortest_paths(space: FreeSpace, start: Start) -> ShortestPathTree:
-    """One Dijkstra from ``start`` over the reduced visibility graph plus the start's own edges."""
+def shortest_paths(space: FreeSpace, start: Start, clearance: float = 0.0) -> ShortestPathTree:
+    """One Dijkstra from ``start`` over the reduced visibility graph plus the start's own edges; the
+    tree's paths keep up to ``clearance`` more from the corners they bend round (:func:`keep_clear`; the
+    lengths ``L`` are the shortest paths')."""
     n = len(space.nodes)
     s = np.asarray(start.point)
     cand = np.flatnonzero(space.node_part == start.part)
@@ -469,4 +508,4 @@ def shortest_paths(space: FreeSpace, start: Start) -> ShortestPathTree:
     w = np.maximum(w, 1e-300)  # csgraph drops explicit zeros
     graph = coo_matrix((w, (rows, cols)), shape=(n + 1, n + 1)).tocsr()
     dist, pred = dijkstra(graph, directed=False, indices=n, return_predecessors=True)
-    return ShortestPathTree(space=space, start=start, dist=dist, pred=pred)
+    return ShortestPathTree(space=space, start=start, dist=dist, pred=pred, clearance=float(clearance))

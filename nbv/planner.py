@@ -395,7 +395,7 @@ class NBVPlanner:
             if len(pts):
                 if tree is None:
                     with timer.step("paths"):
-                        tree = shortest_paths(ctx.space, ctx.start)
+                        tree = shortest_paths(ctx.space, ctx.start, cfg.corner_clearance)
                 got = self._evaluate(snapshot, pts, curve, sensor, tree, timer, counts, scale)
                 if len(got[0]):
                     found.append(got)
