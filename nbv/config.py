@@ -66,7 +66,8 @@ class PlannerConfig:
             view of every free curve (discounted by eq. 1's ``exp(-lambda L)`` whatever ``score_form``); the
             rest are ranked by ``g``. 0 (the default): eq. 1 alone.
         corner_clearance: not in the paper: the paths bend round convex corners up to this much (m)
-            farther than the planning radius where the shrunk region leaves room (:func:`nbv.paths.keep_clear`),
+            farther than the planning radius where the shrunk region leaves room
+            (:func:`nbv.paths.keep_clear`),
             instead of grazing them at exactly that radius; path lengths ``L`` are still the shortest
             paths'. 0 (the default): the paper's shortest paths.
         free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is

@@ -465,17 +465,17 @@ def keep_clear(path: Array, space: FreeSpace, part: int, extra: float, first: in
     out = np.array(path, dtype=float)
     if extra <= 0 or len(out) < 3:
         return out
+    # the outside of every turn, from the shortest path itself (a moved bend's own turn would zigzag)
+    seg = np.diff(out, axis=0)
+    n = np.hypot(seg[:, 0], seg[:, 1])[:, None]
+    unit = np.divide(seg, n, out=np.zeros_like(seg), where=n > 0)
+    away = unit[:-1] - unit[1:]  # away[k - 1]: at bend k, pointing from the corner it wraps
+    size = np.hypot(away[:, 0], away[:, 1])
     steps = extra * np.array([1.0, 0.5, 0.25])
     for k in range(first, len(out) - 1):
-        a, b = out[k] - out[k - 1], out[k + 1] - out[k]
-        na, nb = np.hypot(*a), np.hypot(*b)
-        if na == 0 or nb == 0:
+        if size[k - 1] < 1e-9:  # straight on (or a repeated point): no corner to keep clear of
             continue
-        u = a / na - b / nb  # points away from the inside of the turn, where the corner is
-        nu = np.hypot(*u)
-        if nu < 1e-9:  # straight on: no corner to keep clear of
-            continue
-        moved = out[k] + steps[:, None] * (u / nu)
+        moved = out[k] + steps[:, None] * (away[k - 1] / size[k - 1])
         prev = np.repeat(out[k - 1][None], len(steps), axis=0)
         nxt = np.repeat(out[k + 1][None], len(steps), axis=0)
         ok = space.segments_inside(part, np.r_[prev, moved], np.r_[moved, nxt]).reshape(2, -1).all(axis=0)

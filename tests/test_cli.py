@@ -32,6 +32,7 @@ def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
         ("[planner]\nmin_overlap_angle_deg = -10\n", "[planner] min_overlap_angle_deg: must be >= 0"),
         ("[planner]\nrelax_overlap = 2\n", "[planner] relax_overlap: expected"),
         ("[planner]\nlookahead = -1\n", "[planner] lookahead: must be >= 0"),
+        ("[planner]\ncorner_clearance = -0.1\n", "[planner] corner_clearance: must be >= 0"),
         ("[planner]\nlookahead = 4\ntour = true\n", "[planner] lookahead: 4 together with tour"),
         ("[sensor]\ntau_deg = 95\n", "[sensor] tau_deg: must be in (0, 90)"),
         ("[planner]\nstrategy = 'random'\n", "[planner] strategy: must be one of"),

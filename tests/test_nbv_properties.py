@@ -252,6 +252,33 @@ def test_paths_are_shortest_inside_shrunk_region(m, radius):
 
 
 @SETTINGS
+@given(maps, st.floats(0.05, 0.6), st.floats(0.01, 0.5))
+def test_paths_kept_clear_of_corners_stay_inside_and_join_the_same_points(m, radius, extra):
+    """nbv.paths.keep_clear: the same start, bends and target, each bend moved by at most ``extra``, the
+    whole path inside the shrunk region, and never shorter than the shortest path."""
+    snap, seed = m
+    rng = np.random.default_rng(seed)
+    space = nbv.free_space(snap, radius)
+    if not space.parts:
+        return
+    part = max(range(len(space.parts)), key=lambda i: space.parts[i].area)
+    pts = random_points(space.parts[part], 6, rng)
+    if len(pts) < 2:
+        return
+    start = nbv.locate_start(space, pts[0], 0.0)
+    plain, clear = nbv.shortest_paths(space, start), nbv.shortest_paths(space, start, extra)
+    L, via = plain.connect(pts[1:])
+    grown = space.shrunk.buffer(1e-6)
+    for i in np.flatnonzero(np.isfinite(L)):
+        a, b = plain.path(pts[1 + i], int(via[i])), clear.path(pts[1 + i], int(via[i]))
+        assert a.shape == b.shape
+        np.testing.assert_array_equal(b[[0, -1]], a[[0, -1]])
+        assert np.all(np.hypot(*(b - a).T) <= extra + 1e-9)
+        assert grown.covers(shapely.LineString(b))
+        assert np.hypot(*np.diff(b, axis=0).T).sum() >= L[i] - 1e-9
+
+
+@SETTINGS
 @given(maps, st.floats(0.05, 0.4))
 def test_planner_paths_stay_inside_shrunk_region(m, radius):
     snap, seed = m
