@@ -719,6 +719,8 @@ PAIRED = {
     "frontier_legview": "frontier",
     "nbv_pg_margin10": "nbv_pg",
     "frontier_margin10": "frontier",
+    "nbv_pg_clear": "nbv_pg",
+    "frontier_clear": "frontier",
     "nbv_pg_oracle": "nbv_pg",
 }
 
@@ -760,7 +762,10 @@ def _paired(rows: list[dict]) -> list[str]:
         "every free curve's best view, `nbv.lookahead`); `_legview`: `[run] leg_stops_in_view` (a leg "
         "ends where its sensing operation sees the planner's overlap of mapped wall, not every 2 m: "
         "`hybridmap.legs.leg_length_in_view`); `_margin10`: `robot.safety_margin` 0.1 m instead of 0.05 "
-        "(the planner's disc, and with it the reachable space coverage is measured on); "
+        "(the planner's disc, and with it the reachable space coverage is measured on); `_clear`: "
+        "`planner.corner_clearance` 0.1 m (the paths' bends moved up to 0.1 m away from the corners "
+        "they wrap where the shrunk region leaves room, `nbv.paths.keep_clear`; the margin and coverage's "
+        "space unchanged); "
         "`_oracle`: not a strategy, an oracle: the gain A(q) is the area a view at q would truly see "
         "outside the safe region, among the world's walls (`benchmarks/oracle_gain.py`). "
         "*After the fit*: the runs over 0.5 % once the map is moved by the rigid fit of its trajectory "
