@@ -67,9 +67,8 @@ class PlannerConfig:
             rest are ranked by ``g``. 0 (the default): eq. 1 alone.
         corner_clearance: not in the paper: the paths bend round convex corners up to this much (m)
             farther than the planning radius where the shrunk region leaves room
-            (:func:`nbv.paths.keep_clear`),
-            instead of grazing them at exactly that radius; path lengths ``L`` are still the shortest
-            paths'. 0 (the default): the paper's shortest paths.
+            (:func:`nbv.paths.keep_clear`), instead of grazing them at exactly that radius; path lengths
+            ``L`` are still the shortest paths'. 0 (the default): the paper's shortest paths.
         free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is
             longer than this (m).  Only curves longer than it are sampled for candidates.
         n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``
