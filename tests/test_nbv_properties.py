@@ -220,19 +220,28 @@ def test_weakest_overlap_of_parallel_walls_is_zero_and_of_a_corner_the_shorter_w
         assert weakest_overlap(S)[0] == pytest.approx(expect, abs=0.05)
 
 
-@SETTINGS
-@given(maps, st.floats(0.05, 0.6))
-def test_paths_are_shortest_inside_shrunk_region(m, radius):
+def start_and_targets(m, radius: float):
+    """``(snap, space, start, points)``: the map's shrunk region, a start at ``points[0]`` and targets
+    ``points[1:]``, all in its largest component; None when it has no two such points."""
     snap, seed = m
     rng = np.random.default_rng(seed)
     space = nbv.free_space(snap, radius)
     if not space.parts:
-        return
+        return None
     part = max(range(len(space.parts)), key=lambda i: space.parts[i].area)
     pts = random_points(space.parts[part], 6, rng)
     if len(pts) < 2:
+        return None
+    return snap, space, nbv.locate_start(space, pts[0], 0.0), pts
+
+
+@SETTINGS
+@given(maps, st.floats(0.05, 0.6))
+def test_paths_are_shortest_inside_shrunk_region(m, radius):
+    case = start_and_targets(m, radius)
+    if case is None:
         return
-    start = nbv.locate_start(space, pts[0], 0.0)
+    snap, space, start, pts = case
     assert start is not None and not start.snapped
     tree = nbv.shortest_paths(space, start)
     L, via = tree.connect(pts[1:])
@@ -256,16 +265,10 @@ def test_paths_are_shortest_inside_shrunk_region(m, radius):
 def test_paths_kept_clear_of_corners_stay_inside_and_join_the_same_points(m, radius, extra):
     """nbv.paths.keep_clear: the same start, bends and target, each bend moved by at most ``extra``, the
     whole path inside the shrunk region, and never shorter than the shortest path."""
-    snap, seed = m
-    rng = np.random.default_rng(seed)
-    space = nbv.free_space(snap, radius)
-    if not space.parts:
+    case = start_and_targets(m, radius)
+    if case is None:
         return
-    part = max(range(len(space.parts)), key=lambda i: space.parts[i].area)
-    pts = random_points(space.parts[part], 6, rng)
-    if len(pts) < 2:
-        return
-    start = nbv.locate_start(space, pts[0], 0.0)
+    _, space, start, pts = case
     plain, clear = nbv.shortest_paths(space, start), nbv.shortest_paths(space, start, extra)
     L, via = plain.connect(pts[1:])
     grown = space.shrunk.buffer(1e-6)
