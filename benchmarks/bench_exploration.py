@@ -130,6 +130,10 @@ SWEEP["frontier_margin10"] = [*STRATEGIES["frontier"], "robot.safety_margin=0.1"
 #: where there is room (planner.corner_clearance, nbv.paths.keep_clear)
 SWEEP["nbv_pg_clear"] = [*STRATEGIES["nbv_pg"], "planner.corner_clearance=0.1"]
 SWEEP["frontier_clear"] = [*STRATEGIES["frontier"], "planner.corner_clearance=0.1"]
+#: run only when asked for: ALIGN's heading factor of a keyframe no scan link holds gives way to the
+#: tracker's prediction where the two differ by more than 2 combined sigma (slam.align_gate_sigma)
+SWEEP["nbv_pg_gate"] = [*STRATEGIES["nbv_pg"], "slam.align_gate_sigma=2"]
+SWEEP["frontier_gate"] = [*STRATEGIES["frontier"], "slam.align_gate_sigma=2"]
 #: run only when asked for: nbv_pg whose gain A(q) is the true visible area outside the safe region, an
 #: oracle (benchmarks/oracle_gain.py): what of the gap to the goal is the gain's estimate
 SWEEP["nbv_pg_oracle"] = list(STRATEGIES["nbv_pg"])
@@ -721,6 +725,8 @@ PAIRED = {
     "frontier_margin10": "frontier",
     "nbv_pg_clear": "nbv_pg",
     "frontier_clear": "frontier",
+    "nbv_pg_gate": "nbv_pg",
+    "frontier_gate": "frontier",
     "nbv_pg_oracle": "nbv_pg",
 }
 
@@ -765,7 +771,9 @@ def _paired(rows: list[dict]) -> list[str]:
         "(the planner's disc, and with it the reachable space coverage is measured on); `_clear`: "
         "`planner.corner_clearance` 0.1 m (the paths' bends moved up to 0.1 m away from the corners "
         "they wrap where the shrunk region leaves room, `nbv.paths.keep_clear`; the margin and coverage's "
-        "space unchanged); "
+        "space unchanged); `_gate`: `slam.align_gate_sigma` 2 (the heading factor ALIGN gives a keyframe "
+        "no scan link holds takes the pose tracker's predicted heading and variance where ALIGN's lies "
+        "more than 2 combined standard deviations from it: an innovation gate); "
         "`_oracle`: not a strategy, an oracle: the gain A(q) is the area a view at q would truly see "
         "outside the safe region, among the world's walls (`benchmarks/oracle_gain.py`). "
         "*After the fit*: the runs over 0.5 % once the map is moved by the rigid fit of its trajectory "

@@ -190,6 +190,9 @@ class SlamConfig:
     # pose graph: a keyframe no scan link holds from ALIGN's pose is linked again from the odometry's
     # prediction (MapperSettings.relink_from_odometry)
     relink_from_odometry: bool = False
+    # pose graph, a keyframe no scan link holds: ALIGN's heading more than this many combined standard
+    # deviations from the tracker's prediction gives way to the prediction's (MapperSettings; 0: off)
+    align_gate_sigma: float = 0.0
     # pose graph: scan links compare the directions of the normals, each facing its sensor, not their
     # lines (MapperSettings.signed_normals): a wall's face does not pair with its other face
     signed_normals: bool = False
@@ -292,6 +295,7 @@ _POSITIVE = {
     ("planner", "rho"),
 }
 _NON_NEGATIVE = {
+    ("slam", "align_gate_sigma"),
     ("planner", "lam"),
     ("planner", "min_gain"),
     ("planner", "min_overlap"),

@@ -208,6 +208,7 @@ def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -
         align_factor=cfg.slam.align_factor,
         align_factor_inflation=cfg.slam.align_factor_inflation,
         relink_from_odometry=cfg.slam.relink_from_odometry,
+        align_gate_sigma=cfg.slam.align_gate_sigma,
         signed_normals=cfg.slam.signed_normals,
         resolution=cfg.mapping.resolution,
     )

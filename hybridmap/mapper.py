@@ -101,6 +101,15 @@ class MapperSettings:
     # after the fit (7d66e6a53e8a s1 1.24 -> 0.60 %) and 4 with more (s5 0.22 -> 1.31 %), runs over
     # 0.5 % after the fit 7 -> 9, with contact 0 -> 2: left off
     relink_from_odometry: bool = False
+    # pose graph, a keyframe no scan link holds: ALIGN's heading more than this many standard deviations
+    # (ALIGN's and the tracker's prediction's, combined) from the prediction is not trusted; its factor
+    # takes the prediction's heading and variance (an innovation gate; 0: off). ALIGN's heading factor
+    # is where the map's misregistration lives: with the true heading in that factor the runs over 0.5 %
+    # after the fit on the three largest plans fell 7 -> 3 of 18; heavy-tailed (6 % beyond the 99.99 %
+    # bound, docs/factor_calibration.md), yet needed: a Cauchy kernel on it gave 13, no factor 10.
+    # Sparse views in halls wider than 2 r_max (20 returns) and views matched on walls another part of
+    # the map placed are the ones off by 1-2.3 deg; the gate at 2 sigma caught 17 of ~190 (18 runs)
+    align_gate_sigma: float = 0.0
     # scan links compare the directions of the points' normals, each facing its scan's sensor, not their
     # lines (slam.scan_links.ScanLinkParams.signed_normals): with lines, a scan in one room matched the
     # other face of the wall seen from the next (4abce96d9d6f nbv_pg s2: 6 links 24-33 cm off, each
@@ -124,6 +133,8 @@ class MapperSettings:
         if self.align_factor not in ALIGN_FACTORS:
             kinds = ", ".join(ALIGN_FACTORS)
             raise ValueError(f"align_factor must be one of {kinds}, got {self.align_factor!r}")
+        if not self.align_gate_sigma >= 0:
+            raise ValueError(f"align_gate_sigma must be >= 0, got {self.align_gate_sigma}")
 
 
 @dataclass
@@ -184,6 +195,28 @@ def heading_only_covariance(heading_variance: float) -> np.ndarray:
     return np.diag([TURN_XY_VARIANCE, TURN_XY_VARIANCE, float(heading_variance)])
 
 
+def gate_heading(
+    pose,
+    cov: np.ndarray,
+    predicted,
+    predicted_cov: np.ndarray,
+    n_sigma: float,
+    floor_variance: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """An innovation gate on a measured heading: ``(pose, cov, False)`` when ``pose``'s heading lies
+    within ``n_sigma`` combined standard deviations of ``predicted``'s (or ``n_sigma`` is 0), else
+    ``pose`` with the prediction's heading and ``cov`` with the prediction's heading variance plus
+    ``floor_variance``, and True."""
+    pose, cov = np.asarray(pose, dtype=float), np.asarray(cov, dtype=float)
+    innovation = float(wrap_angle(pose[2] - predicted[2]))
+    if n_sigma <= 0 or abs(innovation) <= n_sigma * np.sqrt(cov[2, 2] + predicted_cov[2, 2]):
+        return pose, cov, False
+    gated, gated_cov = pose.copy(), cov.copy()
+    gated[2] = float(predicted[2])
+    gated_cov[2, 2] = float(predicted_cov[2, 2]) + floor_variance
+    return gated, gated_cov, True
+
+
 class Mapper:
     """Builds the hybrid map from a stream of (scan, odometry pose)."""
 
@@ -212,6 +245,7 @@ class Mapper:
         self.loop_closures: list[tuple[int, int]] = []
         self.turns_measured = 0  # keyframes whose turn on the spot was measured (slam.turn_match)
         self.relinked = 0  # keyframes linked from the odometry's prediction (relink_from_odometry)
+        self.align_gated = 0  # ALIGN heading factors that took the prediction's heading (align_gate_sigma)
         # keyframes placed by the odometry alone: neither ALIGN, a scan link nor a turn measurement held
         # (their heading error stays in the map until a loop closure reaches back past them)
         self.odometry_only = 0
@@ -357,7 +391,12 @@ class Mapper:
                     cov_turn = heading_only_covariance(turn.sigma**2)
                     self.graph.add_scan_link(j - 1, j, (delta[0], delta[1], turn.dtheta), cov_turn)
                 if kf.align_ok and not links:
-                    self._add_align_factor(j, pose, cov, anchor_recent, delta, turn is not None)
+                    # in the factor the prediction's heading variance is floored like ALIGN's
+                    floor = float(self.settings.align_floor[2, 2])
+                    gate = self.settings.align_gate_sigma
+                    f_pose, f_cov, gated = gate_heading(pose, cov, prior, prior_cov, gate, floor)
+                    self.align_gated += int(gated)
+                    self._add_align_factor(j, f_pose, f_cov, anchor_recent, delta, turn is not None)
                 self._poses = self.graph.update()
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):
