@@ -33,6 +33,7 @@ def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
         ("[planner]\nrelax_overlap = 2\n", "[planner] relax_overlap: expected"),
         ("[planner]\nlookahead = -1\n", "[planner] lookahead: must be >= 0"),
         ("[planner]\ncorner_clearance = -0.1\n", "[planner] corner_clearance: must be >= 0"),
+        ("[slam]\nalign_gate_sigma = -2\n", "[slam] align_gate_sigma: must be >= 0"),
         ("[planner]\nlookahead = 4\ntour = true\n", "[planner] lookahead: 4 together with tour"),
         ("[sensor]\ntau_deg = 95\n", "[sensor] tau_deg: must be in (0, 90)"),
         ("[planner]\nstrategy = 'random'\n", "[planner] strategy: must be one of"),
