@@ -108,7 +108,11 @@ class MapperSettings:
     # after the fit on the three largest plans fell 7 -> 3 of 18; heavy-tailed (6 % beyond the 99.99 %
     # bound, docs/factor_calibration.md), yet needed: a Cauchy kernel on it gave 13, no factor 10.
     # Sparse views in halls wider than 2 r_max (20 returns) and views matched on walls another part of
-    # the map placed are the ones off by 1-2.3 deg; the gate at 2 sigma caught 17 of ~190 (18 runs)
+    # the map placed are the ones off by 1-2.3 deg. The gate at 2 sigma took 13 of 181 such factors in
+    # those 18 runs; over 78 runs paired with nbv_pg (docs/benchmarks.md): 10 runs changed, after the
+    # fit 7 -> 6 runs over 0.5 % (66629d413160 s6 0.91 -> 0.24 %, 7d66e6a53e8a s1 1.24 -> 0.61 %), mean
+    # 0.22 -> 0.20 %, path to 95 % 0.99x, but contacts 0 -> 1 (4abce96d9d6f s2: the robot's estimate
+    # 15 cm off there); frontier 17 -> 16, contacts 7 -> 7. Left off
     align_gate_sigma: float = 0.0
     # scan links compare the directions of the points' normals, each facing its scan's sensor, not their
     # lines (slam.scan_links.ScanLinkParams.signed_normals): with lines, a scan in one room matched the
