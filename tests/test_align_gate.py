@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from drivers.laser import LaserModel
@@ -102,7 +102,9 @@ def test_gate_heading_keeps_what_lies_inside_and_takes_the_prediction_outside(
     pose = np.array([1.1, -2.1, float(wrap_angle(heading + innovation))])  # across +-pi too
     cov, pred_cov = np.diag([1e-4, 1e-4, sd**2]), np.diag([4e-4, 4e-4, sd_pred**2])
     out, out_cov, gated = gate_heading(pose, cov, predicted, pred_cov, n_sigma, floor_variance=1e-6)
-    inside = abs(innovation) <= n_sigma * np.hypot(sd, sd_pred)
+    bound = n_sigma * np.hypot(sd, sd_pred)
+    assume(abs(abs(innovation) - bound) > 1e-9)  # not on the bound itself, where rounding decides
+    inside = abs(innovation) <= bound
     assert gated == (not inside)
     np.testing.assert_array_equal(out[:2], pose[:2])  # the position is never touched
     np.testing.assert_array_equal(out_cov[:2, :2], cov[:2, :2])
