@@ -395,12 +395,9 @@ class Mapper:
                     cov_turn = heading_only_covariance(turn.sigma**2)
                     self.graph.add_scan_link(j - 1, j, (delta[0], delta[1], turn.dtheta), cov_turn)
                 if kf.align_ok and not links:
-                    # in the factor the prediction's heading variance is floored like ALIGN's
-                    floor = float(self.settings.align_floor[2, 2])
-                    gate = self.settings.align_gate_sigma
-                    f_pose, f_cov, gated = gate_heading(pose, cov, prior, prior_cov, gate, floor)
-                    self.align_gated += int(gated)
-                    self._add_align_factor(j, f_pose, f_cov, anchor_recent, delta, turn is not None)
+                    self._add_align_factor(
+                        j, pose, cov, anchor_recent, delta, turn is not None, prior, prior_cov
+                    )
                 self._poses = self.graph.update()
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):
@@ -623,13 +620,22 @@ class Mapper:
             return solid
         return solid[shapely.dwithin(shapely.linestrings(solid), shapely.Point(xy), self.sensor.r_max + 1.0)]
 
-    def _add_align_factor(self, j: int, pose, cov, matched_recent: bool, delta, turn_measured: bool) -> None:
-        """ALIGN's factor for keyframe ``j``, which no scan link holds (``MapperSettings.align_factor``)."""
+    def _add_align_factor(
+        self, j: int, pose, cov, matched_recent: bool, delta, turn_measured: bool, prior, prior_cov
+    ) -> None:
+        """ALIGN's factor for keyframe ``j``, which no scan link holds (``MapperSettings.align_factor``),
+        its heading gated against the tracker's ``prior`` (``MapperSettings.align_gate_sigma``)."""
         kind = self.settings.align_factor
+        if kind == "none" or (kind in ("heading", "anchored") and turn_measured):
+            return  # no factor (a measured turn already gives the heading)
+        # in the factor the prediction's heading variance is floored like ALIGN's
+        floor = float(self.settings.align_floor[2, 2])
+        pose, cov, gated = gate_heading(pose, cov, prior, prior_cov, self.settings.align_gate_sigma, floor)
+        self.align_gated += int(gated)
         if kind == "pose":
             anchor = self._align_anchor(j, pose, matched_recent)
             self.graph.add_alignment(anchor, j, between(self._poses[anchor], pose), cov)
-        elif kind in ("heading", "anchored") and not turn_measured:  # a turn already gives the heading
+        else:  # "heading", "anchored"
             anchor = self._wall_anchor(j, pose) if kind == "anchored" else None
             anchor = j - 1 if anchor is None else anchor
             if anchor == j - 1:  # the odometry's translation, ALIGN's heading change
