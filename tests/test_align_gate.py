@@ -8,15 +8,14 @@ robot does not turn between the views: a turn's heading variance (5 % of it) wou
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
+from turned_align import OFF, TurnedAlignMapper
 
 from drivers.laser import LaserModel
-from drivers.se2 import compose, wrap_angle
+from drivers.se2 import wrap_angle
 from drivers.world_files import bundled_world
 from hybridmap.local_model import LocalModelParams
 from hybridmap.mapper import Mapper, MapperSettings, gate_heading
@@ -24,18 +23,6 @@ from slam.pose_graph import FactorKind
 
 LASER = LaserModel(r_max=5.5, n_beams=360, range_sigma=0.01)
 APARTMENT = bundled_world("apartment")
-OFF = 3  # the keyframe whose ALIGN pose is turned
-TURN_DEG = 2.0
-
-
-class _OffAlign(Mapper):
-    """ALIGN's pose of keyframe ``OFF`` turned by ``TURN_DEG``."""
-
-    def _align(self, local, prior, prior_cov, map_segments=None):
-        res = super()._align(local, prior, prior_cov, map_segments)
-        if len(self.keyframes) == OFF and res.ok:
-            res = replace(res, pose=compose(res.pose, [0.0, 0.0, np.deg2rad(TURN_DEG)]))
-        return res
 
 
 def _straight_run(start: np.ndarray, rng: np.random.Generator, n: int = 6, step: float = 0.4) -> list:
@@ -50,7 +37,7 @@ def _straight_run(start: np.ndarray, rng: np.random.Generator, n: int = 6, step:
     raise AssertionError("no straight run from the start")
 
 
-def _run(seed: int, gate: float, cls=_OffAlign) -> tuple[Mapper, np.ndarray]:
+def _run(seed: int, gate: float, cls=TurnedAlignMapper) -> tuple[Mapper, np.ndarray]:
     rng = np.random.default_rng(seed)
     truth = _straight_run(APARTMENT.auto_start_pose(rng, min_clearance=0.6), rng)
     settings = MapperSettings(scan_links=3, loop_closures=False, align_gate_sigma=gate)

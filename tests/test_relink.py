@@ -6,14 +6,13 @@ the prediction hold, ALIGN gives no factor and the estimate is right."""
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 from sim_poses import free_pose_near
+from turned_align import OFF, TurnedAlignMapper
 
 from drivers.laser import LaserModel
-from drivers.se2 import compose, wrap_angle
+from drivers.se2 import wrap_angle
 from drivers.world_files import bundled_world
 from hybridmap.local_model import LocalModelParams
 from hybridmap.mapper import Mapper, MapperSettings
@@ -21,17 +20,6 @@ from slam.pose_graph import FactorKind
 
 LASER = LaserModel(r_max=5.5, n_beams=360, range_sigma=0.01)
 APARTMENT = bundled_world("apartment")
-OFF = 3  # the keyframe whose ALIGN pose is turned
-
-
-class _OffAlign(Mapper):
-    """ALIGN's pose of keyframe ``OFF`` turned by 2 deg (loop closures, which align later, untouched)."""
-
-    def _align(self, local, prior, prior_cov, map_segments=None):
-        res = super()._align(local, prior, prior_cov, map_segments)
-        if len(self.keyframes) == OFF and res.ok:
-            res = replace(res, pose=compose(res.pose, [0.0, 0.0, np.deg2rad(2.0)]))
-        return res
 
 
 def _run(seed: int, relink: bool) -> tuple[Mapper, np.ndarray]:
@@ -40,7 +28,7 @@ def _run(seed: int, relink: bool) -> tuple[Mapper, np.ndarray]:
     for _ in range(5):
         truth.append(free_pose_near(APARTMENT, truth[-1], rng, 0.4))
     settings = MapperSettings(scan_links=3, loop_closures=False, relink_from_odometry=relink)
-    mapper = _OffAlign(LASER.sensor_model(), LocalModelParams(eps=0.03), settings)
+    mapper = TurnedAlignMapper(LASER.sensor_model(), LocalModelParams(eps=0.03), settings)
     for p in truth:
         mapper.add(LASER.scan(APARTMENT, p, rng), p, true_pose=p, first_pose=p)
     return mapper, np.array(truth)
