@@ -26,6 +26,8 @@ EXPLORATION_CSV := docs/exploration_results.csv
 EXPLORATION_PREVIOUS := docs/exploration_results_s17.csv
 # the same runs of the same code made on another machine (session 14's nbv_pg and frontier): the noise floor
 EXPLORATION_RERUN := docs/exploration_results_s14_houseexpo.csv
+# the path to 95 % with the map known, the same plans and starts (benchmarks/known_map_bound.py, about 30 min)
+KNOWN_MAP_CSV := docs/known_map_bound.csv
 # the opt-in variants added since session 20 (legs stopping in view, a wider margin, corner clearance, the ALIGN heading gate)
 VARIANTS_S20 := nbv_pg_legview,frontier_legview,nbv_pg_margin10,frontier_margin10,nbv_pg_clear,frontier_clear,nbv_pg_gate,frontier_gate
 VARIANTS := nbv_pg_exhaust,frontier_exhaust,nbv_pg_noblind,nbv_pg_cont,nbv_pg_gbump,frontier_gbump,nbv_pg_anchored,nbv_pg_relink,nbv_pg_signed,nbv_pg_tour,nbv_pg_rate,nbv_pg_look,nbv_pg_oracle,$(VARIANTS_S20)
@@ -45,7 +47,9 @@ exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
 		--strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3,nbv_pg_mingain,nbv_pg_mingain_commit \
 		--csv $(EXPLORATION_CSV)
-	$(PY) benchmarks/bench_exploration.py --report --csv $(EXPLORATION_CSV) \
+	$(PY) benchmarks/known_map_bound.py --plans 12 --seeds 6 --csv $(KNOWN_MAP_CSV)
+	$(PY) benchmarks/known_map_bound.py --buildings --seeds 3 --csv $(KNOWN_MAP_CSV)
+	$(PY) benchmarks/bench_exploration.py --report --csv $(EXPLORATION_CSV) --bound $(KNOWN_MAP_CSV) \
 		$(if $(wildcard $(EXPLORATION_PREVIOUS)),--previous $(EXPLORATION_PREVIOUS)) \
 		$(if $(wildcard $(EXPLORATION_RERUN)),--rerun $(EXPLORATION_RERUN))
 

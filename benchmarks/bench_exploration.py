@@ -357,6 +357,9 @@ def main() -> int:
     ap.add_argument(
         "--previous", type=Path, help="with --report: a CSV of the same runs made with earlier code, compared"
     )
+    ap.add_argument(
+        "--bound", type=Path, help="with --report: known_map_bound.py's CSV, the paths with the map known"
+    )
     args = ap.parse_args()
     args.csv = args.csv.resolve()
     if args.report:
@@ -364,6 +367,7 @@ def main() -> int:
             args.csv,
             args.rerun.resolve() if args.rerun else None,
             args.previous.resolve() if args.previous else None,
+            args.bound.resolve() if args.bound else None,
         )
     args.csv.parent.mkdir(parents=True, exist_ok=True)
     done = done_keys(args.csv)
@@ -1002,7 +1006,55 @@ def coverage_figure(rows: list[dict], strategies: list[str], plt):
     return fig
 
 
-def report(path: Path, rerun: Path | None = None, previous: Path | None = None) -> int:
+def _bound(rows: list[dict], bound: list[dict], name: str) -> list[str]:
+    """The path to 95 % with the map known (``known_map_bound.py``, an upper bound on the shortest one)
+    beside the runs' own, plan by plan, with the goal's rule (:func:`path_ratios`)."""
+    known = [
+        {"world": r["world"], "seed": r["seed"], "strategy": "known_map", "path_to_95": r["path_to_95"]}
+        for r in bound
+    ]
+    plans = sorted({r["world"] for r in known} & {r["world"] for r in rows if r["strategy"] == "frontier"})
+    both = [r for r in rows if r["strategy"] in ("frontier", "nbv_pg") and r["world"] in plans] + known
+    methods = Counter(r["method"].split("_lam")[0] for r in bound if r["world"] in plans)
+    out = [
+        "",
+        "## With the map known",
+        "",
+        f"`benchmarks/known_map_bound.py` (`{name}`, {len(known)} starts: the runs' plans and seeds) "
+        "plans the same robot's sensing operations on the known plan: the same sensor, coverage "
+        "measure and legs of 2 m with a sensing operation after each, the disc's shortest paths in "
+        "the true free space; the shorter of eq. 1 with the true gain and true paths (lambda 0.25-2 /m, "
+        "decided after every leg) and an open tour through a greedy set cover of 95 % of the reachable "
+        f"free space (shorter: greedy on {methods.get('greedy', 0)}, tour on {methods.get('tour', 0)} "
+        "starts). Both are heuristics: the figure is an upper bound on the shortest path to 95 % with "
+        "the map known, which no exploring robot can beat. Medians over the seeds of each plan (m; a "
+        "start that never reached "
+        "95 % counts infinite).",
+        "",
+        "| plan | area (m²) | known map | nbv_pg | frontier | known map / frontier | nbv_pg / frontier |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for w in plans:
+        k, n, f = (path_to(both, w, s, 95) for s in ("known_map", "nbv_pg", "frontier"))
+        area = next(r["area_m2"] for r in bound if r["world"] == w)
+        kr, nr = (_plan_ratio(np.array([a]), np.array([f]), False)[0] for a in (k, n))
+        out.append(f"| {w} | {area} | {k:.1f} | {n:.1f} | {f:.1f} | {kr:.2f} | {nr:.2f} |")
+    lines = []
+    for s in ("known_map", "nbv_pg"):
+        r = path_ratios(both, plans, s, 95, strict=False)
+        lo, hi, share = ratio_interval(both, plans, s, 95, strict=False)
+        lines.append(
+            f"`{s}` {np.median(r):.2f}x frontier's path to 95 % on the median plan ({len(r)} plans; "
+            f"bootstrap over the seeds {lo:.2f}x-{hi:.2f}x, at or under 0.75x in {100 * share:.0f} % "
+            "of draws)"
+        )
+    out += ["", "; ".join(lines) + "."]
+    return out
+
+
+def report(
+    path: Path, rerun: Path | None = None, previous: Path | None = None, bound: Path | None = None
+) -> int:
     """docs/benchmarks.md: medians per strategy and a coverage-against-path plot; with ``rerun`` (a CSV
     of the same runs made on another machine) how far they moved; with ``previous`` (runs of earlier
     code) what the code change did, run by run on one machine."""
@@ -1128,6 +1180,9 @@ def report(path: Path, rerun: Path | None = None, previous: Path | None = None) 
     if previous is not None:
         with previous.open() as f:
             lines += _previous(list(csv.DictReader(f)), rows, previous.name)
+    if bound is not None:
+        with bound.open() as f:
+            lines += _bound(rows, list(csv.DictReader(f)), bound.name)
     out = REPO / "docs" / "benchmarks_coverage.png"
     coverage_figure(rows, strategies, plt).savefig(out)
     lines += ["", f"![coverage against path length]({out.name})", ""]
