@@ -1028,8 +1028,8 @@ def _bound(rows: list[dict], bound: list[dict], name: str) -> list[str]:
         f"free space (shorter: greedy on {methods.get('greedy', 0)}, tour on {methods.get('tour', 0)} "
         "starts). Both are heuristics: the figure is an upper bound on the shortest path to 95 % with "
         "the map known, which no exploring robot can beat. Medians over the seeds of each plan (m; a "
-        "start that never reached "
-        "95 % counts infinite).",
+        "start that never reached 95 % counts infinite); ratios by the goal's rule (0.00: frontier's "
+        "median never reached 95 %, nan: neither did).",
         "",
         "| plan | area (m²) | known map | nbv_pg | frontier | known map / frontier | nbv_pg / frontier |",
         "|---|---|---|---|---|---|---|",
@@ -1057,7 +1057,8 @@ def report(
 ) -> int:
     """docs/benchmarks.md: medians per strategy and a coverage-against-path plot; with ``rerun`` (a CSV
     of the same runs made on another machine) how far they moved; with ``previous`` (runs of earlier
-    code) what the code change did, run by run on one machine."""
+    code) what the code change did, run by run on one machine; with ``bound`` (known_map_bound.py's CSV)
+    the path to 95 % with the map known beside the runs'."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -225,3 +225,26 @@ def test_paired_variants_sum_the_odometry_only_keyframes_where_both_have_them(be
             rows.append(r)
     line = next(x for x in bench._paired(rows) if x.startswith("| nbv_pg_legview "))
     assert [c.strip() for c in line.strip("|").split("|")][10] == "8 -> 1"  # the third pair lacks a base
+
+
+def test_the_known_map_bound_is_set_beside_the_runs_plan_by_plan(bench):
+    """known_map_bound.py's rows against frontier and nbv_pg: per plan medians and ratios, and the
+    median-plan figure by the goal's rule; a plan the bound has no start on is left out."""
+    rows = [
+        _row(p, s, k, {"nbv_pg": 8.0, "frontier": 10.0}[s], "m")
+        for p in "abc"
+        for s in ("nbv_pg", "frontier")
+        for k in (1, 2, 3)
+    ]
+    bound = [
+        {"world": p, "area_m2": "50.0", "seed": str(k), "method": m, "path_to_95": v}
+        for p, v in (("a", "6.0"), ("b", "4.0"))
+        for k, m in ((1, "tour"), (2, "greedy_lam0.5"), (3, "greedy_lam1"))
+    ]
+    text = "\n".join(bench._bound(rows, bound, "bound.csv"))
+    assert "| a | 50.0 | 6.0 | 8.0 | 10.0 | 0.60 | 0.80 |" in text
+    assert "| b | 50.0 | 4.0 | 8.0 | 10.0 | 0.40 | 0.80 |" in text
+    assert "| c |" not in text
+    assert "greedy on 4, tour on 2 starts" in text
+    assert "`known_map` 0.50x frontier's path to 95 % on the median plan (2 plans" in text
+    assert "`nbv_pg` 0.80x" in text
