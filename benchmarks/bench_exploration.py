@@ -383,31 +383,44 @@ def main() -> int:
         if (Path(w).stem[:12], s, seed) not in done
     ]
     print(f"{len(jobs)} runs to do ({len(done)} already in {args.csv})", file=sys.stderr)
-    new_file = not args.csv.exists()
-    fields = FIELDS
-    if not new_file:  # a CSV written before a column was added keeps its own columns
-        with args.csv.open() as f:
-            fields = next(csv.reader(f), FIELDS)
-    with args.csv.open("a", newline="") as f, ProcessPoolExecutor(args.workers) as pool:
+    run_jobs(
+        args.csv,
+        FIELDS,
+        [(w, s, seed, args.max_views) for w, s, seed in jobs],
+        run_one,
+        args.workers,
+        lambda r: (
+            f"{r['world']} {r['strategy']} seed {r['seed']}: coverage {r['coverage']:.3f}, "
+            f"path {r['path_m']} m, {r['views']} views"
+        ),
+    )
+    return 0
+
+
+def run_jobs(path: Path, fields: list[str], jobs: list[tuple], work, workers: int, say) -> None:
+    """``work(*job)`` for every job in ``workers`` processes, each row appended to the CSV at ``path`` as
+    it comes (and ``say(row)`` printed): a run that raises is reported and the others go on. A CSV written
+    before a column was added keeps its own columns."""
+    new_file = not path.exists()
+    if not new_file:
+        with path.open() as f:
+            fields = next(csv.reader(f), fields)
+    with path.open("a", newline="") as f, ProcessPoolExecutor(workers) as pool:
         writer = csv.DictWriter(f, fields, extrasaction="ignore")
         if new_file:
             writer.writeheader()
-        futures = {pool.submit(run_one, w, s, seed, args.max_views): (w, s, seed) for w, s, seed in jobs}
+        futures = {pool.submit(work, *job): job for job in jobs}
         for fut in as_completed(futures):
-            w, s, seed = futures[fut]
             try:
                 row = fut.result()
             except Exception as e:  # a broken run is reported, the others go on
-                print(f"failed: {Path(w).stem} {s} {seed}: {type(e).__name__}: {e}", file=sys.stderr)
+                job = futures[fut]  # the plan, then strategy and seed (or seed alone)
+                name = " ".join([Path(job[0]).stem, *map(str, job[1:3])])
+                print(f"failed: {name}: {type(e).__name__}: {e}", file=sys.stderr)
                 continue
             writer.writerow(row)
             f.flush()
-            print(
-                f"{row['world']} {s} seed {seed}: coverage {row['coverage']:.3f}, path {row['path_m']} m,"
-                f" {row['views']} views",
-                file=sys.stderr,
-            )
-    return 0
+            print(say(row), file=sys.stderr)
 
 
 def _per_plan(rows: list[dict], strategies: list[str]) -> list[str]:

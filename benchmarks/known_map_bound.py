@@ -36,7 +36,6 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -112,9 +111,9 @@ def _polygon_cells(poly: shapely.Geometry, origin: Array, shape: tuple[int, int]
 
 def load_plan(world_path: str, seed: int) -> Plan:
     """The plan, its start for ``seed`` (as ``bench_exploration``'s runs) and its candidate views."""
-    from drivers.laser import LaserModel
-    from hybridmap.explore import _start_pose, load_config_world
-    from hybridmap.local_model import LocalModelParams, build_local_model
+    from drivers.world import boundary_segments
+    from hybridmap.explore import _start_pose, laser_of, load_config_world, local_model_params
+    from hybridmap.local_model import build_local_model
     from hybridmap.run_report import reachable_free_space
     from nbv.paths import free_space
     from nbv.snapshot import MapSnapshot
@@ -130,16 +129,8 @@ def load_plan(world_path: str, seed: int) -> Plan:
     reach_cells = np.zeros(shape[0] * shape[1], bool)
     reach_cells[_polygon_cells(reach, origin, shape)] = True
 
-    s = cfg.sensor
-    laser = LaserModel(r_max=s.r_max, tau=np.deg2rad(s.tau_deg), n_beams=s.n_beams, range_sigma=s.range_sigma)
-    nb = laser.noise_bound()
-    params = LocalModelParams(
-        eps=max(cfg.mapping.eps, nb),
-        noise_bound=nb,
-        small_obstacle_size=cfg.mapping.small_obstacle_size,
-        small_obstacle_jump=cfg.mapping.small_obstacle_jump,
-        max_point_gap=cfg.mapping.max_point_gap,
-    )
+    laser = laser_of(cfg)
+    params = local_model_params(cfg, laser.noise_bound())
     sensor = laser.sensor_model()
 
     def sense(xy: Array) -> Array:
@@ -148,8 +139,6 @@ def load_plan(world_path: str, seed: int) -> Plan:
         model = build_local_model(laser.scan(world, pose, rng), sensor, params)
         cells = _polygon_cells(model.region.transformed(pose).polygon, origin, shape)
         return cells[reach_cells[cells]]
-
-    from drivers.world import boundary_segments
 
     snap = MapSnapshot(reach, boundary_segments(reach)[0], np.zeros((0, 2, 2)))
     space = free_space(snap, radius)
@@ -257,8 +246,8 @@ def greedy(plan: Plan, lam: float, max_views: int = 400) -> Drive:
         # is at most new * exp(-lam * |q - robot|); exact paths for the best bounds first, until no
         # bound left beats the best score found
         bound = new[cand] * np.exp(-lam * np.hypot(*(plan.views[cand] - d.at).T))
-        order = cand[np.argsort(-bound)]
-        bound = np.sort(bound)[::-1]
+        rank = np.argsort(-bound)
+        order, bound = cand[rank], bound[rank]
         best, goal = 0.0, None
         for lo in range(0, order.size, BATCH):
             if bound[lo] <= best:
@@ -396,22 +385,14 @@ def main() -> int:
     ]
     print(f"{len(jobs)} plans and starts to do ({len(done)} already in {args.csv})", file=sys.stderr)
     args.csv.parent.mkdir(parents=True, exist_ok=True)
-    new_file = not args.csv.exists()
-    with args.csv.open("a", newline="") as f, ProcessPoolExecutor(args.workers) as pool:
-        writer = csv.DictWriter(f, FIELDS)
-        if new_file:
-            writer.writeheader()
-        futures = {pool.submit(run_one, w, s): (w, s) for w, s in jobs}
-        for fut in as_completed(futures):
-            w, s = futures[fut]
-            try:
-                row = fut.result()
-            except Exception as e:  # a broken plan is reported, the others go on
-                print(f"failed: {Path(w).stem} {s}: {type(e).__name__}: {e}", file=sys.stderr)
-                continue
-            writer.writerow(row)
-            f.flush()
-            print(f"{row['world']} seed {s}: {row['path_to_95']} m ({row['method']})", file=sys.stderr)
+    bench.run_jobs(
+        args.csv,
+        FIELDS,
+        jobs,
+        run_one,
+        args.workers,
+        lambda r: f"{r['world']} seed {r['seed']}: {r['path_to_95']} m ({r['method']})",
+    )
     return 0
 
 

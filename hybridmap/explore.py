@@ -187,15 +187,33 @@ def build_mapper(cfg: Config, laser: LaserModel) -> Mapper:
     return build_mapper_for(cfg, laser.sensor_model(), laser.noise_bound())
 
 
-def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -> Mapper:
-    """The mapper of the config for a sensor with the given noise bound (simulated or real)."""
-    local = LocalModelParams(
+def laser_of(cfg: Config) -> LaserModel:
+    """The simulated laser of the config's ``[sensor]``."""
+    s = cfg.sensor
+    return LaserModel(
+        r_max=s.r_max,
+        tau=np.deg2rad(s.tau_deg),
+        fov=np.deg2rad(s.fov_deg),
+        n_beams=s.n_beams,
+        range_sigma=s.range_sigma,
+    )
+
+
+def local_model_params(cfg: Config, noise_bound: float) -> LocalModelParams:
+    """The config's ``[mapping]`` parameters of one scan's local model (5.1, 5.2, 5.5) for a sensor with
+    the given noise bound (m)."""
+    return LocalModelParams(
         eps=max(cfg.mapping.eps, noise_bound),
         noise_bound=noise_bound,
         small_obstacle_size=cfg.mapping.small_obstacle_size,
         small_obstacle_jump=cfg.mapping.small_obstacle_jump,
         max_point_gap=cfg.mapping.max_point_gap,
     )
+
+
+def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -> Mapper:
+    """The mapper of the config for a sensor with the given noise bound (simulated or real)."""
+    local = local_model_params(cfg, noise_bound)
     settings = MapperSettings(
         align=cfg.slam.align,
         pose_graph=cfg.slam.pose_graph,
@@ -231,14 +249,7 @@ class _Session:
         self.on_step = on_step
         self.world = load_config_world(cfg)
         self.start = _start_pose(cfg, self.world)
-        s = cfg.sensor
-        self.laser = LaserModel(
-            r_max=s.r_max,
-            tau=np.deg2rad(s.tau_deg),
-            fov=np.deg2rad(s.fov_deg),
-            n_beams=s.n_beams,
-            range_sigma=s.range_sigma,
-        )
+        self.laser = laser_of(cfg)
         odo = cfg.odometry
         self.robot = SimulatedRobot(
             self.world,
@@ -247,7 +258,7 @@ class _Session:
             odometry_model=OdometryModel(odo.alpha1, odo.alpha2, odo.alpha3, odo.alpha4),
             laser=self.laser,
             seed=cfg.run.seed,
-            sensing="quarters" if s.quarters else "full",
+            sensing="quarters" if cfg.sensor.quarters else "full",
         )
         self.mapper = build_mapper(cfg, self.laser)
         self.steps: list[ExplorationStep] = []
