@@ -134,6 +134,10 @@ SWEEP["frontier_clear"] = [*STRATEGIES["frontier"], "planner.corner_clearance=0.
 #: tracker's prediction where the two differ by more than 2 combined sigma (slam.align_gate_sigma)
 SWEEP["nbv_pg_gate"] = [*STRATEGIES["nbv_pg"], "slam.align_gate_sigma=2"]
 SWEEP["frontier_gate"] = [*STRATEGIES["frontier"], "slam.align_gate_sigma=2"]
+#: run only when asked for: the leg guard lets a path pass 0.025 m nearer to the walls the robot sees than
+#: the planner's disc (run.guard_tolerance: the map's union lies a few mm beyond a single scan's wall)
+SWEEP["nbv_pg_gtol"] = [*STRATEGIES["nbv_pg"], "run.guard_tolerance=0.025"]
+SWEEP["frontier_gtol"] = [*STRATEGIES["frontier"], "run.guard_tolerance=0.025"]
 #: run only when asked for: nbv_pg whose gain A(q) is the true visible area outside the safe region, an
 #: oracle (benchmarks/oracle_gain.py): what of the gap to the goal is the gain's estimate
 SWEEP["nbv_pg_oracle"] = list(STRATEGIES["nbv_pg"])
@@ -744,6 +748,8 @@ PAIRED = {
     "frontier_clear": "frontier",
     "nbv_pg_gate": "nbv_pg",
     "frontier_gate": "frontier",
+    "nbv_pg_gtol": "nbv_pg",
+    "frontier_gtol": "frontier",
     "nbv_pg_oracle": "nbv_pg",
 }
 

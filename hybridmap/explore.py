@@ -363,7 +363,7 @@ class _Session:
             walls = self.latest_walls()
             # the polylines lie within eps + noise of the walls and the odometry errs over the leg: the
             # disc keeps the planner's margin from them, as it does from the map's boundary
-            kept = confirmed_leg(whole, walls, clearance or self.cfg.robot.planning_radius)
+            kept = confirmed_leg(whole, walls, guard_radius(self.cfg, clearance))
             cut = not leg_is_whole_path(kept, whole)
             if cut and np.hypot(*np.diff(kept, axis=0).T).sum() < MIN_GUARDED_LEG_M:
                 # the wall in the way, which the map does not hold where the robot sees it, is kept out
@@ -594,6 +594,13 @@ def guard_bump(wall: np.ndarray, region: shapely.Geometry, unmapped_only: bool) 
     if depth <= GUARD_BUMP_MIN_DEPTH_M:
         return None
     return np.array([wall[0], wall[1], min(BUMP_RADIUS_M, depth + 0.02)])
+
+
+def guard_radius(cfg: Config, clearance: float | None = None) -> float:
+    """The disc the leg guard keeps clear of the walls the robot sees: the planner's (``clearance``, by
+    default the planning radius) less ``[run] guard_tolerance``, never below the bare robot radius."""
+    disc = cfg.robot.planning_radius if clearance is None else clearance
+    return max(cfg.robot.radius, disc - cfg.run.guard_tolerance)
 
 
 def retry_radius(cfg: Config, result: nbv.PlanResult | None, after_retry: bool = False) -> float | None:
