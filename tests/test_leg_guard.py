@@ -111,3 +111,48 @@ def test_the_guard_stops_a_path_the_map_gives_through_a_wall():
     again = run.move(target, guard=True)
     assert again.blocked and again.distance == 0.0 and np.array_equal(run.robot.true_pose, before)
     assert len(run.bumps) == 1 and float(run.world.clearance(run.bumps[0])) < 0.05
+
+
+def _cfg(*overrides: str):
+    from hybridmap.config import load_config
+
+    return load_config(CONFIGS / "default.toml", list(overrides))
+
+
+def test_the_guard_disc_is_the_planners_less_the_tolerance_never_below_the_radius():
+    from hybridmap.explore import guard_radius
+
+    cfg = _cfg()
+    assert guard_radius(cfg) == pytest.approx(cfg.robot.planning_radius)  # 0 tolerance: the full disc
+    cfg = _cfg("run.guard_tolerance=0.025")
+    assert guard_radius(cfg) == pytest.approx(cfg.robot.planning_radius - 0.025)
+    # a retry's smaller disc (the bare radius, or half the margin) is not shrunk below the robot itself
+    assert guard_radius(cfg, cfg.robot.radius) == pytest.approx(cfg.robot.radius)
+    assert guard_radius(cfg, cfg.robot.radius + 0.01) == pytest.approx(cfg.robot.radius)
+    assert guard_radius(_cfg("run.guard_tolerance=1.0")) == pytest.approx(cfg.robot.radius)
+
+
+def test_a_negative_guard_tolerance_is_refused_naming_the_field():
+    from hybridmap.config import ConfigError
+
+    with pytest.raises(ConfigError, match="guard_tolerance"):
+        _cfg("run.guard_tolerance=-0.01")
+
+
+def test_the_tolerance_lets_a_door_pass_that_a_scan_sees_a_few_mm_narrower():
+    """The map's region is a union of views, as far out as the farthest of them put a wall: a path the
+    planner keeps at its radius (0.25 m) from the map's jambs passes 0.243 m from those of one scan
+    (4650545388fd, a 0.65 m door; 6-11 mm measured). Without tolerance the guard stops the robot before
+    the door (where the next leg, which must come nearer still, is refused at once); with 0.025 m the leg
+    is whole; a post really in the way still stops it."""
+    from hybridmap.explore import guard_radius
+
+    half = 0.25 - 0.007  # the scan's jambs, 7 mm nearer to the path than the map's
+    jambs = shapely.MultiLineString([[(0.0, half), (0.0, 2.0)], [(0.0, -half), (0.0, -2.0)]])
+    leg = np.array([[-1.0, 0.0], [2.0, 0.0]])  # through the door
+    strict, tolerant = guard_radius(_cfg()), guard_radius(_cfg("run.guard_tolerance=0.025"))
+    assert confirmed_leg(leg, jambs, strict)[-1][0] < 0.0  # stopped before the door
+    assert np.array_equal(confirmed_leg(leg, jambs, tolerant), leg)
+    post = shapely.union(jambs, shapely.linestrings([[1.0, -0.1], [1.0, 0.1]]))  # a post in the way
+    kept = confirmed_leg(leg, post, tolerant)
+    assert kept[-1][0] == pytest.approx(1.0 - tolerant, abs=2e-3)
