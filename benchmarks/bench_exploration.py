@@ -134,14 +134,20 @@ SWEEP["frontier_clear"] = [*STRATEGIES["frontier"], "planner.corner_clearance=0.
 #: tracker's prediction where the two differ by more than 2 combined sigma (slam.align_gate_sigma)
 SWEEP["nbv_pg_gate"] = [*STRATEGIES["nbv_pg"], "slam.align_gate_sigma=2"]
 SWEEP["frontier_gate"] = [*STRATEGIES["frontier"], "slam.align_gate_sigma=2"]
-#: run only when asked for: the leg guard lets a path pass 0.025 m nearer to the walls the robot sees than
-#: the planner's disc (run.guard_tolerance: the map's union lies a few mm beyond a single scan's wall)
-SWEEP["nbv_pg_gtol"] = [*STRATEGIES["nbv_pg"], "run.guard_tolerance=0.025"]
-SWEEP["frontier_gtol"] = [*STRATEGIES["frontier"], "run.guard_tolerance=0.025"]
 #: run only when asked for: nbv_pg whose gain A(q) is the true visible area outside the safe region, an
 #: oracle (benchmarks/oracle_gain.py): what of the gap to the goal is the gain's estimate
 SWEEP["nbv_pg_oracle"] = list(STRATEGIES["nbv_pg"])
 ORACLES = {"nbv_pg_oracle"}
+#: the leg guard's tolerance (run.guard_tolerance) became 0.025 m by default in session 24. Every variant
+#: above was measured before, with 0 (as were nbv_pg_zeta and nbv_pg_commit): each is defined with it,
+#: and paired with its base strategy as it then was, nbv_pg_gtol0 or frontier_gtol0 (the base with 0)
+BEFORE_GUARD_TOLERANCE = {"nbv_pg": "nbv_pg_gtol0", "frontier": "frontier_gtol0"}
+for _name in ("nbv_pg_zeta", "nbv_pg_commit"):
+    STRATEGIES[_name] = [*STRATEGIES[_name], "run.guard_tolerance=0"]
+for _name in SWEEP:
+    SWEEP[_name] = [*SWEEP[_name], "run.guard_tolerance=0"]
+for _base, _name in BEFORE_GUARD_TOLERANCE.items():
+    SWEEP[_name] = [*STRATEGIES[_base], "run.guard_tolerance=0"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
@@ -726,32 +732,35 @@ def _by_strategy(pairs: list[tuple[dict, dict]]):
 
 #: opt-in variants and the strategy each differs from by one option (paired by plan and seed)
 PAIRED = {
-    "nbv_pg_commit": "nbv_pg",
-    "nbv_pg_mingain": "nbv_pg",
-    "nbv_pg_exhaust": "nbv_pg",
-    "frontier_exhaust": "frontier",
-    "nbv_pg_noblind": "nbv_pg",
-    "nbv_pg_cont": "nbv_pg",
-    "nbv_pg_gbump": "nbv_pg",
-    "frontier_gbump": "frontier",
-    "nbv_pg_anchored": "nbv_pg",
-    "nbv_pg_relink": "nbv_pg",
-    "nbv_pg_signed": "nbv_pg",
-    "nbv_pg_tour": "nbv_pg",
-    "nbv_pg_rate": "nbv_pg",
-    "nbv_pg_look": "nbv_pg",
-    "nbv_pg_legview": "nbv_pg",
-    "frontier_legview": "frontier",
-    "nbv_pg_margin10": "nbv_pg",
-    "frontier_margin10": "frontier",
-    "nbv_pg_clear": "nbv_pg",
-    "frontier_clear": "frontier",
-    "nbv_pg_gate": "nbv_pg",
-    "frontier_gate": "frontier",
-    "nbv_pg_gtol": "nbv_pg",
-    "frontier_gtol": "frontier",
-    "nbv_pg_oracle": "nbv_pg",
+    variant: BEFORE_GUARD_TOLERANCE[base]
+    for variant, base in {
+        "nbv_pg_commit": "nbv_pg",
+        "nbv_pg_mingain": "nbv_pg",
+        "nbv_pg_exhaust": "nbv_pg",
+        "frontier_exhaust": "frontier",
+        "nbv_pg_noblind": "nbv_pg",
+        "nbv_pg_cont": "nbv_pg",
+        "nbv_pg_gbump": "nbv_pg",
+        "frontier_gbump": "frontier",
+        "nbv_pg_anchored": "nbv_pg",
+        "nbv_pg_relink": "nbv_pg",
+        "nbv_pg_signed": "nbv_pg",
+        "nbv_pg_tour": "nbv_pg",
+        "nbv_pg_rate": "nbv_pg",
+        "nbv_pg_look": "nbv_pg",
+        "nbv_pg_legview": "nbv_pg",
+        "frontier_legview": "frontier",
+        "nbv_pg_margin10": "nbv_pg",
+        "frontier_margin10": "frontier",
+        "nbv_pg_clear": "nbv_pg",
+        "frontier_clear": "frontier",
+        "nbv_pg_gate": "nbv_pg",
+        "frontier_gate": "frontier",
+        "nbv_pg_oracle": "nbv_pg",
+    }.items()
 }
+#: and the guard's tolerance itself: the bases without it against the bases
+PAIRED.update({old: base for base, old in BEFORE_GUARD_TOLERANCE.items()})
 
 
 def _paired(rows: list[dict]) -> list[str]:
@@ -799,6 +808,10 @@ def _paired(rows: list[dict]) -> list[str]:
         "more than 2 combined standard deviations from it: an innovation gate); "
         "`_oracle`: not a strategy, an oracle: the gain A(q) is the area a view at q would truly see "
         "outside the safe region, among the world's walls (`benchmarks/oracle_gain.py`). "
+        "`_gtol0`: `[run] guard_tolerance` 0, the default before session 24 (the leg guard kept the "
+        "planner's whole disc clear of the walls the robot sees, and refused legs whose path passed a few "
+        "mm nearer to a scan's wall than to the map's); every other variant was measured then, with 0, "
+        "and is paired with its base as it was, `nbv_pg_gtol0` or `frontier_gtol0`. "
         "*After the fit*: the runs over 0.5 % once the map is moved by the rigid fit of its trajectory "
         "onto the truth (pairs with the column on both sides). "
         "Only runs made on the same machine are paired (the CSV's `machine` column; see the last section "
@@ -912,10 +925,16 @@ def _previous(rows: list[dict], current: list[dict], name: str) -> list[str]:
         "contacts |",
         "|---|---|---|---|---|---|---|---|",
     ]
+    unchanged = []
     for s, ps, same in _by_strategy(pairs):
+        if same == len(ps):  # the same rows in both files: runs not made again
+            unchanged.append(s)
+            continue
         ratio, _ = _pair_path_ratio(ps)
         counts = " | ".join(_pair_counts(f, ps) for f in (reached, over, touched, contacts))
         out.append(f"| {s} | {len(ps)} | {same} | {ratio} | {counts} |")
+    if unchanged:
+        out += ["", f"Left out, every run the same in both files (not made again): {', '.join(unchanged)}."]
     return out
 
 

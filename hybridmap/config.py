@@ -58,9 +58,10 @@ class RunConfig:
     # m: the guard lets a path pass this much nearer to the walls the robot sees than the planner's disc
     # (never nearer than the bare radius). The map's region is a union of views, as far out as the
     # farthest of them put a wall, so a path the planner keeps at its radius from the map passes a few
-    # mm nearer to one scan's wall of the same wall (measured: 4650545388fd, 6-11 mm; the leg refused at
-    # once in a door, the goal blacklisted and a bump left on each jamb). 0: the full disc
-    guard_tolerance: float = 0.0
+    # mm nearer to one scan's polyline of the same wall (measured: 4650545388fd, 6-11 mm: the leg refused
+    # at once in a door, the goal blacklisted and a bump left on each jamb, the run ended at 23 %).
+    # 0: the full disc (the default before session 24; docs/benchmarks.md's _gtol0)
+    guard_tolerance: float = 0.025
     # when no candidate is reachable by the planner's disc (robot radius plus safety margin), it is asked
     # once more with a smaller one before the run ends (hybridmap.explore.retry_radius: the bare radius
     # for a robot standing in a door the margin closes, half the margin otherwise); false: stop there

@@ -38,9 +38,9 @@ def test_machine_id_is_a_stable_short_fingerprint(bench):
 
 def test_variants_pair_only_with_bases_from_the_same_machine(bench):
     rows = [
-        _row("p", "nbv_pg", 1, 10.0, "m1"),
+        _row("p", "nbv_pg_gtol0", 1, 10.0, "m1"),
         _row("p", "nbv_pg_exhaust", 1, 8.0, "m1"),
-        _row("p", "nbv_pg", 2, 10.0, "m2"),
+        _row("p", "nbv_pg_gtol0", 2, 10.0, "m2"),
         _row("p", "nbv_pg_exhaust", 2, 20.0, "m1"),  # base made elsewhere: left out
     ]
     line = next(x for x in bench._paired(rows) if x.startswith("| nbv_pg_exhaust "))
@@ -50,9 +50,9 @@ def test_variants_pair_only_with_bases_from_the_same_machine(bench):
 
 
 def test_pairing_is_shown_for_a_single_variant(bench):
-    rows = [_row("p", "frontier", 1, 10.0, "m"), _row("p", "frontier_exhaust", 1, 12.0, "m")]
+    rows = [_row("p", "frontier_gtol0", 1, 10.0, "m"), _row("p", "frontier_exhaust", 1, 12.0, "m")]
     lines = bench._paired(rows)
-    assert any(x.startswith("| frontier_exhaust | frontier | 1 | 1.20x") for x in lines)
+    assert any(x.startswith("| frontier_exhaust | frontier_gtol0 | 1 | 1.20x") for x in lines)
 
 
 def test_the_same_runs_on_two_machines_are_compared(bench):
@@ -89,7 +89,7 @@ def test_the_same_runs_on_two_machines_are_compared(bench):
 def test_a_csv_without_the_machine_column_still_pairs(bench, tmp_path):
     """A CSV without the machine column (written before it existed) is still read and paired."""
     path = tmp_path / "old.csv"
-    rows = [_row("p", "nbv_pg", 1, 10.0, ""), _row("p", "nbv_pg_exhaust", 1, 9.0, "")]
+    rows = [_row("p", "nbv_pg_gtol0", 1, 10.0, ""), _row("p", "nbv_pg_exhaust", 1, 9.0, "")]
     fields = [f for f in rows[0] if f != "machine"]
     with path.open("w", newline="") as f:
         w = csv.DictWriter(f, fields, extrasaction="ignore")
@@ -117,6 +117,30 @@ def test_previous_code_is_compared_run_by_run_on_one_machine(bench):
     cells = [c.strip() for c in next(x for x in lines if x.startswith("| nbv_pg ")).strip("|").split("|")]
     assert cells[1:] == ["2", "0", "0.90x (2 runs)", "2 -> 2", "1 -> 0", "1 -> 0", "2 -> 0"]
     assert bench._previous(before, [_row("q", "nbv_pg", 1, 9.0, "m1")], "old.csv") == []
+
+
+def test_strategies_whose_runs_were_not_made_again_are_left_out_of_the_comparison(bench):
+    before = [_row("p", "nbv_pg", 1, 10.0, "m1"), _row("p", "nbv_pg_tour", 1, 12.0, "m1")]
+    now = [_row("p", "nbv_pg", 1, 9.0, "m1"), _row("p", "nbv_pg_tour", 1, 12.0, "m1")]
+    lines = bench._previous(before, now, "old.csv")
+    assert any(x.startswith("| nbv_pg ") for x in lines)
+    assert not any(x.startswith("| nbv_pg_tour ") for x in lines)
+    assert lines[-1] == "Left out, every run the same in both files (not made again): nbv_pg_tour."
+
+
+def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_was(bench):
+    """Every variant was measured with [run] guard_tolerance 0: it is defined with it and paired with
+    the base strategy with it; the bases without it are paired with the bases."""
+    assert bench.PAIRED["nbv_pg_tour"] == "nbv_pg_gtol0" and bench.PAIRED["frontier_gate"] == "frontier_gtol0"
+    assert bench.PAIRED["nbv_pg_gtol0"] == "nbv_pg" and bench.PAIRED["frontier_gtol0"] == "frontier"
+    for variant, base in bench.PAIRED.items():
+        options = bench.STRATEGIES_ALL[variant]
+        assert "run.guard_tolerance=0" in options, variant
+        if base in bench.STRATEGIES:  # the two bases without the tolerance: that option alone differs
+            assert options == [*bench.STRATEGIES[base], "run.guard_tolerance=0"]
+        else:
+            assert set(bench.STRATEGIES_ALL[base]) <= set(options), variant
+    assert not any("guard_tolerance" in o for s in ("nbv", "nbv_pg", "frontier") for o in bench.STRATEGIES[s])
 
 
 def test_strategies_missing_from_the_csv_are_named(bench):
@@ -188,7 +212,7 @@ def test_paired_variants_count_runs_over_the_limit_after_the_fit(bench):
     rows = []
     fitted = [(0.006, 0.001), (0.007, 0.008), (0.001, 0.002), (None, 0.009)]
     for seed, (base, variant) in enumerate(fitted, 1):
-        for strategy, value in (("nbv_pg", base), ("nbv_pg_relink", variant)):
+        for strategy, value in (("nbv_pg_gtol0", base), ("nbv_pg_relink", variant)):
             r = _row("p", strategy, seed, 10.0, "m", outside=0.02)
             r["outside_aligned"] = "" if value is None else str(value)
             rows.append(r)
@@ -205,7 +229,7 @@ def test_paired_variants_compare_the_whole_path_of_runs_both_completed(bench):
     for seed, (base, variant, done) in enumerate(
         [(20.0, 15.0, True), (30.0, 27.0, True), (9.0, 99.0, False)], 1
     ):
-        for strategy, path in (("nbv_pg", base), ("nbv_pg_tour", variant)):
+        for strategy, path in (("nbv_pg_gtol0", base), ("nbv_pg_tour", variant)):
             r = _row("p", strategy, seed, 10.0, "m")
             r["path_m"] = str(path)
             r["termination"] = "complete: no free curve longer than the threshold" if done else "view limit"
@@ -219,7 +243,7 @@ def test_paired_variants_compare_the_whole_path_of_runs_both_completed(bench):
 def test_paired_variants_sum_the_odometry_only_keyframes_where_both_have_them(bench):
     rows = []
     for seed, (base, variant) in enumerate([(3, 1), (5, 0), ("", 2)], 1):
-        for strategy, count in (("nbv_pg", base), ("nbv_pg_legview", variant)):
+        for strategy, count in (("nbv_pg_gtol0", base), ("nbv_pg_legview", variant)):
             r = _row("p", strategy, seed, 10.0, "m")
             r["odometry_only"] = str(count)
             rows.append(r)

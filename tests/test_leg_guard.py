@@ -88,10 +88,11 @@ def test_the_kept_part_is_a_prefix_that_keeps_clear_and_is_the_longest(pts, wall
 def test_the_guard_stops_a_path_the_map_gives_through_a_wall():
     """A path straight into a wall the robot sees (as a misregistered map would give): with the guard
     the robot stops before the wall, without contact, and the leg is reported cut. It keeps the
-    planner's disc (radius plus safety margin) clear of the wall's polyline, which lies within the fit's
-    eps of the returns: measured 0.276 m from the wall (R 0.2 m, margin 0.05 m, eps 0.02 m); keeping
-    the radius alone, as the guard first did, stopped it at 0.225 m, and the tracker's heading
-    corrections on the way then brought robots of the benchmark into contact."""
+    planner's disc (radius plus safety margin) less the guard's tolerance clear of the wall's polyline,
+    which lies within the fit's eps of the returns: measured 0.250 m from the wall (R 0.2 m, margin
+    0.05 m, tolerance 0.025 m, eps 0.02 m; 0.276 m without the tolerance); keeping the radius alone, as
+    the guard first did, stopped it at 0.225 m, and the tracker's heading corrections on the way then
+    brought robots of the benchmark into contact."""
     from hybridmap.config import load_config
     from hybridmap.explore import _Session
 
@@ -103,7 +104,8 @@ def test_the_guard_stops_a_path_the_map_gives_through_a_wall():
     motion = run.move(target, guard=True)
     assert not motion.collided and motion.cut and not motion.reached_end
     assert motion.distance > 0.2
-    assert float(run.world.clearance(run.robot.true_pose[:2])) >= cfg.robot.planning_radius - cfg.mapping.eps
+    clear = cfg.robot.planning_radius - cfg.run.guard_tolerance - cfg.mapping.eps
+    assert float(run.world.clearance(run.robot.true_pose[:2])) >= clear
     # sensed again where it stopped, a path on into the wall confirms nothing: the robot stays, and the
     # wall ahead is kept out of the planner's free space like a bump
     run.sense()
@@ -122,9 +124,10 @@ def _cfg(*overrides: str):
 def test_the_guard_disc_is_the_planners_less_the_tolerance_never_below_the_radius():
     from hybridmap.explore import guard_radius
 
-    cfg = _cfg()
+    cfg = _cfg("run.guard_tolerance=0")
     assert guard_radius(cfg) == pytest.approx(cfg.robot.planning_radius)  # 0 tolerance: the full disc
-    cfg = _cfg("run.guard_tolerance=0.025")
+    cfg = _cfg()
+    assert cfg.run.guard_tolerance == pytest.approx(0.025)  # the default
     assert guard_radius(cfg) == pytest.approx(cfg.robot.planning_radius - 0.025)
     # a retry's smaller disc (the bare radius, or half the margin) is not shrunk below the robot itself
     assert guard_radius(cfg, cfg.robot.radius) == pytest.approx(cfg.robot.radius)
@@ -150,7 +153,7 @@ def test_the_tolerance_lets_a_door_pass_that_a_scan_sees_a_few_mm_narrower():
     half = 0.25 - 0.007  # the scan's jambs, 7 mm nearer to the path than the map's
     jambs = shapely.MultiLineString([[(0.0, half), (0.0, 2.0)], [(0.0, -half), (0.0, -2.0)]])
     leg = np.array([[-1.0, 0.0], [2.0, 0.0]])  # through the door
-    strict, tolerant = guard_radius(_cfg()), guard_radius(_cfg("run.guard_tolerance=0.025"))
+    strict, tolerant = guard_radius(_cfg("run.guard_tolerance=0")), guard_radius(_cfg())
     assert confirmed_leg(leg, jambs, strict)[-1][0] < 0.0  # stopped before the door
     assert np.array_equal(confirmed_leg(leg, jambs, tolerant), leg)
     post = shapely.union(jambs, shapely.linestrings([[1.0, -0.1], [1.0, 0.1]]))  # a post in the way
