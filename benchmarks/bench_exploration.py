@@ -148,6 +148,14 @@ for _name in SWEEP:
     SWEEP[_name] = [*SWEEP[_name], "run.guard_tolerance=0"]
 for _base, _name in BEFORE_GUARD_TOLERANCE.items():
     SWEEP[_name] = [*STRATEGIES[_base], "run.guard_tolerance=0"]
+#: run only when asked for: nbv_pg drawing its candidates four times as densely, from twice as many points
+#: of the free curves (planner.rho, planner.sigma), evaluating up to 1200: is eq. 1's best view missed?
+SWEEP["nbv_pg_dense"] = [
+    *STRATEGIES["nbv_pg"],
+    "planner.rho=8",
+    "planner.sigma=2",
+    "planner.max_candidates=1200",
+]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
@@ -761,6 +769,9 @@ PAIRED = {
 }
 #: and the guard's tolerance itself: the bases without it against the bases
 PAIRED.update({old: base for base, old in BEFORE_GUARD_TOLERANCE.items()})
+#: the variants measured since, against the bases with the tolerance
+PAIRED_SINCE_GUARD_TOLERANCE = {"nbv_pg_dense": "nbv_pg"}
+PAIRED.update(PAIRED_SINCE_GUARD_TOLERANCE)
 
 
 def _paired(rows: list[dict]) -> list[str]:

@@ -135,6 +135,9 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
     assert bench.PAIRED["nbv_pg_gtol0"] == "nbv_pg" and bench.PAIRED["frontier_gtol0"] == "frontier"
     for variant, base in bench.PAIRED.items():
         options = bench.STRATEGIES_ALL[variant]
+        if variant in bench.PAIRED_SINCE_GUARD_TOLERANCE:
+            assert base in bench.STRATEGIES and "run.guard_tolerance=0" not in options
+            continue
         assert "run.guard_tolerance=0" in options, variant
         if base in bench.STRATEGIES:  # the two bases without the tolerance: that option alone differs
             assert options == [*bench.STRATEGIES[base], "run.guard_tolerance=0"]
