@@ -483,16 +483,25 @@ def _per_plan(rows: list[dict], strategies: list[str]) -> list[str]:
             "most 0.75x at 95 %). *All plans*: per plan the median over seeds, a seed that never reached the "
             "coverage counting as an infinitely long path, over the plans where either strategy reached it "
             "(a plan only the strategy reached counts 0x, one only frontier reached counts infinite). *Both "
-            "reached*: only the plans where both medians are finite.",
+            "reached*: only the plans where both medians are finite. A strategy measured with the leg "
+            "guard's tolerance 0 (`_gtol0` and every opt-in variant: made before session 24) is set against "
+            "`frontier_gtol0`, the frontier runs made then.",
             "",
             "| strategy | to 90 %, all plans | to 95 %, all plans | to 95 %, both reached |",
             "|---|---|---|---|",
         ]
-        for st_ in (s for s in strategies if s != "frontier"):
+        for st_ in (s for s in strategies if s != frontier_for(s)):
             cells = [_ratio_cell(rows, plans, st_, goal, strict=False) for goal in (90, 95)]
             cells.append(_ratio_cell(rows, plans, st_, 95, strict=True))
             out.append(f"| {st_} | " + " | ".join(cells) + " |")
     return out
+
+
+def frontier_for(strategy: str) -> str:
+    """The nearest-frontier runs ``strategy`` is compared with: ``frontier_gtol0`` for a strategy measured
+    with the leg guard's tolerance 0 (every variant measured before session 24), else ``frontier``."""
+    before = "run.guard_tolerance=0" in STRATEGIES_ALL.get(strategy, ())
+    return BEFORE_GUARD_TOLERANCE["frontier"] if before else "frontier"
 
 
 def seed_paths(rows: list[dict], plan: str, strategy: str, goal: int) -> np.ndarray:
@@ -518,7 +527,7 @@ def path_ratios(rows: list[dict], plans: list[str], strategy: str, goal: int, st
     """Per plan, ``strategy``'s path to ``goal`` % over nearest frontier's (see :func:`path_to`)."""
     out = []
     for w in plans:
-        a, b = path_to(rows, w, strategy, goal), path_to(rows, w, "frontier", goal)
+        a, b = path_to(rows, w, strategy, goal), path_to(rows, w, frontier_for(strategy), goal)
         if np.isnan(a) or np.isnan(b) or (np.isinf(a) and np.isinf(b)):
             continue
         if strict and not (np.isfinite(a) and np.isfinite(b)):
@@ -555,7 +564,7 @@ def ratio_interval(
     per_plan = []
     for w in plans:
         meds = []
-        for s in (strategy, "frontier"):
+        for s in (strategy, frontier_for(strategy)):
             v = seed_paths(rows, w, s, goal)
             meds.append(np.median(v[rng.integers(0, len(v), (n, len(v)))], axis=1) if len(v) else None)
         if meds[0] is not None and meds[1] is not None:
@@ -629,8 +638,10 @@ def _sweep_text(rows: list[dict]) -> str:
     # the plans the other lambdas ran on (HouseExpo), for every lambda alike
     plans = sorted({r["world"] for r in rows if r["strategy"].startswith("nbv_pg_lam")})
     cells = []
-    for name, lam in (("nbv_pg_lam02", 0.2), ("nbv_pg", 0.5), ("nbv_pg_lam1", 1.0), ("nbv_pg_lam3", 3.0)):
-        if name in done and "frontier" in done:
+    # the sweep was made with the leg guard's tolerance 0: its 0.5 /m is nbv_pg as it then was
+    base = BEFORE_GUARD_TOLERANCE["nbv_pg"] if BEFORE_GUARD_TOLERANCE["nbv_pg"] in done else "nbv_pg"
+    for name, lam in (("nbv_pg_lam02", 0.2), (base, 0.5), ("nbv_pg_lam1", 1.0), ("nbv_pg_lam3", 3.0)):
+        if name in done and frontier_for(name) in done:
             ratios = path_ratios(rows, plans, name, 95, strict=False)
             if ratios:
                 cells.append(f"{lam:g} /m: {np.median(ratios):.2f}x")
@@ -644,7 +655,10 @@ def _sweep_text(rows: list[dict]) -> str:
     )
     if len(cells) < 2:
         return first + " The sweep was not run on this code (`make exploration-benchmark` runs it)."
-    return f"{first} The sweep on this code, over the HouseExpo plans: {', '.join(cells)}."
+    return (
+        f"{first} The sweep on the code before the guard's tolerance (session 24), over the HouseExpo "
+        f"plans: {', '.join(cells)}."
+    )
 
 
 def reached(r: dict) -> bool:
@@ -1165,6 +1179,15 @@ def report(
         "along the jambs' shadows narrowed the door below the robot's disc); session 18 re-ran the "
         "`frontier` runs that had ended with no reachable candidate (those of `frontier_gbump` and "
         "`frontier_exhaust` predate it). "
+        "Since session 24 the leg guard keeps the planner's disc less 0.025 m clear of the walls the robot "
+        "sees (`[run] guard_tolerance`; before, the whole disc): the map's region, a union of views, lies "
+        "as far out as the farthest of them put a wall, and a path the planner keeps at its radius from "
+        "the map passed 6-11 mm nearer to one scan's polyline of the same wall; the guard refused every "
+        "leg through a 0.65 m door of 4650545388fd, blacklisted its goals and left a bump on each jamb, "
+        "and runs of both strategies ended there with no reachable candidate (nbv_pg at 23 %). Session 24 "
+        "made the runs of `nbv`, `nbv_pg`, `frontier` and `nbv_no_overlap` again; those made before are "
+        "`nbv_pg_gtol0` and `frontier_gtol0` (and `exploration_results_s23.csv`), against which the "
+        "variants, all measured before, are paired. "
         "Since session 11 a scan is cut between two neighbouring returns farther "
         "apart than one flat wall seen within tau allows (`polylines.join_limit`; the former bound let a "
         "polyline bridge a corner at grazing incidence and the safe region hold its end), and between "
