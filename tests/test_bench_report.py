@@ -275,3 +275,15 @@ def test_the_known_map_bound_is_set_beside_the_runs_plan_by_plan(bench):
     assert "greedy on 4, tour on 2 starts" in text
     assert "`known_map` 0.50x frontier's path to 95 % on the median plan (2 plans" in text
     assert "`nbv_pg` 0.80x" in text
+
+
+def test_a_variant_measured_before_the_guard_tolerance_is_set_against_the_frontier_runs_of_then(bench):
+    rows = [
+        _row("a", "frontier", 1, 10.0, "m"),
+        _row("a", "frontier_gtol0", 1, 20.0, "m"),
+        _row("a", "nbv_pg", 1, 8.0, "m"),
+        _row("a", "nbv_pg_tour", 1, 16.0, "m"),
+    ]
+    assert bench.frontier_for("nbv_pg") == "frontier" and bench.frontier_for("nbv_pg_tour") == "frontier_gtol0"
+    assert bench.path_ratios(rows, ["a"], "nbv_pg", 95, strict=False) == [0.8]
+    assert bench.path_ratios(rows, ["a"], "nbv_pg_tour", 95, strict=False) == [0.8]  # 16 / 20, not 16 / 10
