@@ -284,6 +284,7 @@ def test_a_variant_measured_before_the_guard_tolerance_is_set_against_the_fronti
         _row("a", "nbv_pg", 1, 8.0, "m"),
         _row("a", "nbv_pg_tour", 1, 16.0, "m"),
     ]
-    assert bench.frontier_for("nbv_pg") == "frontier" and bench.frontier_for("nbv_pg_tour") == "frontier_gtol0"
+    assert bench.frontier_for("nbv_pg") == "frontier"
+    assert bench.frontier_for("nbv_pg_tour") == "frontier_gtol0"
     assert bench.path_ratios(rows, ["a"], "nbv_pg", 95, strict=False) == [0.8]
     assert bench.path_ratios(rows, ["a"], "nbv_pg_tour", 95, strict=False) == [0.8]  # 16 / 20, not 16 / 10
