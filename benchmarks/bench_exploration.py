@@ -150,6 +150,9 @@ for _base, _name in BEFORE_GUARD_TOLERANCE.items():
     SWEEP[_name] = [*STRATEGIES[_base], "run.guard_tolerance=0"]
 #: run only when asked for: nbv_pg drawing its candidates four times as densely, from twice as many points
 #: of the free curves (planner.rho, planner.sigma), evaluating up to 1200: is eq. 1's best view missed?
+#: run only when asked for: nbv_pg whose candidates also hold the spots next to every frontier that
+#: nearest frontier drives to (planner.frontier_candidates, nbv.candidates.approach_points)
+SWEEP["nbv_pg_approach"] = [*STRATEGIES["nbv_pg"], "planner.frontier_candidates=true"]
 SWEEP["nbv_pg_dense"] = [
     *STRATEGIES["nbv_pg"],
     "planner.rho=8",
@@ -784,7 +787,7 @@ PAIRED = {
 #: and the guard's tolerance itself: the bases without it against the bases
 PAIRED.update({old: base for base, old in BEFORE_GUARD_TOLERANCE.items()})
 #: the variants measured since, against the bases with the tolerance
-PAIRED_SINCE_GUARD_TOLERANCE = {"nbv_pg_dense": "nbv_pg"}
+PAIRED_SINCE_GUARD_TOLERANCE = {"nbv_pg_dense": "nbv_pg", "nbv_pg_approach": "nbv_pg"}
 PAIRED.update(PAIRED_SINCE_GUARD_TOLERANCE)
 
 

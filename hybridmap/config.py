@@ -164,6 +164,11 @@ class PlannerConfig:
     # room (nbv.paths.keep_clear, a costmap's inflation at corners); 0: the shortest paths, which graze
     # every corner they turn round at exactly robot radius plus safety margin
     corner_clearance: float = 0.0
+    # the candidates also include the spots next to every frontier that nearest-frontier exploration
+    # drives to (nbv.candidates.approach_points), scored by eq. 1 like the drawn ones: a view from a
+    # door's mouth sees the room behind it at a wide angle, where those drawn farther back see a sliver
+    # through it. false: the paper's candidates (Section 6.1)
+    frontier_candidates: bool = False
     free_edge_threshold: float = 0.5  # m (4.4)
     # m: a free edge lying, along its whole length, behind a wall some view saw and within this of it is
     # no frontier (the far side of a misregistered view's sliver through that wall;

@@ -175,6 +175,7 @@ def planner_config(cfg: Config) -> nbv.PlannerConfig:
         tour=p.tour,
         lookahead=p.lookahead,
         corner_clearance=p.corner_clearance,
+        frontier_candidates=p.frontier_candidates,
         free_edge_threshold=p.free_edge_threshold,
         n_rays=p.n_rays,
         max_candidates=p.max_candidates,

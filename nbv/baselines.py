@@ -16,15 +16,14 @@ import shapely
 
 from nbv.blacklist import Blacklist
 from nbv.candidates import (
-    INWARD_OFFSET,
+    approach_points,
     generate_candidates,
-    inward_normals,
-    points_along_curves,
     prepared_region,
 )
 from nbv.config import PlannerConfig
-from nbv.paths import SLACK, shortest_paths
+from nbv.paths import shortest_paths
 from nbv.planner import (
+    APPROACH_SPACING_M,
     NBVPlanner,
     PlanResult,
     Timer,
@@ -87,7 +86,11 @@ class NearestFrontierPlanner:
     name = "nearest_frontier"
 
     def __init__(
-        self, config: PlannerConfig | None = None, *, spacing: float = 0.25, max_pull: float | None = None
+        self,
+        config: PlannerConfig | None = None,
+        *,
+        spacing: float = APPROACH_SPACING_M,
+        max_pull: float | None = None,
     ) -> None:
         if not spacing > 0:
             raise ValueError(f"spacing must be > 0, got {spacing}")
@@ -111,24 +114,14 @@ class NearestFrontierPlanner:
             return ctx
         counts = ctx.counts()
         with timer.step("candidates"):
-            which = ctx.qualifying
-            n = np.maximum(1, np.ceil(ctx.curves.lengths[which] / self.spacing)).astype(np.int64)
-            owner = np.repeat(which, n)
-            first = np.cumsum(n) - n
-            i = np.arange(owner.size) - np.repeat(first, n)
-            s = (i + 0.5) * ctx.curves.lengths[owner] / np.repeat(n, n)
-            frontier, piece = points_along_curves(snapshot, ctx.curves, owner, s)
-            counts["frontier_points"] = len(frontier)
+            n = np.maximum(1, np.ceil(ctx.curves.lengths[ctx.qualifying] / self.spacing))
+            counts["frontier_points"] = int(n.sum())
             part = ctx.space.parts[ctx.start.part]
-            pulled = shapely.get_coordinates(shapely.shortest_line(part, shapely.points(frontier)))[0::2]
-            pull = np.hypot(*(pulled - frontier).T)
             max_pull = 2.0 * robot_radius + 1e-6 if self.max_pull is None else self.max_pull
-            # the frontier point itself, nudged off the boundary, must be in sight of the pulled point
-            probe = frontier + INWARD_OFFSET * inward_normals(snapshot, piece)
+            pts, far, _ = approach_points(
+                snapshot, ctx.curves, ctx.qualifying, part, sensor.r_max, self.spacing, max_pull
+            )
             region = prepared_region(snapshot)
-            in_sight = shapely.covers(region, shapely.linestrings(np.stack([pulled, probe], axis=1)))
-            keep = (pull <= sensor.r_max) & (in_sight | (pull <= SLACK))
-            pts, far = pulled[keep], pull[keep] > max_pull
             counts["pulled_inside"] = len(pts)
             counts["pulled_near"] = int((~far).sum())
             if blacklist is not None and len(blacklist):

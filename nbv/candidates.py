@@ -14,6 +14,7 @@ import numpy as np
 import shapely
 
 from nbv.frontiers import FreeCurves
+from nbv.paths import SLACK
 from nbv.snapshot import MapSnapshot
 from nbv.visibility import sample_in_stars, star_areas, visibility_radii
 
@@ -170,3 +171,36 @@ def generate_candidates(
     if len(stars.base) == 0:
         return CandidateSamples(stars.base, np.zeros(0), np.zeros((0, 2)), np.zeros(0, np.int64))
     return draw_candidates(snapshot, stars, rho, rng, max_draws)
+
+
+def approach_points(
+    snapshot: MapSnapshot,
+    curves: FreeCurves,
+    which: Array,
+    part: shapely.Geometry,
+    r_max: float,
+    spacing: float,
+    max_pull: float,
+) -> tuple[Array, Array, Array]:
+    """The spots next to a frontier that nearest-frontier exploration drives to (Yamauchi 1997): points
+    ``spacing`` m apart along the free curves ``which``, each pulled to the nearest point of ``part`` (the
+    robot's component of the shrunk region), kept where the frontier point, nudged off the boundary, is
+    in sight of its pulled point (or within ``SLACK`` of it) and at most ``r_max`` from it.
+
+    Returns ``(points (k, 2), far (k,), curve (k,))``: ``far`` marks the points pulled farther than
+    ``max_pull``, ``curve`` the free curve each lies next to.
+    """
+    which = np.asarray(which, dtype=np.int64)
+    n = np.maximum(1, np.ceil(curves.lengths[which] / spacing)).astype(np.int64)
+    owner = np.repeat(which, n)
+    first = np.cumsum(n) - n
+    i = np.arange(owner.size) - np.repeat(first, n)
+    s = (i + 0.5) * curves.lengths[owner] / np.repeat(n, n)
+    frontier, piece = points_along_curves(snapshot, curves, owner, s)
+    pulled = shapely.get_coordinates(shapely.shortest_line(part, shapely.points(frontier)))[0::2]
+    pull = np.hypot(*(pulled - frontier).T)
+    probe = frontier + INWARD_OFFSET * inward_normals(snapshot, piece)
+    region = prepared_region(snapshot)
+    in_sight = shapely.covers(region, shapely.linestrings(np.stack([pulled, probe], axis=1)))
+    keep = (pull <= r_max) & (in_sight | (pull <= SLACK))
+    return pulled[keep], pull[keep] > max_pull, owner[keep]

@@ -69,6 +69,10 @@ class PlannerConfig:
             farther than the planning radius where the shrunk region leaves room
             (:func:`nbv.paths.keep_clear`), instead of grazing them at exactly that radius; path lengths
             ``L`` are still the shortest paths'. 0 (the default): the paper's shortest paths.
+        frontier_candidates: not in the paper: the first round of candidates also holds the spots next
+            to every qualifying free curve that nearest-frontier exploration drives to
+            (:func:`nbv.candidates.approach_points`, 0.25 m apart, pulled at most two radii), scored by eq. 1
+            like the rest. False (the default): Section 6.1's candidates alone.
         free_edge_threshold: the weak termination test (4.4): exploration stops when no free curve is
             longer than this (m).  Only curves longer than it are sampled for candidates.
         n_rays: rays cast from a candidate to estimate ``A(q)`` (6.3); the same rays are used for ``V(p)``
@@ -107,6 +111,7 @@ class PlannerConfig:
     tour: bool = False
     lookahead: int = 0
     corner_clearance: float = 0.0
+    frontier_candidates: bool = False
     free_edge_threshold: float = 0.5
     n_rays: int = 360
     max_candidates: int = 300

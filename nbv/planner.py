@@ -26,7 +26,7 @@ import numpy as np
 import shapely
 
 from nbv.blacklist import Blacklist
-from nbv.candidates import VisibilityStars, draw_candidates, visibility_stars
+from nbv.candidates import VisibilityStars, approach_points, draw_candidates, visibility_stars
 from nbv.config import PlannerConfig
 from nbv.frontiers import FreeCurves, free_curves
 from nbv.gain import visibility_gain
@@ -45,6 +45,8 @@ Array = np.ndarray
 
 #: how many times more densely each further round of candidate sampling draws (Section 4.5 step 3)
 RESAMPLE_FACTOR = 4.0
+#: m between the spots next to a frontier added with PlannerConfig.frontier_candidates (the baseline's)
+APPROACH_SPACING_M = 0.25
 #: the overlap thresholds' scales tried in turn when no candidate meets them
 OVERLAP_RELAXATION = (1.0, 0.5, 0.25)
 #: m added to the path length in the "rate" score ``A / (L + RATE_OFFSET_M)``: a view where the robot
@@ -391,6 +393,10 @@ class NBVPlanner:
                 if len(pts) > cfg.max_candidates:
                     pick = np.sort(self.rng.choice(len(pts), cfg.max_candidates, replace=False))
                     pts, curve = pts[pick], curve[pick]
+                if cfg.frontier_candidates and k == 0:
+                    near, curve_near = self._approach(snapshot, ctx, sensor, blacklist)
+                    counts["frontier_candidates"] = len(near)
+                    pts, curve = np.vstack((pts, near)), np.concatenate((curve, curve_near))
                 counts["evaluated"] = counts.get("evaluated", 0) + len(pts)
             if len(pts):
                 if tree is None:
@@ -403,6 +409,21 @@ class NBVPlanner:
             if n_found >= cfg.min_candidates or len(stars.base) == 0:
                 break
         return tree, found
+
+    def _approach(
+        self, snapshot: MapSnapshot, ctx: PlanningContext, sensor: SensorModel, blacklist: Blacklist | None
+    ) -> tuple[Array, Array]:
+        """``PlannerConfig.frontier_candidates``: the spots next to the qualifying free curves that
+        nearest-frontier exploration would drive to (pulled at most two radii), not blacklisted, and the
+        free curve of each."""
+        part = ctx.space.parts[ctx.start.part]
+        pts, far, curve = approach_points(
+            snapshot, ctx.curves, ctx.qualifying, part, sensor.r_max, APPROACH_SPACING_M, 2 * ctx.space.radius
+        )
+        keep = ~far
+        if blacklist is not None and len(blacklist):
+            keep &= ~blacklist.blocked(pts)
+        return pts[keep], curve[keep]
 
     def _evaluate(
         self,
