@@ -839,6 +839,8 @@ def _paired(rows: list[dict]) -> list[str]:
         "`_dense`: candidates drawn four times as densely (`planner.rho` 8) from twice as many points of "
         "the free curves (`planner.sigma` 2), up to 1200 evaluated (`planner.max_candidates`): whether "
         "the sampling misses eq. 1's best view. "
+        "`_approach`: `planner.frontier_candidates` (the candidates also hold the spots next to every "
+        "frontier that nearest frontier drives to, `nbv.candidates.approach_points`, scored by eq. 1). "
         "`_gtol0`: `[run] guard_tolerance` 0, the default before session 24 (the leg guard kept the "
         "planner's whole disc clear of the walls the robot sees, and refused legs whose path passed a few "
         "mm nearer to a scan's wall than to the map's); every other variant was measured then, with 0, "
