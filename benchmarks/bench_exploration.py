@@ -153,6 +153,10 @@ for _base, _name in BEFORE_GUARD_TOLERANCE.items():
 #: run only when asked for: nbv_pg whose candidates also hold the spots next to every frontier that
 #: nearest frontier drives to (planner.frontier_candidates, nbv.candidates.approach_points)
 SWEEP["nbv_pg_approach"] = [*STRATEGIES["nbv_pg"], "planner.frontier_candidates=true"]
+#: run only when asked for: a leg started nearer than the guard's disc to a wall may stay that near only
+#: for its first 0.5 m (run.guard_near_start_m)
+SWEEP["nbv_pg_nearstart"] = [*STRATEGIES["nbv_pg"], "run.guard_near_start_m=0.5"]
+SWEEP["frontier_nearstart"] = [*STRATEGIES["frontier"], "run.guard_near_start_m=0.5"]
 SWEEP["nbv_pg_dense"] = [
     *STRATEGIES["nbv_pg"],
     "planner.rho=8",
@@ -787,7 +791,12 @@ PAIRED = {
 #: and the guard's tolerance itself: the bases without it against the bases
 PAIRED.update({old: base for base, old in BEFORE_GUARD_TOLERANCE.items()})
 #: the variants measured since, against the bases with the tolerance
-PAIRED_SINCE_GUARD_TOLERANCE = {"nbv_pg_dense": "nbv_pg", "nbv_pg_approach": "nbv_pg"}
+PAIRED_SINCE_GUARD_TOLERANCE = {
+    "nbv_pg_dense": "nbv_pg",
+    "nbv_pg_approach": "nbv_pg",
+    "nbv_pg_nearstart": "nbv_pg",
+    "frontier_nearstart": "frontier",
+}
 PAIRED.update(PAIRED_SINCE_GUARD_TOLERANCE)
 
 
@@ -841,6 +850,8 @@ def _paired(rows: list[dict]) -> list[str]:
         "the sampling misses eq. 1's best view. "
         "`_approach`: `planner.frontier_candidates` (the candidates also hold the spots next to every "
         "frontier that nearest frontier drives to, `nbv.candidates.approach_points`, scored by eq. 1). "
+        "`_nearstart`: `[run] guard_near_start_m` 0.5 (a leg started nearer than the guard's disc to a "
+        "wall it sees may stay that near for its first 0.5 m only, then the whole disc must be clear). "
         "`_gtol0`: `[run] guard_tolerance` 0, the default before session 24 (the leg guard kept the "
         "planner's whole disc clear of the walls the robot sees, and refused legs whose path passed a few "
         "mm nearer to a scan's wall than to the map's); every other variant was measured then, with 0, "

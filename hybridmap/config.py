@@ -62,6 +62,10 @@ class RunConfig:
     # at once in a door, the goal blacklisted and a bump left on each jamb, the run ended at 23 %).
     # 0: the full disc (the default before session 24; docs/benchmarks.md's _gtol0)
     guard_tolerance: float = 0.025
+    # m: a robot that starts a leg nearer than the guard's disc to a wall it sees may drive on no nearer
+    # to it only this far, then the whole disc must be clear again (0: along the whole leg; measured: one
+    # ran 1.08 m along a wall at 0.19 m and touched it, 61bb855d31b0)
+    guard_near_start_m: float = 0.0
     # when no candidate is reachable by the planner's disc (robot radius plus safety margin), it is asked
     # once more with a smaller one before the run ends (hybridmap.explore.retry_radius: the bare radius
     # for a robot standing in a door the margin closes, half the margin otherwise); false: stop there
@@ -321,6 +325,7 @@ _NON_NEGATIVE = {
     ("robot", "safety_margin"),
     ("run", "track_every_m"),
     ("run", "guard_tolerance"),
+    ("run", "guard_near_start_m"),
     ("slam", "loop_window"),
 }
 

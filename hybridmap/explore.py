@@ -365,7 +365,8 @@ class _Session:
             # the polylines lie within eps + noise of the walls and the odometry errs over the leg: the
             # disc keeps the planner's margin from them, as it does from the map's boundary, less a
             # tolerance for the map's union lying a few mm beyond one scan's wall (guard_radius)
-            kept = confirmed_leg(whole, walls, guard_radius(self.cfg, clearance))
+            near = self.cfg.run.guard_near_start_m or None
+            kept = confirmed_leg(whole, walls, guard_radius(self.cfg, clearance), near_start=near)
             cut = not leg_is_whole_path(kept, whole)
             if cut and np.hypot(*np.diff(kept, axis=0).T).sum() < MIN_GUARDED_LEG_M:
                 # the wall in the way, which the map does not hold where the robot sees it, is kept out

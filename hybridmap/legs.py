@@ -116,12 +116,16 @@ def leg_is_whole_path(leg: np.ndarray, path: np.ndarray) -> bool:
 _START_TOLERANCE_M = 1e-3
 
 
-def confirmed_leg(leg: np.ndarray, walls: shapely.Geometry, radius: float) -> np.ndarray:
+def confirmed_leg(
+    leg: np.ndarray, walls: shapely.Geometry, radius: float, near_start: float | None = None
+) -> np.ndarray:
     """The longest first part of ``leg`` ((k, 2), from the robot's position, map frame) along which a
     disc of ``radius`` keeps clear of ``walls`` (what the robot sees now: the last sensing operation's
     polylines, map frame). A robot that already stands nearer than ``radius`` to a wall may drive on as
-    long as it comes no nearer to it than it is. Returns ``leg`` itself when it is confirmed whole, else
-    its first part (possibly the start alone)."""
+    long as it comes no nearer to it than it is; with ``near_start`` (m), only for that far along the leg,
+    after which the whole disc must be clear again (without it, the robot may run along the wall at the
+    smaller clearance for the whole leg). Returns ``leg`` itself when it is confirmed whole, else its first
+    part (possibly the start alone)."""
     leg = np.asarray(leg, dtype=float).reshape(-1, 2)
     if len(leg) < 2 or walls.is_empty:
         return leg
@@ -129,6 +133,26 @@ def confirmed_leg(leg: np.ndarray, walls: shapely.Geometry, radius: float) -> np
     keep = min(radius, float(shapely.distance(start, walls)) - _START_TOLERANCE_M)
     if keep <= 0:
         return leg[:1]
+    if near_start is None or keep >= radius or near_start >= _length(leg):
+        return _clear_part(leg, walls, keep)
+    head = truncate_path(leg, near_start)
+    kept = _clear_part(head, walls, keep)
+    if not leg_is_whole_path(kept, head):
+        return kept
+    after = leg[len(head) - 1 :]  # the vertices beyond the head's end, which lies on the segment before
+    rest = after if np.array_equal(after[0], head[-1]) else np.vstack((head[-1], after))
+    kept_rest = _clear_part(rest, walls, radius)
+    if leg_is_whole_path(kept_rest, rest):
+        return leg  # confirmed whole: the leg itself, without the vertex the split added
+    return np.vstack((kept, kept_rest[1:]))
+
+
+def _length(path: np.ndarray) -> float:
+    return float(np.hypot(*np.diff(path, axis=0).T).sum())
+
+
+def _clear_part(leg: np.ndarray, walls: shapely.Geometry, keep: float) -> np.ndarray:
+    """The longest first part of ``leg`` along which a disc of ``keep`` stays clear of ``walls``."""
     # 32 segments a quarter circle: the polygonal buffer lies within 0.12 % of the radius inside the disc
     zone = shapely.buffer(walls, keep, quad_segs=32)
     a, b = leg[:-1], leg[1:]

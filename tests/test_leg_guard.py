@@ -159,3 +159,16 @@ def test_the_tolerance_lets_a_door_pass_that_a_scan_sees_a_few_mm_narrower():
     post = shapely.union(jambs, shapely.linestrings([[1.0, -0.1], [1.0, 0.1]]))  # a post in the way
     kept = confirmed_leg(leg, post, tolerant)
     assert kept[-1][0] == pytest.approx(1.0 - tolerant, abs=2e-3)
+
+
+def test_near_start_limits_how_far_a_robot_may_run_along_a_wall_nearer_than_its_disc():
+    along = np.array([[0.0, 0.85], [2.0, 0.85]])  # 0.15 m from the wall y = 1, the disc 0.2 m
+    assert np.array_equal(confirmed_leg(along, WALL, R), along)  # the start rule alone: the whole leg
+    kept = confirmed_leg(along, WALL, R, near_start=0.5)
+    assert _length(kept) == pytest.approx(0.5, abs=1e-6)  # then the whole disc must be clear: cut
+    away = np.array([[0.0, 0.85], [0.0, 0.5], [2.0, 0.5]])  # steps away from it within 0.5 m, then along
+    assert np.array_equal(confirmed_leg(away, WALL, R, near_start=0.5), away)
+    clear = np.array([[0.0, 0.5], [2.0, 0.5]])  # starts clear: the rule does not apply
+    assert np.array_equal(confirmed_leg(clear, WALL, R, near_start=0.5), clear)
+    towards = np.array([[0.0, 0.5], [0.0, 0.9]])
+    assert confirmed_leg(towards, WALL, R, near_start=0.5)[-1] == pytest.approx([0.0, 1.0 - R], abs=1e-6)
