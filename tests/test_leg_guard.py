@@ -10,6 +10,7 @@ import pytest
 import shapely
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from shapely.ops import substring
 
 from hybridmap.legs import confirmed_leg
 
@@ -172,3 +173,28 @@ def test_near_start_limits_how_far_a_robot_may_run_along_a_wall_nearer_than_its_
     assert np.array_equal(confirmed_leg(clear, WALL, R, near_start=0.5), clear)
     towards = np.array([[0.0, 0.5], [0.0, 0.9]])
     assert confirmed_leg(towards, WALL, R, near_start=0.5)[-1] == pytest.approx([0.0, 1.0 - R], abs=1e-6)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    pts=st.lists(st.tuples(MM, MM), min_size=2, max_size=5),
+    walls=st.lists(st.tuples(MM, MM, MM, MM), min_size=1, max_size=4),
+    radius=st.floats(0.05, 0.5),
+    near=st.floats(0.05, 2.0),
+)
+def test_near_start_keeps_a_prefix_no_longer_than_the_start_rule_alone(pts, walls, radius, near):
+    leg = np.array(pts)
+    walls = [w for w in walls if np.hypot(w[2] - w[0], w[3] - w[1]) > 1e-6]
+    assume(walls and _length(leg) > 1e-3)
+    geom = shapely.MultiLineString([[(a, b), (c, d)] for a, b, c, d in walls])
+    plain = confirmed_leg(leg, geom, radius)
+    kept = confirmed_leg(leg, geom, radius, near_start=near)
+    assert np.array_equal(kept[0], leg[0])
+    assert _length(kept) <= _length(plain) + 1e-9
+    line = shapely.linestrings(leg)
+    if len(kept) > 1:
+        assert shapely.distance(shapely.points(kept[-1]), line) < 1e-9  # the cut lies on the leg
+    done = _length(kept) if len(kept) > 1 else 0.0
+    if done > near + 1e-6:  # beyond its first metres the whole disc is clear of the walls
+        beyond = substring(line, near + 1e-6, done)
+        assert float(shapely.distance(beyond, geom)) >= radius * (1 - 2e-3) - 1e-9
