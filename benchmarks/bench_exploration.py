@@ -148,8 +148,6 @@ for _name in SWEEP:
     SWEEP[_name] = [*SWEEP[_name], "run.guard_tolerance=0"]
 for _base, _name in BEFORE_GUARD_TOLERANCE.items():
     SWEEP[_name] = [*STRATEGIES[_base], "run.guard_tolerance=0"]
-#: run only when asked for: nbv_pg drawing its candidates four times as densely, from twice as many points
-#: of the free curves (planner.rho, planner.sigma), evaluating up to 1200: is eq. 1's best view missed?
 #: run only when asked for: nbv_pg whose candidates also hold the spots next to every frontier that
 #: nearest frontier drives to (planner.frontier_candidates, nbv.candidates.approach_points)
 SWEEP["nbv_pg_approach"] = [*STRATEGIES["nbv_pg"], "planner.frontier_candidates=true"]
@@ -157,6 +155,8 @@ SWEEP["nbv_pg_approach"] = [*STRATEGIES["nbv_pg"], "planner.frontier_candidates=
 #: for its first 0.5 m (run.guard_near_start_m)
 SWEEP["nbv_pg_nearstart"] = [*STRATEGIES["nbv_pg"], "run.guard_near_start_m=0.5"]
 SWEEP["frontier_nearstart"] = [*STRATEGIES["frontier"], "run.guard_near_start_m=0.5"]
+#: run only when asked for: nbv_pg drawing its candidates four times as densely, from twice as many points
+#: of the free curves (planner.rho, planner.sigma), evaluating up to 1200: is eq. 1's best view missed?
 SWEEP["nbv_pg_dense"] = [
     *STRATEGIES["nbv_pg"],
     "planner.rho=8",

@@ -30,7 +30,7 @@ from drivers.world_files import bundled_world, bundled_world_names, load_world
 
 from .config import Config, ConfigError
 from .global_map import GlobalMap, label_boundary, rings_of
-from .legs import confirmed_leg, leg_is_whole_path, leg_length_in_view, split_path, truncate_path
+from .legs import confirmed_leg, leg_is_whole_path, leg_length_in_view, path_length, split_path, truncate_path
 from .local_model import LocalModelParams
 from .map_layers import MapLayers
 from .mapper import Mapper, MapperSettings
@@ -368,7 +368,7 @@ class _Session:
             near = self.cfg.run.guard_near_start_m or None
             kept = confirmed_leg(whole, walls, guard_radius(self.cfg, clearance), near_start=near)
             cut = not leg_is_whole_path(kept, whole)
-            if cut and np.hypot(*np.diff(kept, axis=0).T).sum() < MIN_GUARDED_LEG_M:
+            if cut and path_length(kept) < MIN_GUARDED_LEG_M:
                 # the wall in the way, which the map does not hold where the robot sees it, is kept out
                 # of the planner's free space like a bump, so that the next path does not run into it
                 ahead = shapely.points(split_path(whole, MIN_GUARDED_LEG_M)[0][-1])

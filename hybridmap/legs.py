@@ -23,7 +23,7 @@ from collections.abc import Callable
 import numpy as np
 import shapely
 
-__all__ = ["confirmed_leg", "leg_is_whole_path", "split_path", "truncate_path"]
+__all__ = ["confirmed_leg", "leg_is_whole_path", "path_length", "split_path", "truncate_path"]
 
 
 def split_path(path: np.ndarray, step: float, at_vertices: bool = False) -> list[np.ndarray]:
@@ -133,7 +133,7 @@ def confirmed_leg(
     keep = min(radius, float(shapely.distance(start, walls)) - _START_TOLERANCE_M)
     if keep <= 0:
         return leg[:1]
-    if near_start is None or keep >= radius or near_start >= _length(leg):
+    if near_start is None or keep >= radius or near_start >= path_length(leg):
         return _clear_part(leg, walls, keep)
     head = truncate_path(leg, near_start)
     kept = _clear_part(head, walls, keep)
@@ -147,7 +147,8 @@ def confirmed_leg(
     return np.vstack((kept, kept_rest[1:]))
 
 
-def _length(path: np.ndarray) -> float:
+def path_length(path: np.ndarray) -> float:
+    """The length (m) of a ``(k, 2)`` polyline."""
     return float(np.hypot(*np.diff(path, axis=0).T).sum())
 
 

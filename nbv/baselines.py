@@ -18,6 +18,7 @@ from nbv.blacklist import Blacklist
 from nbv.candidates import (
     approach_points,
     generate_candidates,
+    points_per_curve,
     prepared_region,
 )
 from nbv.config import PlannerConfig
@@ -114,8 +115,7 @@ class NearestFrontierPlanner:
             return ctx
         counts = ctx.counts()
         with timer.step("candidates"):
-            n = np.maximum(1, np.ceil(ctx.curves.lengths[ctx.qualifying] / self.spacing))
-            counts["frontier_points"] = int(n.sum())
+            counts["frontier_points"] = int(points_per_curve(ctx.curves, ctx.qualifying, self.spacing).sum())
             part = ctx.space.parts[ctx.start.part]
             max_pull = 2.0 * robot_radius + 1e-6 if self.max_pull is None else self.max_pull
             pts, far, _ = approach_points(

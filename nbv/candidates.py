@@ -173,6 +173,12 @@ def generate_candidates(
     return draw_candidates(snapshot, stars, rho, rng, max_draws)
 
 
+def points_per_curve(curves: FreeCurves, which: Array, spacing: float) -> Array:
+    """How many points ``spacing`` m apart :func:`approach_points` puts on each free curve of ``which``
+    (at least one)."""
+    return np.maximum(1, np.ceil(curves.lengths[which] / spacing)).astype(np.int64)
+
+
 def approach_points(
     snapshot: MapSnapshot,
     curves: FreeCurves,
@@ -191,7 +197,7 @@ def approach_points(
     ``max_pull``, ``curve`` the free curve each lies next to.
     """
     which = np.asarray(which, dtype=np.int64)
-    n = np.maximum(1, np.ceil(curves.lengths[which] / spacing)).astype(np.int64)
+    n = points_per_curve(curves, which, spacing)
     owner = np.repeat(which, n)
     first = np.cumsum(n) - n
     i = np.arange(owner.size) - np.repeat(first, n)
