@@ -163,6 +163,10 @@ SWEEP["nbv_pg_dense"] = [
     "planner.sigma=2",
     "planner.max_candidates=1200",
 ]
+#: run only when asked for: the walls of keyframes placed by the odometry alone are no reference for ALIGN
+#: where anchored walls hold the view, which then ties the keyframe to them (slam.reanchor)
+SWEEP["nbv_pg_reanchor"] = [*STRATEGIES["nbv_pg"], "slam.reanchor=true"]
+SWEEP["frontier_reanchor"] = [*STRATEGIES["frontier"], "slam.reanchor=true"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (

@@ -212,6 +212,10 @@ class SlamConfig:
     # pose graph: scan links compare the directions of the normals, each facing its sensor, not their
     # lines (MapperSettings.signed_normals): a wall's face does not pair with its other face
     signed_normals: bool = False
+    # pose graph: the walls of keyframes placed by the odometry alone (and of those tied only to such)
+    # are no reference for ALIGN until a later keyframe ties their chain to the map; one that ALIGN
+    # holds on the other walls gets its factor from them (MapperSettings.reanchor)
+    reanchor: bool = False
     # log replay: "segments" (the paper's ALIGN of line segments against the map, in the mapper) or
     # "points" (every scan matched against a submap of recent keyframes, slam.scan_graph; for real data)
     matcher: str = "segments"

@@ -229,6 +229,7 @@ def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -
         relink_from_odometry=cfg.slam.relink_from_odometry,
         align_gate_sigma=cfg.slam.align_gate_sigma,
         signed_normals=cfg.slam.signed_normals,
+        reanchor=cfg.slam.reanchor,
         resolution=cfg.mapping.resolution,
     )
     odo = cfg.odometry

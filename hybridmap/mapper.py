@@ -125,6 +125,14 @@ class MapperSettings:
     # (docs/benchmarks.md): path to 95 % 1.00x, reached 95 % 74 -> 77, median outside after the fit
     # 0.11 -> 0.08 %, but runs over 0.5 % after it 7 -> 11 and runs with contact 0 -> 5: left off
     signed_normals: bool = False
+    # pose graph: a keyframe that nothing ties to the map (ALIGN failed, no scan link, no measured turn:
+    # a view in a hall wider than 2 r_max) and those tied to such ones only are *unanchored* until a
+    # later keyframe closes their chain; their walls, placed by the odometry, are no reference for
+    # ALIGN, and a keyframe that ALIGN holds on the other walls while its links and predecessor are
+    # unanchored gets ALIGN's factor (Huber) relative to the keyframe whose walls hold it
+    # (7d66e6a53e8a nbv_pg s2: two blind views put a 2.7 deg error into the next keyframe's map, ALIGN
+    # matched the next view on it, its scan link held it there: the rest of the building 3.7 deg off)
+    reanchor: bool = False
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
     rebuild_tol: float = 0.005  # m: poses that moved less keep their old place in the map (rad: /5)
@@ -253,6 +261,10 @@ class Mapper:
         # keyframes placed by the odometry alone: neither ALIGN, a scan link nor a turn measurement held
         # (their heading error stays in the map until a loop closure reaches back past them)
         self.odometry_only = 0
+        # keyframes tied to the map (slam reanchor): not placed by the odometry alone, nor tied only to
+        # keyframes that were, since the last keyframe that the map held
+        self._anchored: list[bool] = []
+        self.reanchored = 0  # keyframes given ALIGN's factor on anchored walls (reanchor)
         self.track_turns_measured = 0  # the same for the tracking scans between keyframes (localise)
         self._track_ref: tuple[Scan, np.ndarray, np.ndarray] | None = None  # last scan the tracker saw
         self.graph = None
@@ -321,6 +333,7 @@ class Mapper:
             kf.align_ok = True
             self.keyframes.append(kf)
             self._poses = pose[None, :].copy()
+            self._anchored = [True]
             self.tracker = PoseTracker(pose, np.zeros((3, 3)))
             self._mark_tracked(scan)
             if self.graph is not None:
@@ -337,12 +350,23 @@ class Mapper:
         prior, prior_cov = self.tracker.align_prior()
         delta, delta_cov = self.tracker.mark_keyframe()
         pose, cov = prior, delta_cov
+        on_anchored = False
         if self.settings.align:
             with self.timings.stage("align"):
                 # ALIGN against the solid edges of the global model near the prediction (Section 5.3), or
                 # with the pose graph against the recent keyframes' models only
                 recent = self._recent_segments(prior[:2])
-                res = self._align(local, prior, prior_cov, recent)
+                anchored_ref = None
+                if recent is None and self.settings.reanchor:
+                    # None: no unanchored keyframe's walls near, the global model is anchored there
+                    anchored_ref = self._anchored_segments_near(prior[:2])
+                    if anchored_ref is not None:
+                        res = self._align(local, prior, prior_cov, anchored_ref)
+                        on_anchored = bool(res.ok)
+                    # else: the global model, anchored near the prediction
+                if not on_anchored:
+                    res = self._align(local, prior, prior_cov, recent)
+                    on_anchored = self.settings.reanchor and anchored_ref is None and bool(res.ok)
                 anchor_recent = recent is not None and res.ok
                 if recent is not None and not res.ok:  # the window does not overlap: the whole map
                     res = self._align(local, prior, prior_cov)
@@ -367,6 +391,7 @@ class Mapper:
         links = []
         if self.graph is None:  # the paper: the aligned pose is final
             self._poses = np.vstack((self._poses, pose))
+            self._anchored.append(True)
         else:
             # scan links from ALIGN's pose; ALIGN's own factor only where none holds: it matched the whole
             # model, and tying it to one keyframe (the nearest) makes a factor that carries the errors of
@@ -394,14 +419,27 @@ class Mapper:
                     # the rotation only: the odometry factor already carries the few cm moved
                     cov_turn = heading_only_covariance(turn.sigma**2)
                     self.graph.add_scan_link(j - 1, j, (delta[0], delta[1], turn.dtheta), cov_turn)
-                if kf.align_ok and not links:
+                tied = any(self._anchored[link.i] for link in links)
+                if on_anchored and not tied and not self._anchored[j - 1]:
+                    # links and predecessor unanchored: ALIGN's pose on the anchored walls is what ties
+                    # the keyframe to the map (ALIGN's reference held no unanchored walls)
+                    tied = self._add_anchored_factor(j, pose, cov)
+                if kf.align_ok and not links and not tied:
                     self._add_align_factor(
                         j, pose, cov, anchor_recent, delta, turn is not None, prior, prior_cov
                     )
                 self._poses = self.graph.update()
+            closed = len(self.loop_closures)
             if self.settings.loop_closures:
                 with self.timings.stage("loop_closure"):
                     self._close_loops(j)
+            anchored = (
+                tied
+                or (kf.align_ok and self._anchored[j - 1] and (on_anchored or not self.settings.reanchor))
+                or (turn is not None and self._anchored[j - 1])
+                or any(self._anchored[i] for i, _ in self.loop_closures[closed:])
+            )
+            self._set_anchored(j, anchored)
         self.odometry_only += int(not kf.align_ok and not links and turn is None)
         # the tracker restarts at the estimate: certain after an alignment that held (the map, not the
         # odometry, now carries the error), with the prior's uncertainty after one that failed
@@ -532,6 +570,7 @@ class Mapper:
         odom = np.asarray(odom_pose, dtype=float)
         kf = Keyframe(len(self.keyframes), scan, local, odom, None, align_ok, reason)
         self.keyframes.append(kf)
+        self._anchored.append(True)  # the outside estimator's pose
         self._poses = np.vstack((self._poses, np.asarray(pose, dtype=float)))
         self._invalidate()
         return kf
@@ -644,11 +683,60 @@ class Mapper:
                 meas = between(self._poses[anchor], pose)
             self.graph.add_alignment(anchor, j, meas, heading_only_covariance(cov[2, 2]))
 
-    def _wall_anchor(self, j: int, pose) -> int | None:
+    def _set_anchored(self, j: int, anchored: bool) -> None:
+        """Keyframe ``j``'s anchoring (``MapperSettings.reanchor``); an anchored one closes the chain of
+        unanchored keyframes just before it (the graph now holds both its ends)."""
+        self._anchored.append(bool(anchored))
+        if anchored:
+            k = j - 1
+            while k > 0 and not self._anchored[k]:
+                self._anchored[k] = True
+                k -= 1
+
+    def _unanchored_near(self, xy, radius: float) -> bool:
+        """Whether an unanchored keyframe with walls lies within ``radius`` of ``xy``."""
+        loose = np.flatnonzero(~np.asarray(self._anchored, dtype=bool))
+        if len(loose) == 0:
+            return False
+        near = loose[np.hypot(*(self._poses[loose, :2] - xy).T) <= radius]
+        return any(len(self.keyframes[k].local.wall_segments()) for k in near)
+
+    def _anchored_segments_near(self, xy) -> np.ndarray | None:
+        """ALIGN's reference near ``xy`` without the walls of unanchored keyframes: the solid edges of
+        the anchored keyframes' models whose views reach within ``r_max`` + 1 m of ``xy`` (at most 40,
+        the nearest), or None (the global model) when no unanchored keyframe's walls can be there."""
+        reach = 2 * self.sensor.r_max + 1.0
+        if not self._unanchored_near(xy, reach):
+            return None
+        anchored = np.flatnonzero(np.asarray(self._anchored, dtype=bool))
+        near = anchored[nearest_poses(self._poses[anchored], np.asarray(xy), 40, reach)]
+        items = [(self._poses[m], self.keyframes[m].local.region) for m in sorted(near)]
+        if not items:
+            return np.zeros((0, 2, 2))
+        ref = merge_local_models(items, self.settings.resolution, label_tol=self.local_params.eps)
+        solid = ref.solid_edges()
+        if len(solid) == 0:
+            return solid
+        return solid[shapely.dwithin(shapely.linestrings(solid), shapely.Point(xy), self.sensor.r_max + 1.0)]
+
+    def _add_anchored_factor(self, j: int, pose, cov) -> bool:
+        """ALIGN's factor (Huber) for keyframe ``j`` relative to the anchored keyframe whose walls hold
+        its scan at ALIGN's ``pose``; False when none holds it."""
+        anchor = self._wall_anchor(j, pose, anchored_only=True)
+        if anchor is None:
+            return False
+        self.graph.add_alignment(anchor, j, between(self._poses[anchor], pose), cov, robust=True)
+        self.reanchored += 1
+        return True
+
+    def _wall_anchor(self, j: int, pose, anchored_only: bool = False) -> int | None:
         """The earlier keyframe whose walls hold the most of keyframe ``j``'s wall points at ALIGN's
         ``pose`` (:func:`hybridmap.align_anchor.wall_owner` over the 30 nearest within ``r_max`` + 1 m);
         None when none holds enough."""
-        near = nearest_poses(self._poses[:j], np.asarray(pose[:2]), 30, self.sensor.r_max + 1.0)
+        pool = np.arange(j)
+        if anchored_only:
+            pool = pool[np.asarray(self._anchored[:j], dtype=bool)]
+        near = pool[nearest_poses(self._poses[pool], np.asarray(pose[:2]), 30, self.sensor.r_max + 1.0)]
         cands = [(int(k), self._poses[k], self.keyframes[k].local.wall_segments()) for k in near]
         points = transform_points(pose, self.keyframes[j].local.wall_points())
         owner = wall_owner(points, cands)
