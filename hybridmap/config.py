@@ -213,8 +213,8 @@ class SlamConfig:
     # lines (MapperSettings.signed_normals): a wall's face does not pair with its other face
     signed_normals: bool = False
     # pose graph: the walls of keyframes placed by the odometry alone (and of those tied only to such)
-    # are no reference for ALIGN until a later keyframe ties their chain to the map; one that ALIGN
-    # holds on the other walls gets its factor from them (MapperSettings.reanchor)
+    # are no reference for ALIGN where the other walls hold the view; a keyframe tied only to such
+    # ones that ALIGN so holds gets its factor from those walls (MapperSettings.reanchor)
     reanchor: bool = False
     # log replay: "segments" (the paper's ALIGN of line segments against the map, in the mapper) or
     # "points" (every scan matched against a submap of recent keyframes, slam.scan_graph; for real data)

@@ -126,12 +126,13 @@ class MapperSettings:
     # 0.11 -> 0.08 %, but runs over 0.5 % after it 7 -> 11 and runs with contact 0 -> 5: left off
     signed_normals: bool = False
     # pose graph: a keyframe that nothing ties to the map (ALIGN failed, no scan link, no measured turn:
-    # a view in a hall wider than 2 r_max) and those tied to such ones only are *unanchored* until a
-    # later keyframe closes their chain; their walls, placed by the odometry, are no reference for
-    # ALIGN, and a keyframe that ALIGN holds on the other walls while its links and predecessor are
-    # unanchored gets ALIGN's factor (Huber) relative to the keyframe whose walls hold it
-    # (7d66e6a53e8a nbv_pg s2: two blind views put a 2.7 deg error into the next keyframe's map, ALIGN
-    # matched the next view on it, its scan link held it there: the rest of the building 3.7 deg off)
+    # a view in a hall wider than 2 r_max) and those tied to such ones only are *unanchored*; ALIGN
+    # first matches the walls of the anchored keyframes alone where unanchored ones lie near (the whole
+    # model where that fails), and a keyframe it so holds while its links and predecessor are
+    # unanchored gets ALIGN's factor (Huber) relative to the keyframe whose walls hold it (7d66e6a53e8a
+    # nbv_pg s2: two blind views put a 2.7 deg error into the next keyframe's map, ALIGN matched the
+    # next view on it, its scan link held it there: the rest of the building 3.7 deg off). An
+    # unanchored keyframe stays so: a later anchored one does not correct its pose, only interpolates it
     reanchor: bool = False
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
@@ -439,7 +440,7 @@ class Mapper:
                 or (turn is not None and self._anchored[j - 1])
                 or any(self._anchored[i] for i, _ in self.loop_closures[closed:])
             )
-            self._set_anchored(j, anchored)
+            self._anchored.append(bool(anchored))
         self.odometry_only += int(not kf.align_ok and not links and turn is None)
         # the tracker restarts at the estimate: certain after an alignment that held (the map, not the
         # odometry, now carries the error), with the prior's uncertainty after one that failed
@@ -682,16 +683,6 @@ class Mapper:
             else:
                 meas = between(self._poses[anchor], pose)
             self.graph.add_alignment(anchor, j, meas, heading_only_covariance(cov[2, 2]))
-
-    def _set_anchored(self, j: int, anchored: bool) -> None:
-        """Keyframe ``j``'s anchoring (``MapperSettings.reanchor``); an anchored one closes the chain of
-        unanchored keyframes just before it (the graph now holds both its ends)."""
-        self._anchored.append(bool(anchored))
-        if anchored:
-            k = j - 1
-            while k > 0 and not self._anchored[k]:
-                self._anchored[k] = True
-                k -= 1
 
     def _unanchored_near(self, xy, radius: float) -> bool:
         """Whether an unanchored keyframe with walls lies within ``radius`` of ``xy``."""
