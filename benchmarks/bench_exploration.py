@@ -1092,15 +1092,39 @@ def coverage_figure(rows: list[dict], strategies: list[str], plt):
     return fig
 
 
+#: known_map_bound.py's eq. 1 lambdas (1/m), in the order of its CSV's ``greedy_paths`` column
+BOUND_LAMBDAS = (0.25, 0.5, 1.0, 2.0)
+
+
+def _known_eq1(bound: list[dict]) -> list[dict]:
+    """Rows ``known_eq1_lam<lambda>``: eq. 1 alone with the map known, one per lambda of the bound's
+    ``greedy_paths`` (an infinite path, never reaching 95 %, as an empty cell)."""
+    out = []
+    for r in bound:
+        for lam, v in zip(BOUND_LAMBDAS, r.get("greedy_paths", "").split(), strict=False):
+            path = float(v)
+            out.append(
+                {
+                    "world": r["world"],
+                    "seed": r["seed"],
+                    "strategy": f"known_eq1_lam{lam:g}",
+                    "path_to_95": f"{path:g}" if np.isfinite(path) else "",
+                }
+            )
+    return out
+
+
 def _bound(rows: list[dict], bound: list[dict], name: str) -> list[str]:
     """The path to 95 % with the map known (``known_map_bound.py``, an upper bound on the shortest one)
-    beside the runs' own, plan by plan, with the goal's rule (:func:`path_ratios`)."""
+    beside the runs' own, plan by plan, with the goal's rule (:func:`path_ratios`); and eq. 1 alone with
+    the map known, at each lambda: the paper's rule with nothing left to estimate."""
     known = [
         {"world": r["world"], "seed": r["seed"], "strategy": "known_map", "path_to_95": r["path_to_95"]}
         for r in bound
     ]
+    eq1 = _known_eq1(bound)
     plans = sorted({r["world"] for r in known} & {r["world"] for r in rows if r["strategy"] == "frontier"})
-    both = [r for r in rows if r["strategy"] in ("frontier", "nbv_pg") and r["world"] in plans] + known
+    both = [r for r in rows if r["strategy"] in ("frontier", "nbv_pg") and r["world"] in plans] + known + eq1
     methods = Counter(r["method"].split("_lam")[0] for r in bound if r["world"] in plans)
     out = [
         "",
@@ -1135,6 +1159,28 @@ def _bound(rows: list[dict], bound: list[dict], name: str) -> list[str]:
             "of draws)"
         )
     out += ["", "; ".join(lines) + "."]
+    eq1_names = sorted({r["strategy"] for r in eq1}, key=lambda n: float(n.split("_lam")[1]))
+    if eq1_names:
+        cells = []
+        for s in eq1_names:
+            r = path_ratios(both, plans, s, 95, strict=False)
+            lam = s.split("_lam")[1]
+            if not np.isfinite(np.median(r)):
+                cells.append(f"lambda {lam} /m short of 95 % on the median plan")
+                continue
+            lo, hi, share = ratio_interval(both, plans, s, 95, strict=False)
+            cells.append(
+                f"lambda {lam} /m {np.median(r):.2f}x (bootstrap {lo:.2f}x-{hi:.2f}x, "
+                f"at or under 0.75x in {100 * share:.0f} % of draws)"
+            )
+        out += [
+            "",
+            "Eq. 1 alone with the map known (the true gain, the true free space's paths; "
+            "`greedy_paths`), frontier's path to 95 % on the median plan by the goal's rule: "
+            + "; ".join(cells)
+            + ". At the runs' lambda (0.5 /m) this is the paper's decision rule with nothing left to "
+            "estimate: the goal asks the exploring robot to match it.",
+        ]
     return out
 
 

@@ -51,7 +51,7 @@ Array = np.ndarray
 
 CELL_M = 0.1  # m: the coverage grid
 SPACING_M = 0.5  # m: between candidate views
-LAMBDAS = (0.25, 0.5, 1.0, 2.0)  # 1/m: the greedy planner's eq. 1 lambdas tried
+LAMBDAS = bench.BOUND_LAMBDAS  # 1/m: the greedy planner's eq. 1 lambdas tried (the CSV's order)
 GOAL = 0.95
 LEG_SLACK_M = 0.25  # as hybridmap.explore.LEG_SLACK_M
 MIN_NEW_M2 = 0.05  # a view that would newly cover less is not a candidate

@@ -264,7 +264,14 @@ def test_the_known_map_bound_is_set_beside_the_runs_plan_by_plan(bench):
         for k in (1, 2, 3)
     ]
     bound = [
-        {"world": p, "area_m2": "50.0", "seed": str(k), "method": m, "path_to_95": v}
+        {
+            "world": p,
+            "area_m2": "50.0",
+            "seed": str(k),
+            "method": m,
+            "path_to_95": v,
+            "greedy_paths": f"{float(v) + 1:.2f} {float(v) + 2:.2f} inf inf",
+        }
         for p, v in (("a", "6.0"), ("b", "4.0"))
         for k, m in ((1, "tour"), (2, "greedy_lam0.5"), (3, "greedy_lam1"))
     ]
@@ -275,6 +282,10 @@ def test_the_known_map_bound_is_set_beside_the_runs_plan_by_plan(bench):
     assert "greedy on 4, tour on 2 starts" in text
     assert "`known_map` 0.50x frontier's path to 95 % on the median plan (2 plans" in text
     assert "`nbv_pg` 0.80x" in text
+    # eq. 1 alone: lambda 0.5 took 8 and 6 m against frontier's 10 (median plan 0.70x), lambda 1 never
+    # reached 95 % (infinite)
+    assert "lambda 0.25 /m 0.60x" in text and "lambda 0.5 /m 0.70x" in text
+    assert "lambda 1 /m short of 95 % on the median plan" in text
 
 
 def test_a_variant_measured_before_the_guard_tolerance_is_set_against_the_frontier_runs_of_then(bench):

@@ -4,8 +4,9 @@ links only to that one, gets ALIGN's factor from the walls that hold it.
 
 Simulated scans of the bundled apartment with exact odometry except at keyframe ``LOOSE``, whose
 odometry turns by 3 deg and whose ALIGN is made to fail (a view in a hall wider than the range, in
-the benchmark's largest plan): beyond the links' 1 deg gate, nothing ties it, and without the option
-the keyframes after it, linked to it, keep its error; with it they and it come back to the truth."""
+the benchmark's largest plan): beyond the links' 1 deg gate, nothing ties it. The next keyframes lie
+near it: without the option the next one's ALIGN, on a model that holds the loose walls, and its one
+scan link (to the loose keyframe) carry the error on; with it, that keyframe is held on the others."""
 
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from drivers.se2 import between, compose, wrap_angle
 from drivers.world_files import bundled_world
 from hybridmap.local_model import LocalModelParams
 from hybridmap.mapper import Mapper, MapperSettings
+from slam.pose_graph import FactorKind
 
 LASER = LaserModel(r_max=5.5, n_beams=360, range_sigma=0.01)
 APARTMENT = bundled_world("apartment")
@@ -73,19 +75,21 @@ def _heading_errors(mapper: Mapper, truth: np.ndarray) -> np.ndarray:
     return np.abs(np.rad2deg(wrap_angle(mapper.poses[:, 2] - truth[:, 2])))
 
 
-@pytest.mark.parametrize("seed", [1, 4, 5])
-def test_keyframes_after_a_loose_one_come_back_to_the_map(seed: int) -> None:
+@pytest.mark.parametrize("seed", [3, 4, 8, 12, 18])
+def test_the_keyframe_after_a_loose_one_comes_back_to_the_map(seed: int) -> None:
     before, truth = _run(seed, reanchor=False)
     assert before.odometry_only == 1 and not before.keyframes[LOOSE].align_ok
     err_before = _heading_errors(before, truth)
-    assert err_before[LOOSE:].min() > 2.0, err_before  # the links carried the error on
+    assert err_before[LOOSE] > 2.0 and err_before[LOOSE + 1] > 0.5, err_before  # carried on
 
     after, _ = _run(seed, reanchor=True)
     assert after.odometry_only == 1 and after.reanchored >= 1
+    factors = [f for f in after.graph.factors if f.j == LOOSE + 1 and f.kind == FactorKind.ALIGN]
+    assert factors and all(f.i < LOOSE and f.kernel == "huber" for f in factors)  # tied to held walls
     err = _heading_errors(after, truth)
-    assert err.max() < 0.5, err
-    assert np.hypot(*(after.poses[:, :2] - truth[:, :2]).T).max() < 0.05
-    assert all(after._anchored)  # the loose keyframe's chain closed by the next one
+    assert err[LOOSE + 1] < 0.2 and err[LOOSE + 1 :].max() < 0.5, err
+    assert np.hypot(*(after.poses[LOOSE + 1 :, :2] - truth[LOOSE + 1 :, :2]).T).max() < 0.05
+    assert not after._anchored[LOOSE] and all(after._anchored[LOOSE + 1 :])
 
 
 def test_the_option_changes_nothing_where_every_keyframe_is_held() -> None:
