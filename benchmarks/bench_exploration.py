@@ -800,6 +800,8 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
     "nbv_pg_approach": "nbv_pg",
     "nbv_pg_nearstart": "nbv_pg",
     "frontier_nearstart": "frontier",
+    "nbv_pg_reanchor": "nbv_pg",
+    "frontier_reanchor": "frontier",
 }
 PAIRED.update(PAIRED_SINCE_GUARD_TOLERANCE)
 
@@ -856,6 +858,10 @@ def _paired(rows: list[dict]) -> list[str]:
         "frontier that nearest frontier drives to, `nbv.candidates.approach_points`, scored by eq. 1). "
         "`_nearstart`: `[run] guard_near_start_m` 0.5 (a leg started nearer than the guard's disc to a "
         "wall it sees may stay that near for its first 0.5 m only, then the whole disc must be clear). "
+        "`_reanchor`: `slam.reanchor` (the walls of keyframes placed by the odometry alone, and of those "
+        "tied only to such, are no reference for ALIGN where the other walls hold the view; a keyframe "
+        "tied only to such ones that ALIGN so holds gets ALIGN's factor, Huber, from the keyframe whose "
+        "walls hold it). "
         "`_gtol0`: `[run] guard_tolerance` 0, the default before session 24 (the leg guard kept the "
         "planner's whole disc clear of the walls the robot sees, and refused legs whose path passed a few "
         "mm nearer to a scan's wall than to the map's); every other variant was measured then, with 0, "

@@ -132,7 +132,15 @@ class MapperSettings:
     # unanchored gets ALIGN's factor (Huber) relative to the keyframe whose walls hold it (7d66e6a53e8a
     # nbv_pg s2: two blind views put a 2.7 deg error into the next keyframe's map, ALIGN matched the
     # next view on it, its scan link held it there: the rest of the building 3.7 deg off). An
-    # unanchored keyframe stays so: a later anchored one does not correct its pose, only interpolates it
+    # unanchored keyframe stays so: a later anchored one does not correct its pose, only interpolates it.
+    # Measured over 78 runs each (docs/benchmarks.md), only runs with a keyframe placed by the odometry
+    # alone can change: nbv_pg 10 runs changed, runs over 0.5 % 23 -> 21, after the fit 12 -> 11, with
+    # contact 0 -> 1, odometry-only keyframes 58 -> 51; frontier 22 changed, over 0.5 % 22 -> 22, after the
+    # fit 13 -> 13 (mean 0.52 -> 0.32 %, ATE after the fit 6.6 -> 3.7 cm mean, one run 9.9 % before), with
+    # contact 6 -> 10. That 7d66e6a53e8a s2 itself is unchanged: after its blind views the anchored walls
+    # overlap the next view by 0.91 m, under ALIGN's 1 m, and the robot never comes back. A factor tied to
+    # one keyframe while ALIGN matched several carries their misregistration (4abce96d9d6f s3: 1.9 deg
+    # off at a claimed 0.21 deg, ATE 0.10 -> 0.60 m). Left off
     reanchor: bool = False
     resolution: float = 0.01  # merge tolerance (Section 5.4)
     min_align_length: float = 1.0  # m of matched wall needed to accept an alignment
