@@ -270,8 +270,8 @@ class Mapper:
         # keyframes placed by the odometry alone: neither ALIGN, a scan link nor a turn measurement held
         # (their heading error stays in the map until a loop closure reaches back past them)
         self.odometry_only = 0
-        # keyframes tied to the map (slam reanchor): not placed by the odometry alone, nor tied only to
-        # keyframes that were, since the last keyframe that the map held
+        # keyframes tied to the map (MapperSettings.reanchor): neither placed by the odometry alone nor
+        # tied only to keyframes that were
         self._anchored: list[bool] = []
         self.reanchored = 0  # keyframes given ALIGN's factor on anchored walls (reanchor)
         self.track_turns_measured = 0  # the same for the tracking scans between keyframes (localise)
@@ -661,9 +661,16 @@ class Mapper:
         win = self._window()
         if not win:
             return None
-        items = [(self._poses[m], self.keyframes[m].local.region) for m in win]
-        window_map = merge_local_models(items, self.settings.resolution, label_tol=self.local_params.eps)
-        solid = window_map.solid_edges()
+        return self._solid_edges_near(win, xy)
+
+    def _solid_edges_near(self, keyframes, xy) -> np.ndarray:
+        """Solid edges of the union of ``keyframes``' local models (at their current estimates) within
+        ``r_max`` + 1 m of ``xy``: what ALIGN matches against."""
+        items = [(self._poses[m], self.keyframes[m].local.region) for m in keyframes]
+        if not items:
+            return np.zeros((0, 2, 2))
+        model = merge_local_models(items, self.settings.resolution, label_tol=self.local_params.eps)
+        solid = model.solid_edges()
         if len(solid) == 0:
             return solid
         return solid[shapely.dwithin(shapely.linestrings(solid), shapely.Point(xy), self.sensor.r_max + 1.0)]
@@ -709,14 +716,7 @@ class Mapper:
             return None
         anchored = np.flatnonzero(np.asarray(self._anchored, dtype=bool))
         near = anchored[nearest_poses(self._poses[anchored], np.asarray(xy), 40, reach)]
-        items = [(self._poses[m], self.keyframes[m].local.region) for m in sorted(near)]
-        if not items:
-            return np.zeros((0, 2, 2))
-        ref = merge_local_models(items, self.settings.resolution, label_tol=self.local_params.eps)
-        solid = ref.solid_edges()
-        if len(solid) == 0:
-            return solid
-        return solid[shapely.dwithin(shapely.linestrings(solid), shapely.Point(xy), self.sensor.r_max + 1.0)]
+        return self._solid_edges_near(sorted(near), xy)
 
     def _add_anchored_factor(self, j: int, pose, cov) -> bool:
         """ALIGN's factor (Huber) for keyframe ``j`` relative to the anchored keyframe whose walls hold
