@@ -167,6 +167,10 @@ SWEEP["nbv_pg_dense"] = [
 #: where anchored walls hold the view, which then ties the keyframe to them (slam.reanchor)
 SWEEP["nbv_pg_reanchor"] = [*STRATEGIES["nbv_pg"], "slam.reanchor=true"]
 SWEEP["frontier_reanchor"] = [*STRATEGIES["frontier"], "slam.reanchor=true"]
+#: run only when asked for: the oracle again with the guard's tolerance (nbv_pg as it now is, the true
+#: gain A(q)): what of today's gap to the goal is the gain's estimate
+SWEEP["nbv_pg_oracle2"] = list(STRATEGIES["nbv_pg"])
+ORACLES.add("nbv_pg_oracle2")
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
@@ -802,6 +806,7 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
     "frontier_nearstart": "frontier",
     "nbv_pg_reanchor": "nbv_pg",
     "frontier_reanchor": "frontier",
+    "nbv_pg_oracle2": "nbv_pg",
 }
 PAIRED.update(PAIRED_SINCE_GUARD_TOLERANCE)
 
@@ -850,7 +855,8 @@ def _paired(rows: list[dict]) -> list[str]:
         "no scan link holds takes the pose tracker's predicted heading and variance where ALIGN's lies "
         "more than 2 combined standard deviations from it: an innovation gate); "
         "`_oracle`: not a strategy, an oracle: the gain A(q) is the area a view at q would truly see "
-        "outside the safe region, among the world's walls (`benchmarks/oracle_gain.py`). "
+        "outside the safe region, among the world's walls (`benchmarks/oracle_gain.py`); `_oracle2` the "
+        "same made again in session 25 with the guard's tolerance. "
         "`_dense`: candidates drawn four times as densely (`planner.rho` 8) from twice as many points of "
         "the free curves (`planner.sigma` 2), up to 1200 evaluated (`planner.max_candidates`): whether "
         "the sampling misses eq. 1's best view. "
