@@ -348,7 +348,7 @@ class Mapper:
             if self.graph is not None:
                 self.graph.add_node(pose)
                 self.graph.update()
-            self._invalidate()
+            self._settle()
             return kf
 
         prev = self.keyframes[-1]
@@ -458,7 +458,7 @@ class Mapper:
             after_cov[2, 2] = turn.sigma**2
         self.tracker.reset(self._poses[-1], np.zeros((3, 3)) if kf.align_ok else after_cov)
         self._mark_tracked(scan)
-        self._invalidate()
+        self._settle()
         return kf
 
     def _measure_turn(self, a: Scan, scan: Scan, delta: np.ndarray, delta_cov: np.ndarray):
@@ -596,6 +596,14 @@ class Mapper:
     def _invalidate(self) -> None:
         self._map = None
         self._occ = None
+
+    def _settle(self) -> None:
+        """After a keyframe: the global model merged at once. The merge is incremental (poses that moved
+        under ``settings.rebuild_tol`` keep their old place), so a model merged only when someone asks
+        for it would depend on when they ask (a plot, a callback): merged after every keyframe, the map
+        is a function of the scans and odometry alone."""
+        self._invalidate()
+        self.global_map()
 
     def _merge(self) -> GlobalMap:
         """Extend the last model with the new local models when no pose it used has moved (by more than
