@@ -1108,6 +1108,15 @@ def coverage_figure(rows: list[dict], strategies: list[str], plt):
 BOUND_LAMBDAS = (0.25, 0.5, 1.0, 2.0)
 
 
+def _median_plan_figure(
+    rows: list[dict], plans: list[str], strategy: str
+) -> tuple[float, int, float, float, float]:
+    """The goal's figure for ``strategy`` against frontier (median plan, unreached infinite): the median,
+    the number of plans, and the bootstrap's interval and share of draws at or under 0.75x."""
+    r = path_ratios(rows, plans, strategy, 95, strict=False)
+    return (float(np.median(r)), len(r), *ratio_interval(rows, plans, strategy, 95, strict=False))
+
+
 def _known_eq1(bound: list[dict]) -> list[dict]:
     """Rows ``known_eq1_lam<lambda>``: eq. 1 alone with the map known, one per lambda of the bound's
     ``greedy_paths`` (an infinite path, never reaching 95 %, as an empty cell)."""
@@ -1163,28 +1172,27 @@ def _bound(rows: list[dict], bound: list[dict], name: str) -> list[str]:
         out.append(f"| {w} | {area} | {k:.1f} | {n:.1f} | {f:.1f} | {kr:.2f} | {nr:.2f} |")
     lines = []
     for s in ("known_map", "nbv_pg"):
-        r = path_ratios(both, plans, s, 95, strict=False)
-        lo, hi, share = ratio_interval(both, plans, s, 95, strict=False)
+        median, n, lo, hi, share = _median_plan_figure(both, plans, s)
         lines.append(
-            f"`{s}` {np.median(r):.2f}x frontier's path to 95 % on the median plan ({len(r)} plans; "
+            f"`{s}` {median:.2f}x frontier's path to 95 % on the median plan ({n} plans; "
             f"bootstrap over the seeds {lo:.2f}x-{hi:.2f}x, at or under 0.75x in {100 * share:.0f} % "
             "of draws)"
         )
     out += ["", "; ".join(lines) + "."]
-    eq1_names = sorted({r["strategy"] for r in eq1}, key=lambda n: float(n.split("_lam")[1]))
-    if eq1_names:
-        cells = []
-        for s in eq1_names:
-            r = path_ratios(both, plans, s, 95, strict=False)
-            lam = s.split("_lam")[1]
-            if not np.isfinite(np.median(r)):
-                cells.append(f"lambda {lam} /m short of 95 % on the median plan")
-                continue
-            lo, hi, share = ratio_interval(both, plans, s, 95, strict=False)
+    present = {r["strategy"] for r in eq1}
+    cells = []
+    for lam in BOUND_LAMBDAS:
+        if f"known_eq1_lam{lam:g}" not in present:
+            continue
+        median, _, lo, hi, share = _median_plan_figure(both, plans, f"known_eq1_lam{lam:g}")
+        if not np.isfinite(median):
+            cells.append(f"lambda {lam:g} /m short of 95 % on the median plan")
+        else:
             cells.append(
-                f"lambda {lam} /m {np.median(r):.2f}x (bootstrap {lo:.2f}x-{hi:.2f}x, "
+                f"lambda {lam:g} /m {median:.2f}x (bootstrap {lo:.2f}x-{hi:.2f}x, "
                 f"at or under 0.75x in {100 * share:.0f} % of draws)"
             )
+    if cells:
         out += [
             "",
             "Eq. 1 alone with the map known (the true gain, the true free space's paths; "

@@ -707,23 +707,18 @@ class Mapper:
                 meas = between(self._poses[anchor], pose)
             self.graph.add_alignment(anchor, j, meas, heading_only_covariance(cov[2, 2]))
 
-    def _unanchored_near(self, xy, radius: float) -> bool:
-        """Whether an unanchored keyframe with walls lies within ``radius`` of ``xy``."""
-        loose = np.flatnonzero(~np.asarray(self._anchored, dtype=bool))
-        if len(loose) == 0:
-            return False
-        near = loose[np.hypot(*(self._poses[loose, :2] - xy).T) <= radius]
-        return any(len(self.keyframes[k].local.wall_segments()) for k in near)
-
     def _anchored_segments_near(self, xy) -> np.ndarray | None:
         """ALIGN's reference near ``xy`` without the walls of unanchored keyframes: the solid edges of
         the anchored keyframes' models whose views reach within ``r_max`` + 1 m of ``xy`` (at most 40,
-        the nearest), or None (the global model) when no unanchored keyframe's walls can be there."""
+        the nearest), or None (the global model) when no unanchored keyframe with walls is that near."""
         reach = 2 * self.sensor.r_max + 1.0
-        if not self._unanchored_near(xy, reach):
+        anchored = np.asarray(self._anchored, dtype=bool)
+        loose = np.flatnonzero(~anchored)
+        loose = loose[np.hypot(*(self._poses[loose, :2] - xy).T) <= reach]
+        if not any(len(self.keyframes[k].local.wall_segments()) for k in loose):
             return None
-        anchored = np.flatnonzero(np.asarray(self._anchored, dtype=bool))
-        near = anchored[nearest_poses(self._poses[anchored], np.asarray(xy), 40, reach)]
+        held = np.flatnonzero(anchored)
+        near = held[nearest_poses(self._poses[held], np.asarray(xy), 40, reach)]
         return self._solid_edges_near(sorted(near), xy)
 
     def _add_anchored_factor(self, j: int, pose, cov) -> bool:
