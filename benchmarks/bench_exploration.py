@@ -172,6 +172,13 @@ SWEEP["frontier_reanchor"] = [*STRATEGIES["frontier"], "slam.reanchor=true"]
 SWEEP["nbv_pg_oracle2"] = list(STRATEGIES["nbv_pg"])
 ORACLES.add("nbv_pg_oracle2")
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
+#: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
+ISSUE_STRATEGIES = {
+    "nbv": "(a) the paper's NBV",
+    "nbv_pg": "(b) NBV with the pose graph",
+    "frontier": "(c) nearest frontier",
+    "nbv_no_overlap": "(d) NBV without the overlap constraint",
+}
 #: the section linking the cost report of bench_stages.py (which adds the same text when it is missing)
 COST_LINK = (
     "## Cost and scale\n\n"
@@ -457,18 +464,9 @@ def run_jobs(path: Path, fields: list[str], jobs: list[tuple], work, workers: in
 
 
 def _per_plan(rows: list[dict], strategies: list[str]) -> list[str]:
-    """Per plan (medians over seeds): path to 90 % and 95 % per strategy, and the issue's comparison,
-    the paper's NBV against nearest frontier on the median plan."""
-
-    def med(plan, strat, key):
-        v = [float(r[key]) for r in rows if r["world"] == plan and r["strategy"] == strat and r[key] != ""]
-        n = sum(1 for r in rows if r["world"] == plan and r["strategy"] == strat)
-        return (float(np.median(v)) if v else float("nan")), len(v), n
-
-    plans = sorted(
-        {r["world"] for r in rows}, key=lambda w: float(next(r["area_m2"] for r in rows if r["world"] == w))
-    )
-    area = {r["world"]: float(r["area_m2"]) for r in rows}
+    """Per plan (medians over seeds): path to 90 % and 95 % and final coverage of each of ``strategies``
+    (the issue's four)."""
+    plans, area = _plans_by_area(rows)
     head = " | ".join(f"{s} 90 / 95 %" for s in strategies)
     out = [
         "",
@@ -483,32 +481,80 @@ def _per_plan(rows: list[dict], strategies: list[str]) -> list[str]:
     for w in plans:
         cells, finals = [], []
         for st_ in strategies:
-            p90, k90, n = med(w, st_, "path_to_90")
-            p95, k95, _ = med(w, st_, "path_to_95")
+            p90, k90, n = _plan_median(rows, w, st_, "path_to_90")
+            p95, k95, _ = _plan_median(rows, w, st_, "path_to_95")
             f90 = f"{p90:.0f}" if k90 else "-"
             f95 = f"{p95:.0f}" if k95 else "-"
             cells.append(f"{f90} / {f95} ({k95}/{n})")
-            c, kc, _ = med(w, st_, "coverage")
+            c, kc, _ = _plan_median(rows, w, st_, "coverage")
             finals.append(f"{c:.2f}" if kc else "-")
         out.append(f"| {w} | {area[w]:.0f} | " + " | ".join(cells) + f" | {' / '.join(finals)} |")
-    if "frontier" in strategies:
-        out += [
-            "",
-            "Path relative to nearest frontier on the median plan (the issue's goal for the paper's NBV: at "
-            "most 0.75x at 95 %). *All plans*: per plan the median over seeds, a seed that never reached the "
-            "coverage counting as an infinitely long path, over the plans where either strategy reached it "
-            "(a plan only the strategy reached counts 0x, one only frontier reached counts infinite). *Both "
-            "reached*: only the plans where both medians are finite. A strategy measured with the leg "
-            "guard's tolerance 0 (`_gtol0` and every opt-in variant: made before session 24) is set against "
-            "`frontier_gtol0`, the frontier runs made then.",
-            "",
-            "| strategy | to 90 %, all plans | to 95 %, all plans | to 95 %, both reached |",
-            "|---|---|---|---|",
-        ]
-        for st_ in (s for s in strategies if s != frontier_for(s)):
-            cells = [_ratio_cell(rows, plans, st_, goal, strict=False) for goal in (90, 95)]
-            cells.append(_ratio_cell(rows, plans, st_, 95, strict=True))
-            out.append(f"| {st_} | " + " | ".join(cells) + " |")
+    return out
+
+
+def _per_plan_variants(rows: list[dict], variants: list[str]) -> list[str]:
+    """Per plan, one row per variant: its median path to 95 % (m) and how many seeds reached it."""
+    if not variants:
+        return []
+    plans, _ = _plans_by_area(rows)
+    out = [
+        "",
+        "### Per plan, the variants",
+        "",
+        "Path length (m) to 95 % coverage, median over the seeds that reached it (how many of how many in "
+        "brackets; plans smallest first, blank where the variant was not run).",
+        "",
+        "| strategy | " + " | ".join(plans) + " |",
+        "|---|" + "---|" * len(plans),
+    ]
+    for s in variants:
+        cells = []
+        for w in plans:
+            p95, k95, n = _plan_median(rows, w, s, "path_to_95")
+            cells.append("" if n == 0 else f"{p95:.0f} ({k95}/{n})" if k95 else f"- (0/{n})")
+        out.append(f"| {s} | " + " | ".join(cells) + " |")
+    return out
+
+
+def _plans_by_area(rows: list[dict]) -> tuple[list[str], dict[str, float]]:
+    """The plans of ``rows``, smallest first, and their areas (m²)."""
+    area = {r["world"]: float(r["area_m2"]) for r in rows}
+    return sorted(area, key=area.get), area
+
+
+def _plan_median(rows: list[dict], plan: str, strategy: str, key: str) -> tuple[float, int, int]:
+    """Median of ``key`` over the runs of ``strategy`` on ``plan`` that have it, how many have it, and how
+    many runs there are."""
+    runs = [r for r in rows if r["world"] == plan and r["strategy"] == strategy]
+    v = [float(r[key]) for r in runs if r[key] != ""]
+    return (float(np.median(v)) if v else float("nan")), len(v), len(runs)
+
+
+def _ratio_table(rows: list[dict], strategies: list[str]) -> list[str]:
+    """Every strategy's path to 90 % and 95 % over nearest frontier's on the median plan (the goal's
+    rule, :func:`path_ratios`)."""
+    if "frontier" not in strategies:
+        return []
+    plans, _ = _plans_by_area(rows)
+    out = [
+        "",
+        "## Against nearest frontier, every strategy",
+        "",
+        "Path relative to nearest frontier on the median plan (the issue's goal for the paper's NBV: at "
+        "most 0.75x at 95 %). *All plans*: per plan the median over seeds, a seed that never reached the "
+        "coverage counting as an infinitely long path, over the plans where either strategy reached it "
+        "(a plan only the strategy reached counts 0x, one only frontier reached counts infinite). *Both "
+        "reached*: only the plans where both medians are finite. A strategy measured with the leg "
+        "guard's tolerance 0 (`_gtol0` and every opt-in variant made before session 24) is set against "
+        "`frontier_gtol0`, the frontier runs made then.",
+        "",
+        "| strategy | to 90 %, all plans | to 95 %, all plans | to 95 %, both reached |",
+        "|---|---|---|---|",
+    ]
+    for st_ in (s for s in strategies if s != frontier_for(s)):
+        cells = [_ratio_cell(rows, plans, st_, goal, strict=False) for goal in (90, 95)]
+        cells.append(_ratio_cell(rows, plans, st_, 95, strict=True))
+        out.append(f"| {st_} | " + " | ".join(cells) + " |")
     return out
 
 
@@ -608,7 +654,7 @@ def _verdict(rows: list[dict], strategies: list[str]) -> list[str]:
     if "frontier" not in strategies:
         return []
     plans = sorted({r["world"] for r in rows})
-    out = ["", "## The goal, checked", ""]
+    out = ["", "## In short: the goal, checked", ""]
     for s in (s for s in ("nbv", "nbv_pg") if s in strategies):
         runs = [r for r in rows if r["strategy"] == s]
         all_plans = path_ratios(rows, plans, s, 95, strict=False)
@@ -1135,17 +1181,45 @@ def _known_eq1(bound: list[dict]) -> list[dict]:
     return out
 
 
-def _bound(rows: list[dict], bound: list[dict], name: str) -> list[str]:
-    """The path to 95 % with the map known (``known_map_bound.py``, an upper bound on the shortest one)
-    beside the runs' own, plan by plan, with the goal's rule (:func:`path_ratios`); and eq. 1 alone with
-    the map known, at each lambda: the paper's rule with nothing left to estimate."""
+def _bound_rows(rows: list[dict], bound: list[dict]) -> tuple[list[str], list[dict]]:
+    """The plans both the bound and frontier ran, and on them the rows of frontier and nbv_pg with the
+    bound's as strategies ``known_map`` (its best path) and ``known_eq1_lam<lambda>`` (eq. 1 alone)."""
     known = [
         {"world": r["world"], "seed": r["seed"], "strategy": "known_map", "path_to_95": r["path_to_95"]}
         for r in bound
     ]
-    eq1 = _known_eq1(bound)
     plans = sorted({r["world"] for r in known} & {r["world"] for r in rows if r["strategy"] == "frontier"})
-    both = [r for r in rows if r["strategy"] in ("frontier", "nbv_pg") and r["world"] in plans] + known + eq1
+    runs = [r for r in rows if r["strategy"] in ("frontier", "nbv_pg") and r["world"] in plans]
+    return plans, runs + known + _known_eq1(bound)
+
+
+def _bound_summary(rows: list[dict], bound: list[dict]) -> str:
+    """One sentence for the report's summary: the goal's figure with the map known, for the best known
+    plan and for eq. 1 alone at the runs' lambda."""
+    plans, both = _bound_rows(rows, bound)
+    if not plans:
+        return ""
+    known, *_ = _median_plan_figure(both, plans, "known_map")
+    text = (
+        f"With the map known (*With the map known* below), the best plan found reaches 95 % in {known:.2f}x "
+        "frontier's path on the median plan"
+    )
+    if any(r["strategy"] == "known_eq1_lam0.5" for r in both):
+        eq1, _, lo, hi, _ = _median_plan_figure(both, plans, "known_eq1_lam0.5")
+        text += (
+            f", and the paper's own rule, eq. 1 at lambda 0.5 /m, in {eq1:.2f}x (bootstrap {lo:.2f}x-"
+            f"{hi:.2f}x): the goal's 0.75x is what eq. 1 does with nothing left to estimate"
+        )
+    return text + "."
+
+
+def _bound(rows: list[dict], bound: list[dict], name: str) -> list[str]:
+    """The path to 95 % with the map known (``known_map_bound.py``, an upper bound on the shortest one)
+    beside the runs' own, plan by plan, with the goal's rule (:func:`path_ratios`); and eq. 1 alone with
+    the map known, at each lambda: the paper's rule with nothing left to estimate."""
+    plans, both = _bound_rows(rows, bound)
+    known = [r for r in both if r["strategy"] == "known_map"]
+    eq1 = [r for r in both if r["strategy"].startswith("known_eq1_")]
     methods = Counter(r["method"].split("_lam")[0] for r in bound if r["world"] in plans)
     out = [
         "",
@@ -1204,13 +1278,60 @@ def _bound(rows: list[dict], bound: list[dict], name: str) -> list[str]:
     return out
 
 
+def _strategy_table(
+    rows: list[dict], strategies: list[str], label: dict[str, str] | None = None
+) -> list[str]:
+    """One row per strategy: medians over its runs of coverage, path and views to 95 % (over the runs that
+    reached it), whole path, safety (outside the free space, before and after the rigid fit; contacts),
+    trajectory error and decision time."""
+
+    def med(key: str, runs: list[dict]) -> tuple[float, int]:
+        v = [float(r[key]) for r in runs if r[key] not in ("", None)]
+        return (float(np.median(v)), len(v)) if v else (float("nan"), 0)
+
+    label = label or {}
+    out = [
+        "| strategy | final coverage (component) | path to 95 % (m) | views to 95 % | path (m) | "
+        "outside (median / max) | runs > 0.5 % | outside after the fit (median / max) | runs > 0.5 % after "
+        "it | runs with contact | ATE (m) | ATE after the fit (m) | decision (ms) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for s in strategies:
+        runs = [r for r in rows if r["strategy"] == s]
+        c, _ = med("coverage", runs)
+        cc, _ = med("coverage_of_component", runs)
+        p95, n95 = med("path_to_95", runs)
+        v95, _ = med("views_to_95", runs)
+        p, _ = med("path_m", runs)
+        o, _ = med("outside_fraction", runs)
+        a, _ = med("ate_m", runs)
+        d, _ = med("decision_ms", runs)
+        worst = max(float(r["outside_fraction"]) for r in runs)
+        n_over, n_touched = sum(map(over, runs)), sum(map(touched, runs))
+        o_fit, n_fit = _aligned_cells(runs)
+        a_fit, n_a = med("ate_aligned_m", runs)
+        a_fit_cell = f"{a_fit:.3f}" if n_a else "-"
+        name = f"{label[s]}: `{s}`" if s in label else s
+        out.append(
+            f"| {name} | {c:.3f} ({cc:.3f}) | {p95:.1f} ({n95} of {len(runs)} runs reached 95 %) |"
+            f" {v95:.0f} | {p:.1f} | {100 * o:.2f} / {100 * worst:.1f} % | {n_over} | {o_fit} | {n_fit} |"
+            f" {n_touched} | {a:.3f} | {a_fit_cell} | {d:.0f} |"
+        )
+    return out
+
+
 def report(
-    path: Path, rerun: Path | None = None, previous: Path | None = None, bound: Path | None = None
+    path: Path,
+    rerun: Path | None = None,
+    previous: Path | None = None,
+    bound: Path | None = None,
+    out_dir: Path = REPO / "docs",
 ) -> int:
-    """docs/benchmarks.md: medians per strategy and a coverage-against-path plot; with ``rerun`` (a CSV
-    of the same runs made on another machine) how far they moved; with ``previous`` (runs of earlier
-    code) what the code change did, run by run on one machine; with ``bound`` (known_map_bound.py's CSV)
-    the path to 95 % with the map known beside the runs'."""
+    """``out_dir``/benchmarks.md: the goal checked, the issue's four strategies (table, coverage-against-
+    path plot, per plan), then every variant; with ``rerun`` (a CSV of the same runs made on another
+    machine) how far they moved; with ``previous`` (runs of earlier code) what the code change did, run
+    by run on one machine; with ``bound`` (known_map_bound.py's CSV) the path to 95 % with the map known
+    beside the runs'."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1221,12 +1342,10 @@ def report(
     if not rows:
         print(f"no results in {path}", file=sys.stderr)
         return 1
-    strategies = sorted({r["strategy"] for r in rows})
-
-    def med(key, strat):
-        v = [float(r[key]) for r in rows if r["strategy"] == strat and r[key] not in ("", None)]
-        return (float(np.median(v)), len(v)) if v else (float("nan"), 0)
-
+    present = {r["strategy"] for r in rows}
+    issue = [s for s in ISSUE_STRATEGIES if s in present]
+    variants = sorted(present - set(issue))
+    strategies = issue + variants
     lines = [
         "# Exploration benchmark",
         "",
@@ -1238,6 +1357,10 @@ def report(
         + _missing_strategies(rows)
         + _machines(rows)
         + _codes(rows),
+    ]
+    method = [
+        "",
+        "## How the runs are made",
         "",
         "Medians over the runs of each strategy; path and views to 95 % are medians over the runs that "
         "reached 95 % (their number is given). Coverage: share of the reachable true free space covered by "
@@ -1288,7 +1411,7 @@ def report(
         "strategy came out the same, single runs' path to 95 % moved by a median 1-5 % (up to 42 %), the "
         "goal's figure by 6 % (`--rerun`, `exploration_results_s9machine.csv`); in session 15 the same 72 "
         "nbv_pg and frontier runs gave the goal's figure 0.85x on one machine and 0.78x on another, and "
-        "0.92x once seeds 4-6 were added (the bootstrap interval under *The goal, checked* says how far "
+        "0.92x once seeds 4-6 were added (the bootstrap interval under *In short* says how far "
         "the figure rests on the seeds drawn). Differences of that size with 3 seeds per plan are not "
         "measured effects.",
         "",
@@ -1306,35 +1429,34 @@ def report(
         "link holds is tied to its predecessor by ALIGN's heading and the odometry's translation (since "
         'session 8, `slam.align_factor = "heading"`; before, by ALIGN\'s whole pose relative to the nearest '
         "keyframe). " + _sweep_text(rows),
-        "",
-        "| strategy | final coverage (component) | path to 95 % (m) | views to 95 % | path (m) | "
-        "outside (median / max) | runs > 0.5 % | outside after the fit (median / max) | runs > 0.5 % after "
-        "it | runs with contact | ATE (m) | ATE after the fit (m) | decision (ms) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for s in strategies:
-        c, _ = med("coverage", s)
-        cc, _ = med("coverage_of_component", s)
-        p95, n95 = med("path_to_95", s)
-        v95, _ = med("views_to_95", s)
-        p, _ = med("path_m", s)
-        o, _ = med("outside_fraction", s)
-        a, _ = med("ate_m", s)
-        d, _ = med("decision_ms", s)
-        runs = [r for r in rows if r["strategy"] == s]
-        worst = max(float(r["outside_fraction"]) for r in runs)
-        n_over, n_touched = sum(map(over, runs)), sum(map(touched, runs))
-        o_fit, n_fit = _aligned_cells(runs)
-        a_fit, n_a = med("ate_aligned_m", s)
-        a_fit_cell = f"{a_fit:.3f}" if n_a else "-"
-        lines.append(
-            f"| {s} | {c:.3f} ({cc:.3f}) | {p95:.1f} ({n95} of {len(runs)} runs reached 95 %) | {v95:.0f} |"
-            f" {p:.1f} | {100 * o:.2f} / {100 * worst:.1f} % | {n_over} | {o_fit} | {n_fit} | {n_touched} |"
-            f" {a:.3f} | {a_fit_cell} | {d:.0f} |"
-        )
-    lines += _per_plan(rows, strategies)
+    bound_rows = None
+    if bound is not None:
+        with bound.open() as f:
+            bound_rows = list(csv.DictReader(f))
     lines += _verdict(rows, strategies)
+    if bound_rows:
+        lines += ["", _bound_summary(rows, bound_rows)]
     lines += _losses(rows, strategies)
+    figure = out_dir / "benchmarks_coverage.png"
+    coverage_figure(rows, issue, plt).savefig(figure)
+    lines += ["", "### The issue's strategies", "", *_strategy_table(rows, issue, ISSUE_STRATEGIES)]
+    lines += ["", f"![coverage against path length, the issue's strategies]({figure.name})"]
+    lines += method
+    lines += _per_plan(rows, issue)
+    if variants:
+        lines += [
+            "",
+            "## Variants",
+            "",
+            "Each variant differs from `nbv_pg` or `frontier` by the options its definition in "
+            "`benchmarks/bench_exploration.py` (`STRATEGIES`, `SWEEP`) names; *Opt-in variants, run by run* "
+            "below sets each against its base on the same starts.",
+            "",
+            *_strategy_table(rows, variants),
+        ]
+        lines += _per_plan_variants(rows, variants)
+    lines += _ratio_table(rows, strategies)
     lines += _paired(rows)
     if rerun is not None:
         with rerun.open() as f:
@@ -1342,15 +1464,12 @@ def report(
     if previous is not None:
         with previous.open() as f:
             lines += _previous(list(csv.DictReader(f)), rows, previous.name)
-    if bound is not None:
-        with bound.open() as f:
-            lines += _bound(rows, list(csv.DictReader(f)), bound.name)
-    out = REPO / "docs" / "benchmarks_coverage.png"
-    coverage_figure(rows, strategies, plt).savefig(out)
-    lines += ["", f"![coverage against path length]({out.name})", ""]
-    if (REPO / "docs" / "stage_costs.md").exists():  # bench_stages.py --report writes that file
+    if bound_rows is not None:
+        lines += _bound(rows, bound_rows, bound.name)
+    lines += [""]
+    if (out_dir / "stage_costs.md").exists():  # bench_stages.py --report writes that file
         lines += [COST_LINK]
-    (REPO / "docs" / "benchmarks.md").write_text("\n".join(lines) + "\n")
+    (out_dir / "benchmarks.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
 

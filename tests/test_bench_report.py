@@ -299,3 +299,70 @@ def test_a_variant_measured_before_the_guard_tolerance_is_set_against_the_fronti
     assert bench.frontier_for("nbv_pg_tour") == "frontier_gtol0"
     assert bench.path_ratios(rows, ["a"], "nbv_pg", 95, strict=False) == [0.8]
     assert bench.path_ratios(rows, ["a"], "nbv_pg_tour", 95, strict=False) == [0.8]  # 16 / 20, not 16 / 10
+
+
+def _full_row(world, strategy, seed, path95, path90=None, coverage=0.99):
+    """A row with every column the report's tables read."""
+    r = _row(world, strategy, seed, path95, "m")
+    r.update(
+        {
+            "coverage": str(coverage),
+            "coverage_of_component": str(coverage),
+            "views_to_95": "" if path95 is None else "7",
+            "path_to_90": str(path90 if path90 is not None else (path95 or 20.0) * 0.8),
+            "views_to_90": "5",
+            "path_m": "30.0",
+            "ate_m": "0.01",
+            "decision_ms": "20",
+            "outside_aligned": "0.001",
+            "ate_aligned_m": "0.005",
+            "odometry_only": "0",
+        }
+    )
+    return r
+
+
+def test_the_report_puts_the_issues_four_strategies_first_and_the_variants_apart(bench, tmp_path):
+    """The summary table and the figure hold (a)-(d) only; every variant has its own rows, and its
+    per-plan path to 95 % counts the seeds that never reached it."""
+    paths = {"nbv": 9.0, "nbv_pg": 8.0, "frontier": 10.0, "nbv_no_overlap": 11.0}
+    rows = [_full_row(p, s, k, v) for p in "ab" for s, v in paths.items() for k in (1, 2)]
+    rows += [_full_row("a", "nbv_pg_tour", 1, 12.0), _full_row("a", "nbv_pg_tour", 2, None, coverage=0.9)]
+    csv_path = tmp_path / "runs.csv"
+    with csv_path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    assert bench.report(csv_path, out_dir=tmp_path) == 0
+    text = (tmp_path / "benchmarks.md").read_text()
+    assert (tmp_path / "benchmarks_coverage.png").stat().st_size > 0
+    short = text[text.index("## In short") : text.index("## How the runs are made")]
+    first = [x for x in short.splitlines() if x.startswith("| (")]
+    assert [x.split("`")[1] for x in first] == ["nbv", "nbv_pg", "frontier", "nbv_no_overlap"]
+    assert first[1].startswith("| (b) NBV with the pose graph: `nbv_pg` | 0.990 (0.990) | 8.0 (4 of 4 runs")
+    assert "nbv_pg_tour" not in short
+    # the goal's figure: nbv_pg 8 m against frontier's 10 m on both plans
+    assert "`nbv_pg`: path to 95 % 0.80x frontier's on the median plan" in short
+    variants = text[text.index("## Variants") :]
+    assert "| nbv_pg_tour | 0.945 (0.945) | 12.0 (1 of 2 runs reached 95 %) |" in variants
+    assert "| nbv_pg_tour | 12 (1/2) |  |" in variants  # plan b: not run
+    per_plan = text[text.index("## Per plan") : text.index("## Variants")]
+    assert "| a | 50 | 7 / 9 (2/2) | 6 / 8 (2/2) | 8 / 10 (2/2) | 9 / 11 (2/2) |" in per_plan
+
+
+def test_the_summary_gives_the_known_map_figures(bench):
+    rows = [
+        _row(p, s, k, {"nbv_pg": 8.0, "frontier": 10.0}[s], "m")
+        for p in "ab"
+        for s in ("nbv_pg", "frontier")
+        for k in (1, 2)
+    ]
+    bound = [
+        {"world": p, "seed": str(k), "method": "tour", "path_to_95": v, "greedy_paths": f"9 {v} inf inf"}
+        for p, v in (("a", "6.0"), ("b", "4.0"))
+        for k in (1, 2)
+    ]
+    text = bench._bound_summary(rows, bound)
+    assert "the best plan found reaches 95 % in 0.50x frontier's path" in text
+    assert "eq. 1 at lambda 0.5 /m, in 0.50x" in text
+    assert bench._bound_summary(rows, [{**b, "world": "z"} for b in bound]) == ""
