@@ -670,6 +670,7 @@ def _verdict(rows: list[dict], strategies: list[str]) -> list[str]:
             f"({verdict[m_both <= 0.75]}); {n_over} of {len(runs)} runs over 0.5 % outside the free space, "
             f"{n_touched} with a contact ({safe})." + _aligned_verdict(runs)
         )
+        out[-1] += _median_area_reading(rows, s)
         intervals = [ratio_interval(rows, plans, s, 95, strict) for strict in (False, True)]
         out.append(
             "  Resampling the seeds of every plan (bootstrap, 2000 draws), the first figure lies between "
@@ -678,6 +679,21 @@ def _verdict(rows: list[dict], strategies: list[str]) -> list[str]:
             f"{intervals[1][1]:.2f}x, at or under 0.75x in {100 * intervals[1][2]:.0f} %."
         )
     return out
+
+
+def _median_area_reading(rows: list[dict], strategy: str) -> str:
+    """The goal's other reading: ``strategy`` against frontier on the plan of median area (the middle
+    one, or the middle two of an even number of plans), each by :func:`path_ratios`."""
+    plans, area = _plans_by_area([r for r in rows if r["strategy"] in (strategy, frontier_for(strategy))])
+    if not plans:
+        return ""
+    k = len(plans)
+    middle = plans[(k - 1) // 2 : k // 2 + 1]
+    cells = []
+    for w in middle:
+        r = path_ratios(rows, [w], strategy, 95, strict=False)
+        cells.append(f"{r[0]:.2f}x on {w} ({area[w]:.0f} m²)" if r else f"no ratio on {w}")
+    return f" Read as the plan of median area (of {k}): {' and '.join(cells)}."
 
 
 def _aligned_verdict(runs: list[dict]) -> str:

@@ -366,3 +366,17 @@ def test_the_summary_gives_the_known_map_figures(bench):
     assert "the best plan found reaches 95 % in 0.50x frontier's path" in text
     assert "eq. 1 at lambda 0.5 /m, in 0.50x" in text
     assert bench._bound_summary(rows, [{**b, "world": "z"} for b in bound]) == ""
+
+
+def test_the_goal_is_also_read_on_the_plan_of_median_area(bench):
+    """Three plans: the middle one by area alone; four: the middle two."""
+    rows = []
+    for p, area, nbv in (("s", "10.0", 5.0), ("m", "50.0", 7.0), ("l", "90.0", 20.0)):
+        for s, v in (("nbv_pg", nbv), ("frontier", 10.0)):
+            rows.append({**_row(p, s, 1, v, "m"), "area_m2": area})
+    assert (
+        bench._median_area_reading(rows, "nbv_pg")
+        == " Read as the plan of median area (of 3): 0.70x on m (50 m²)."
+    )
+    rows += [{**_row("x", s, 1, 10.0, "m"), "area_m2": "70.0"} for s in ("nbv_pg", "frontier")]
+    assert "(of 4): 0.70x on m (50 m²) and 1.00x on x (70 m²)." in bench._median_area_reading(rows, "nbv_pg")
