@@ -1166,6 +1166,44 @@ def coverage_figure(rows: list[dict], strategies: list[str], plt):
     return fig
 
 
+def ratio_figure(rows: list[dict], strategies: list[str], plt, bound: list[dict] | None = None):
+    """Per plan (largest on top), each strategy's median path to 95 % over nearest frontier's, with the
+    median over plans marked and the goal's 0.75x dashed; with ``bound``, eq. 1 with the map known
+    (lambda 0.5 /m) and the best known-map plan beside them. A ratio off the scale (a plan one side never
+    reached) is drawn at its edge."""
+    plans, area = _plans_by_area(rows)
+    series = [(s, rows, s) for s in strategies if s != "frontier"]
+    if bound:
+        _, both = _bound_rows(rows, bound)
+        series += [
+            ("eq. 1, map known", both, "known_eq1_lam0.5"),
+            ("best plan, map known", both, "known_map"),
+        ]
+    hi = 2.0
+    fig, ax = plt.subplots(figsize=(7.0, 0.38 * len(plans) + 1.6), dpi=100)
+    for k, (label, data, s) in enumerate(series):
+        ratios = [path_ratios(data, [w], s, 95, strict=False) for w in plans]
+        y = [i + 0.12 * (k - (len(series) - 1) / 2) for i, r in enumerate(ratios) if r]
+        x = [min(r[0], hi) for r in ratios if r]
+        if not x:
+            continue
+        marker = "o" if data is rows else "s"  # squares: with the map known
+        ax.plot(x, y, marker, ms=5, color=f"C{k}", label=label, alpha=0.85, ls="none")
+        med = float(np.median([r[0] for r in ratios if r]))
+        ax.axvline(min(med, hi), color=f"C{k}", lw=0.8, alpha=0.6)
+    ax.axvline(0.75, color="k", lw=1.0, ls="--", label="the goal, 0.75x")
+    ax.axvline(1.0, color="0.5", lw=0.6)
+    ax.set_yticks(range(len(plans)), [f"{w} ({area[w]:.0f} m²)" for w in plans], fontsize=7)
+    ax.set_xlim(0.0, hi + 0.05)
+    ax.set_xlabel(
+        "path to 95 % / nearest frontier's (median over seeds); thin lines: median plan", fontsize=8
+    )
+    ax.grid(axis="x", alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    return fig
+
+
 #: known_map_bound.py's eq. 1 lambdas (1/m), in the order of its CSV's ``greedy_paths`` column
 BOUND_LAMBDAS = (0.25, 0.5, 1.0, 2.0)
 
@@ -1458,6 +1496,10 @@ def report(
     coverage_figure(rows, issue, plt).savefig(figure)
     lines += ["", "### The issue's strategies", "", *_strategy_table(rows, issue, ISSUE_STRATEGIES)]
     lines += ["", f"![coverage against path length, the issue's strategies]({figure.name})"]
+    ratios = out_dir / "benchmarks_ratios.png"
+    if "frontier" in issue:
+        ratio_figure(rows, issue, plt, bound_rows).savefig(ratios)
+        lines += ["", f"![path to 95 % against nearest frontier's, plan by plan]({ratios.name})"]
     lines += method
     lines += _per_plan(rows, issue)
     if variants:

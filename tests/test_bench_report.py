@@ -380,3 +380,19 @@ def test_the_goal_is_also_read_on_the_plan_of_median_area(bench):
     )
     rows += [{**_row("x", s, 1, 10.0, "m"), "area_m2": "70.0"} for s in ("nbv_pg", "frontier")]
     assert "(of 4): 0.70x on m (50 m²) and 1.00x on x (70 m²)." in bench._median_area_reading(rows, "nbv_pg")
+
+
+def test_the_ratio_figure_draws_one_point_per_plan_and_strategy_and_clips_unreached(bench):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [_row(p, s, 1, v, "m") for p in "ab" for s, v in (("nbv_pg", 8.0), ("frontier", 10.0))]
+    rows += [_row("a", "nbv", 1, 5.0, "m"), _row("b", "nbv", 1, None, "m")]  # nbv never reached 95 % on b
+    fig = bench.ratio_figure(rows, ["nbv", "nbv_pg", "frontier"], plt)
+    points = {ln.get_label(): list(ln.get_xdata()) for ln in fig.axes[0].lines if ln.get_marker() == "o"}
+    plt.close(fig)
+    assert points["nbv_pg"] == [0.8, 0.8]
+    assert points["nbv"] == [0.5, 2.0]  # infinite, drawn at the scale's edge
+    assert "frontier" not in points
