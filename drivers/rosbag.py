@@ -79,6 +79,11 @@ def yaw_of(q: Any) -> float:
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
+def _one_line(err: BaseException) -> str:
+    """A third-party error's message on one line (a YAML parser's spans several, with a caret)."""
+    return " ".join(str(err).split())
+
+
 class RosbagReader(StreamingReader):
     """Stream the ``LaserScan`` s of a ROS 1 / ROS 2 bag as :class:`LogRecord` s sorted by header stamp.
 
@@ -160,7 +165,7 @@ class RosbagReader(StreamingReader):
             reader = highlevel.AnyReader([self.path], default_typestore=get_typestore(Stores.LATEST))
             reader.open()
         except Exception as err:  # rosbags raises several unrelated types for unreadable bags
-            raise LogError(f"cannot open bag: {err}", self.path) from None
+            raise LogError(f"cannot open bag: {_one_line(err)}", self.path) from None
         return reader
 
     def _connections(self, reader: Any, topic: str, msgtype: str) -> list[Any]:
@@ -184,7 +189,7 @@ class RosbagReader(StreamingReader):
                 try:
                     msg = reader.deserialize(raw, conn.msgtype)
                 except Exception as err:
-                    raise LogError(f"{where}: cannot deserialize: {err}", self.path) from None
+                    raise LogError(f"{where}: cannot deserialize: {_one_line(err)}", self.path) from None
                 rec = self._record(msg, bag_ns, where)
                 if rec is None:
                     continue
@@ -203,7 +208,9 @@ class RosbagReader(StreamingReader):
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
             except Exception as err:
-                raise LogError(f"message {k} on {conn.topic}: cannot deserialize: {err}", self.path) from None
+                raise LogError(
+                    f"message {k} on {conn.topic}: cannot deserialize: {_one_line(err)}", self.path
+                ) from None
             t, _ = _stamp(msg.header, bag_ns)
             p = msg.pose.pose
             try:

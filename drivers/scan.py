@@ -47,6 +47,10 @@ class Scan:
             raise ScanError(f"NaN range at beam {bad}{where}: use inf for 'no return'")
         if not (np.isfinite(self.angle_increment) and self.angle_increment > 0):
             raise ScanError(f"angle_increment must be > 0{where}, got {self.angle_increment}")
+        if not np.isfinite(self.angle_min):
+            raise ScanError(f"angle_min must be finite{where}, got {self.angle_min}")
+        if not np.isfinite(self.timestamp):
+            raise ScanError(f"timestamp must be finite{where}, got {self.timestamp}")
         if not (np.isfinite(self.range_max) and self.range_max > 0):
             raise ScanError(f"range_max must be > 0{where}, got {self.range_max}")
         if (r[np.isfinite(r)] <= 0).any():

@@ -222,6 +222,8 @@ def _load_geojson(p: Path, name: str) -> World:
             raise WorldError(p, f"{where}: 'properties' must be an object")
         role = props.get("role", "free")
         gtype = f["geometry"].get("type")
+        if _has_non_finite(f["geometry"].get("coordinates")):
+            raise WorldError(p, f"{where}: {gtype} has a non-finite coordinate (NaN or Infinity)")
         try:
             geom = shapely.geometry.shape(f["geometry"])
         except (
@@ -265,6 +267,15 @@ def _load_geojson(p: Path, name: str) -> World:
     g = np.concatenate(glass) if glass else np.zeros((0, 2, 2))
     info = {"format": "geojson", "obstacles": len(holes), "properties": obj.get("properties", {})}
     return World.from_geometry(name, space, glass=g, source=str(p), info=info)
+
+
+def _has_non_finite(coords: Any) -> bool:
+    """True if a (nested) GeoJSON coordinate list holds a NaN or an infinity (JSON's NaN, Infinity)."""
+    if isinstance(coords, float):
+        return not math.isfinite(coords)
+    if isinstance(coords, list):
+        return any(_has_non_finite(c) for c in coords)
+    return False
 
 
 # -- occupancy images ----------------------------------------------------------------------------------
@@ -329,7 +340,7 @@ def _load_map_yaml(y: Path, name: str, min_area: float | None, simplify: bool) -
     if not (
         isinstance(origin, list)
         and len(origin) in (2, 3)
-        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)
+        and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in origin)
     ):
         raise WorldError(y, f"'origin' must be [x, y, yaw], got {origin!r}")
     ox, oy, yaw = (float(v) for v in (*origin, 0.0)[:3])
@@ -340,6 +351,10 @@ def _load_map_yaml(y: Path, name: str, min_area: float | None, simplify: bool) -
     for key, v in (("occupied_thresh", occ_th), ("free_thresh", free_th)):
         if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
             raise WorldError(y, f"'{key}' must be a number in [0, 1], got {v!r}")
+    if free_th > occ_th:
+        raise WorldError(y, f"'free_thresh' {free_th} is above 'occupied_thresh' {occ_th}")
+    if negate not in (0, 1, "0", "1", "true", "false", "True", "False"):  # True == 1, False == 0
+        raise WorldError(y, f"'negate' must be 0 or 1, got {negate!r}")
     if mode not in ("trinary", "scale", "raw"):
         raise WorldError(y, f"'mode' must be trinary, scale or raw, got {mode!r}")
     if not isinstance(meta["image"], str) or not meta["image"]:
@@ -356,7 +371,7 @@ def _load_map_yaml(y: Path, name: str, min_area: float | None, simplify: bool) -
     if img.dtype == np.uint16:
         img = img / 257.0
     value = img.astype(float) if img.ndim == 2 else img[..., :3].astype(float).mean(axis=2)
-    if negate in (1, True, "1", "true", "True"):
+    if negate in (1, "1", "true", "True"):
         value = 255.0 - value
     # raw: the value is the occupancy itself (0 free); trinary/scale: free iff occupancy < free_thresh
     mask = np.rint(value) == 0 if mode == "raw" else (255.0 - value) / 255.0 < float(free_th)

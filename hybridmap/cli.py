@@ -48,12 +48,13 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _input_errors() -> tuple[type[BaseException], ...]:
+    from drivers.log_source import LogError
     from drivers.scan import ScanError
     from drivers.world import WorldError
 
     from .config import ConfigError
 
-    return (ConfigError, WorldError, ScanError, FileNotFoundError)
+    return (ConfigError, WorldError, ScanError, LogError, FileNotFoundError)
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -8,6 +8,7 @@ overrides go through the same checks.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import types
 import typing
@@ -313,6 +314,7 @@ _POSITIVE = {
     ("planner", "free_edge_threshold"),
     ("planner", "sigma"),
     ("planner", "rho"),
+    ("route", "sense_every"),
 }
 _NON_NEGATIVE = {
     ("slam", "align_gate_sigma"),
@@ -331,15 +333,30 @@ _NON_NEGATIVE = {
     ("run", "guard_tolerance"),
     ("run", "guard_near_start_m"),
     ("slam", "loop_window"),
+    ("slam", "loop_search_radius"),
+    ("slam", "loop_exclude_recent"),
+    ("slam", "align_window"),
+    ("slam", "scan_links"),
+    ("odometry", "alpha1"),
+    ("odometry", "alpha2"),
+    ("odometry", "alpha3"),
+    ("odometry", "alpha4"),
+    ("mapping", "small_obstacle_size"),
+    ("mapping", "small_obstacle_jump"),
+    ("run", "sense_after_turn_deg"),
+    ("log", "keyframe_turn_deg"),
 }
+# floats that may be inf (every other float, and every NaN, is refused): no gap limit, no time limit
+_INFINITE_OK = {("mapping", "max_point_gap"), ("run", "time_budget_s")}
 
 
 def _type_name(t) -> str:
     return getattr(t, "__name__", str(t))
 
 
-def _check_value(where: str, value, annotation):
-    """Return value converted to the annotated type, or raise ConfigError."""
+def _check_value(where: str, value, annotation, allow_inf: bool = False):
+    """Return value converted to the annotated type, or raise ConfigError. NaN is never a number here,
+    nor is inf unless allow_inf."""
     origin = typing.get_origin(annotation)
     if origin in (typing.Union, types.UnionType):
         errors = []
@@ -349,15 +366,15 @@ def _check_value(where: str, value, annotation):
                     return None
                 continue
             try:
-                return _check_value(where, value, arm)
+                return _check_value(where, value, arm, allow_inf)
             except ConfigError as e:
-                errors.append(str(e).split(": ", 1)[-1])
+                errors.append(str(e).removeprefix(where).removeprefix(": "))
         raise ConfigError(f"{where}: " + " or ".join(errors))
     if origin is list:
         (item,) = typing.get_args(annotation)
         if not isinstance(value, list):
             raise ConfigError(f"{where}: expected a list, got {value!r}")
-        return [_check_value(f"{where}[{i}]", v, item) for i, v in enumerate(value)]
+        return [_check_value(f"{where}[{i}]", v, item, allow_inf) for i, v in enumerate(value)]
     if annotation is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where}: expected true or false, got {value!r}")
@@ -369,6 +386,8 @@ def _check_value(where: str, value, annotation):
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{where}: expected a number, got {value!r}")
+        if math.isnan(value) or (math.isinf(value) and not allow_inf):
+            raise ConfigError(f"{where}: expected a {'' if allow_inf else 'finite '}number, got {value!r}")
         return float(value)
     if annotation is str:
         if not isinstance(value, str):
@@ -386,7 +405,7 @@ def _apply(cfg: Config, section: str, key: str, value, source: str) -> None:
     if key not in hints:
         raise ConfigError(f"{source}: [{section}] unknown key '{key}' (known: {', '.join(hints)})")
     where = f"{source}: [{section}] {key}"
-    v = _check_value(where, value, hints[key])
+    v = _check_value(where, value, hints[key], (section, key) in _INFINITE_OK)
     if (section, key) in _CHOICES and v not in _CHOICES[(section, key)]:
         raise ConfigError(f"{where}: must be one of {', '.join(_CHOICES[(section, key)])}, got {v!r}")
     if (section, key) in _POSITIVE and v <= 0:

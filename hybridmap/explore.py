@@ -88,6 +88,8 @@ def load_config_world(cfg: Config) -> World:
             f"{cfg.source}: [world] path: no such file '{p}' and no bundled world of that name "
             f"(bundled: {', '.join(bundled_world_names())})"
         )
+    if not p.is_file():
+        raise ConfigError(f"{cfg.source}: [world] path: '{p}' is a folder, not a world file")
     return load_world(p)
 
 

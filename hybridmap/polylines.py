@@ -477,8 +477,12 @@ def extract_polylines(
         tau: incidence limit (rad).
         max_gap: neighbouring returns farther apart than this (m) start a new cluster (``cluster_beams``).
     """
-    if eps <= 0:
+    if not (np.isfinite(eps) and eps > 0):
         raise ValueError(f"eps must be > 0, got {eps}")
+    if not (np.isfinite(noise_bound) and noise_bound >= 0):
+        raise ValueError(f"noise_bound must be >= 0, got {noise_bound}")
+    if not 0 <= tau < np.pi / 2:
+        raise ValueError(f"tau must be in [0, pi/2), got {tau}")
     if not max_gap > 0:
         raise ValueError(f"max_gap must be > 0, got {max_gap}")
     clusters = cluster_beams(scan, noise_bound, tau, max_gap)

@@ -280,6 +280,10 @@ def local_safe_region(
     Returns:
         The region; its ``polylines`` are the inset polylines that lie on its ring, in angular order.
     """
+    if not (np.isfinite(eps) and eps > 0):
+        raise ValueError(f"eps must be > 0, got {eps}")
+    if not (np.isfinite(noise_bound) and noise_bound >= 0):
+        raise ValueError(f"noise_bound must be >= 0, got {noise_bound}")
     lam = sensor.spiral_rate
     r_max = min(sensor.r_max, scan.range_max)
     r_cap = r_max - noise_bound

@@ -28,7 +28,7 @@ from drivers.log_source import (
     detect_format,
     open_log,
 )
-from drivers.scan import Scan
+from drivers.scan import Scan, ScanError
 
 DATA = Path(__file__).parent / "data"
 HEAD = DATA / "intel_head.clf"
@@ -284,6 +284,17 @@ def test_odometry_errors(tmp_path):
     with pytest.warns(LogWarning):
         odo = read_carmen_odometry(p, on_error="skip")
     assert odo.timestamps.size == 1 and odo.skipped_lines == (3,)
+
+
+def test_scan_refuses_non_finite_angle_and_stamp():
+    with pytest.raises(ScanError, match=r"angle_min must be finite \(a\.clf:7\), got nan"):
+        Scan(np.ones(4), np.nan, 0.5, 5.0, 3.0, source="a.clf:7")
+    with pytest.raises(ScanError, match=r"timestamp must be finite \(a\.clf:7\), got inf"):
+        Scan(np.ones(4), 0.0, 0.5, 5.0, np.inf, source="a.clf:7")
+    with pytest.raises(ScanError, match=r"NaN range at beam 0 \(a\.clf:7\)"):
+        Scan(np.full(4, np.nan), 0.0, 0.5, 5.0, source="a.clf:7")
+    with pytest.raises(ScanError, match=r"empty scan \(a\.clf:7\)"):
+        Scan(np.zeros(0), 0.0, 0.5, 5.0, source="a.clf:7")
 
 
 def test_record_and_adapter_validation():

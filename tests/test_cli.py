@@ -40,6 +40,18 @@ def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
         ("[world]\nstart = [1, 2]\n", "[world] start: expected [x, y, heading_deg]"),
         ("[run]\nmax_views = 2.5\n", "[run] max_views: expected an integer"),
         ("[sensor\nr_max = 5\n", "not valid TOML"),
+        ("[sensor]\nr_max = nan\n", "[sensor] r_max: expected a finite number, got nan"),
+        ("[sensor]\nr_max = inf\n", "[sensor] r_max: expected a finite number, got inf"),
+        ("[robot]\nradius = nan\n", "[robot] radius: expected a finite number, got nan"),
+        ("[sensor]\nrange_sigma = nan\n", "[sensor] range_sigma: expected a finite number"),
+        ("[world]\nstart = [1.0, nan, 0]\n", "[world] start: expected a string, got [1.0, nan, 0] or [1]:"),
+        ("[world]\nstart = [1, 'a', 0]\n", "start: expected a string, got [1, 'a', 0] or [1]: expected a"),
+        ("[mapping]\nmax_point_gap = nan\n", "[mapping] max_point_gap: expected a number, got nan"),
+        ("[odometry]\nalpha1 = -1\n", "[odometry] alpha1: must be >= 0"),
+        ("[slam]\nscan_links = -1\n", "[slam] scan_links: must be >= 0"),
+        ("[slam]\nloop_search_radius = -3\n", "[slam] loop_search_radius: must be >= 0"),
+        ("[run]\nsense_after_turn_deg = -10\n", "[run] sense_after_turn_deg: must be >= 0"),
+        ("[route]\nsense_every = 0\n", "[route] sense_every: must be > 0"),
     ],
 )
 def test_bad_config_is_one_clear_line(tmp_path, capsys, text, needle):
@@ -50,6 +62,13 @@ def test_bad_config_is_one_clear_line(tmp_path, capsys, text, needle):
     assert len(err) == 1, err
     assert needle in err[0]
     assert str(cfg) in err[0]
+
+
+def test_inf_only_where_it_means_no_limit(tmp_path):
+    cfg = load_config(_write(tmp_path, "[mapping]\nmax_point_gap = inf\n[run]\ntime_budget_s = inf\n"))
+    assert cfg.mapping.max_point_gap == float("inf") and cfg.run.time_budget_s == float("inf")
+    with pytest.raises(ConfigError, match=r"--set sensor\.r_max=nan: \[sensor\] r_max: expected a finite"):
+        load_config(None, ["sensor.r_max=nan"])
 
 
 def test_missing_config_file(tmp_path, capsys):
@@ -78,6 +97,44 @@ def test_malformed_world_file(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.json" in err[0]
     assert json.loads((out / "report.json").read_text())["status"] == "failed"
+
+
+def test_world_path_that_is_a_folder_names_the_key(tmp_path, capsys):
+    cfg = _write(tmp_path, "")
+    code = main(["run", str(cfg), "--set", "world.path=", "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert f"{cfg}: [world] path: '{tmp_path}' is a folder, not a world file" in err[0]
+
+
+LOG_HEAD = Path(__file__).resolve().parent / "data" / "intel_head.clf"
+
+
+@pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (lambda f: f[:100], ":{line}: FLASER has 100 fields, expected 191"),
+        (lambda f: [*f[:10], "abc", *f[11:]], ":{line}: FLASER field 11 of 191 is 'abc', not a number"),
+        (lambda f: [*f[:10], "nan", *f[11:]], ":{line}: FLASER reading 8 is nan: ranges must be > 0"),
+        (lambda f: ["FLASER", "181", *f[2:]], ":{line}: FLASER has 191 fields, expected 192"),
+    ],
+)
+def test_malformed_log_is_one_clear_line(tmp_path, capsys, edit, needle):
+    """A malformed CARMEN line ends the run with file:line and exit status 2, not a traceback."""
+    lines = LOG_HEAD.read_text(encoding="utf-8").splitlines()
+    k = [i for i, ln in enumerate(lines) if ln.startswith("FLASER")][5]
+    lines[k] = " ".join(edit(lines[k].split()))
+    log = tmp_path / "bad.clf"
+    log.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    cfg = _write(tmp_path, f"[run]\nmode = 'log'\n[log]\npath = '{log.name}'\n")
+    out = tmp_path / "out"
+    code = main(["run", str(cfg), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1, err
+    assert f"{log}{needle.format(line=k + 1)}" in err[0]
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] == "failed" and f"bad.clf:{k + 1}" in report["error"]
 
 
 def test_bad_override_names_the_override(tmp_path, capsys):

@@ -237,3 +237,10 @@ def test_bare_mcap_file_and_bad_bag(tmp_path):
     bad.write_bytes(b"#ROSBAG V2.0\nnot really")
     with pytest.raises(LogError, match=r"broken\.bag: cannot open bag"):
         next(open_log(bad))
+    r2 = tmp_path / "r2"
+    r2.mkdir()
+    (r2 / "metadata.yaml").write_text("rosbag2_bagfile_information: [broken\n")
+    with pytest.raises(LogError) as e:
+        next(open_log(r2))
+    assert str(e.value).startswith(f"{r2}: cannot open bag: ") and "metadata.yaml" in str(e.value)
+    assert "\n" not in str(e.value)  # the YAML parser's message spans lines; the CLI prints one

@@ -9,16 +9,19 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import shapely
 import shapely.affinity
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from drivers.laser import LaserModel
+from drivers.scan import Scan
 from drivers.world import World
 from drivers.world_files import bundled_world
 from hybridmap.polylines import extract_polylines, point_polyline_distance
 from hybridmap.safe_region import local_safe_region
+from nbv.sensor import SensorModel
 
 REAL = ["apartment", "house", "large_house", "freiburg52"]
 MAX_GAP = 0.5  # [mapping] max_point_gap
@@ -174,3 +177,22 @@ def test_safe_region_inside_free_space_on_real_plans(name, seed, tau, r_max, n_b
 def test_safe_region_inside_free_space_on_random_worlds(world, seed, tau, r_max, n_beams, sigma, fov):
     n = resolving_beams(n_beams, r_max, fov, 0.3, tau)  # obstacles are at least 0.3 m across
     _check(world, _pose_in(world, seed), tau, r_max, n, sigma, fov)
+
+
+def test_nan_parameters_are_refused() -> None:
+    """NaN tolerances used to pass ``eps <= 0``: 360 one-beam polylines, or an empty safe region."""
+    scan = Scan(np.full(360, 2.0), 0.0, np.deg2rad(1.0), 5.0)
+    tau = np.deg2rad(85.0)
+    for args, msg in [
+        ((np.nan, 0.03, tau), "eps must be > 0, got nan"),
+        ((0.02, np.nan, tau), "noise_bound must be >= 0, got nan"),
+        ((0.02, 0.03, np.nan), r"tau must be in \[0, pi/2\), got nan"),
+    ]:
+        with pytest.raises(ValueError, match=msg):
+            extract_polylines(scan, *args)
+    polys = extract_polylines(scan, 0.02, 0.03, tau)
+    sensor = SensorModel(r_max=5.0, tau=tau)
+    with pytest.raises(ValueError, match="eps must be > 0, got nan"):
+        local_safe_region(scan, polys, sensor, np.nan, 0.03)
+    with pytest.raises(ValueError, match="noise_bound must be >= 0, got -1"):
+        local_safe_region(scan, polys, sensor, 0.02, -1.0)

@@ -410,6 +410,18 @@ BAD_GEOJSON = {
         _fc(({}, _poly((0, 0), (2, 2), (2, 0), (0, 2), (0, 0)))),
         "feature 0 is self-intersecting",
     ),
+    "nanpoly.geojson": (
+        '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {}, "geometry": '
+        '{"type": "Polygon", "coordinates": [[[NaN, 0], [1, 0], [1, 1], [0, 0]]]}}]}',
+        "feature 0: Polygon has a non-finite coordinate",
+    ),
+    "infglass.geojson": (
+        '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {}, "geometry": '
+        '{"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1], [0, 0]]]}}, {"type": "Feature", '
+        '"properties": {"role": "glass"}, "geometry": {"type": "LineString", "coordinates": '
+        "[[0.2, 0.1], [Infinity, 0.1]]}}]}",
+        "feature 1: LineString has a non-finite coordinate",
+    ),
     "second.geojson": (
         _fc(({}, TRIANGLE), ({"role": "obstacle"}, {"type": "LineString", "coordinates": []})),
         "feature 1",
@@ -454,6 +466,16 @@ def test_bad_files_and_images(tmp_path) -> None:
         "image: noyaml.png\nresolution: 1\norigin: [0, 0, 0]\nmode: fancy\n"
     )
     cases.append((tmp_path / "badmode.yaml", "'mode'"))
+    (tmp_path / "nanorigin.yaml").write_text("image: noyaml.png\nresolution: 1\norigin: [nan, 0, 0]\n")
+    cases.append((tmp_path / "nanorigin.yaml", r"'origin' must be \[x, y, yaw\], got \[nan, 0, 0\]"))
+    (tmp_path / "negate.yaml").write_text(
+        "image: noyaml.png\nresolution: 1\norigin: [0, 0, 0]\nnegate: maybe\n"
+    )
+    cases.append((tmp_path / "negate.yaml", "'negate' must be 0 or 1, got 'maybe'"))
+    (tmp_path / "thresh.yaml").write_text(
+        "image: noyaml.png\nresolution: 1\norigin: [0, 0, 0]\nfree_thresh: 0.9\noccupied_thresh: 0.1\n"
+    )
+    cases.append((tmp_path / "thresh.yaml", "'free_thresh' 0.9 is above 'occupied_thresh' 0.1"))
     for path, msg in cases:
         with pytest.raises(WorldError, match=msg) as e:
             load_world(path)
