@@ -317,8 +317,9 @@ class CarmenReader(StreamingReader):
             if self.invalid == "error":
                 k = int(np.flatnonzero(bad)[0])
                 raise LogError(
-                    f"{f[0]} reading {k} is {r[k]}: ranges must be > 0 (pass invalid='no_return' "
-                    "to read zero / negative / NaN readings as no return)",
+                    f"{f[0]} reading {k} is {r[k]}: ranges must be > 0 ([log] invalid_readings = "
+                    "\"no_return\", invalid='no_return' in Python, reads zero / negative / NaN readings "
+                    "as no return)",
                     self.path,
                     lineno,
                 )

@@ -237,6 +237,9 @@ class LogConfig:
     path: str = ""  # a CARMEN log or a ROS bag (mode = "log"), relative to the config file
     keyframe_distance: float = 0.5  # m travelled (odometry) between keyframes
     keyframe_turn_deg: float = 20.0  # or this much turning
+    # a CARMEN reading that is zero, negative or NaN: "error" (the run stops, naming the line) or
+    # "no_return" (read as no return, counted in the report)
+    invalid_readings: str = "error"
 
 
 @dataclass
@@ -293,6 +296,7 @@ _CHOICES = {
     ("planner", "score_form"): ("exp", "rate"),
     ("slam", "matcher"): ("segments", "points"),
     ("slam", "align_factor"): ("pose", "heading", "anchored", "none"),
+    ("log", "invalid_readings"): ("error", "no_return"),
 }
 _POSITIVE = {
     ("slam", "align_factor_inflation"),

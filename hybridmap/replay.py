@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.log_source import open_log
+from drivers.log_source import detect_format, open_log
 from drivers.se2 import between, compose
 from nbv.sensor import SensorModel
 
@@ -48,7 +48,8 @@ def replay_log(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
     path = cfg.resolve(cfg.log.path)
     if not path.exists():
         raise ConfigError(f"{cfg.source}: [log] path: no such file '{path}'")
-    return replay_records(cfg, open_log(path), path, on_step, t_start)
+    options = {"invalid": cfg.log.invalid_readings} if detect_format(path) == "carmen" else {}
+    return replay_records(cfg, open_log(path, **options), path, on_step, t_start)
 
 
 def replay_tcp(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
@@ -152,6 +153,8 @@ def _result(cfg, reader, path, t_start: float, r: _Replayed) -> ReplayResult:
         "alignments_failed": r.failed,
         "safe_area_m2": float(model.region.area),
         "skipped_lines": int(getattr(reader, "skipped", 0) or 0),
+        # CARMEN readings zero, negative or NaN read as no return ([log] invalid_readings = "no_return")
+        "invalid_readings": int(getattr(reader, "invalid_readings", 0) or 0),
         "timings_s": {**dict(mapper.timings.seconds), **r.extra_timings},
     }
     report["timings_s"]["total"] = time.perf_counter() - t_start

@@ -137,6 +137,25 @@ def test_malformed_log_is_one_clear_line(tmp_path, capsys, edit, needle):
     assert report["status"] == "failed" and f"bad.clf:{k + 1}" in report["error"]
 
 
+def test_invalid_readings_can_be_read_as_no_return_from_the_config(tmp_path, capsys):
+    """[log] invalid_readings = "no_return": the NaN and zero readings that stop the run by default are
+    read as no return and counted in the report."""
+    lines = LOG_HEAD.read_text(encoding="utf-8").splitlines()
+    k = [i for i, ln in enumerate(lines) if ln.startswith("FLASER")][5]
+    f = lines[k].split()
+    lines[k] = " ".join([*f[:10], "nan", "0", *f[12:]])
+    log = tmp_path / "bad.clf"
+    log.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    base = f"[run]\nmode = 'log'\n[log]\npath = '{log.name}'\n"
+    cfg = _write(tmp_path, base + "invalid_readings = 'no_return'\n")
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] == "ok" and report["invalid_readings"] == 2
+    code = main(["run", str(cfg), "--set", "log.invalid_readings=skip", "--quiet"])
+    assert code == 2 and "[log] invalid_readings: must be one of error, no_return" in capsys.readouterr().err
+
+
 def test_bad_override_names_the_override(tmp_path, capsys):
     cfg = _write(tmp_path, "")
     code = main(["run", str(cfg), "--set", "sensor.tau_deg=steep", "--quiet"])
