@@ -159,7 +159,7 @@ def _run(cfg, out: Path, quiet: bool):
 def cmd_eval_relations(args: argparse.Namespace) -> int:
     import json
 
-    from .relations import evaluate_relations, read_relations, read_trajectory
+    from .relations import evaluate_relations, nothing_matched, read_relations, read_trajectory
 
     try:
         rel = read_relations(args.relations)
@@ -169,6 +169,10 @@ def cmd_eval_relations(args: argparse.Namespace) -> int:
         return EXIT_INPUT
     res = evaluate_relations(rel, t, poses)
     print(json.dumps(res.as_dict(), indent=2) if args.json else res.summary())
+    error = nothing_matched(res, rel, t, args.relations, args.trajectory)
+    if error:
+        print(f"hybridmap: error: {error}", file=sys.stderr)
+        return EXIT_INPUT
     return 0
 
 

@@ -147,8 +147,8 @@ class RelationsResult:
         """Mean and standard deviation of |e_theta|^2 (deg^2)."""
         return _mean_std(self.rotational**2)
 
-    def as_dict(self) -> dict[str, float | int]:
-        out: dict[str, float | int] = {
+    def as_dict(self) -> dict[str, float | int | None]:
+        out: dict[str, float | int | None] = {
             "relations": self.n_relations,
             "matched": self.n_matched,
             "unmatched": self.n_unmatched,
@@ -160,8 +160,9 @@ class RelationsResult:
             ("sqr_rotational", "deg2"),
         ):
             mean, std = getattr(self, name)
-            out[f"{name}_mean_{unit}"] = mean
-            out[f"{name}_std_{unit}"] = std
+            # JSON has no NaN: a statistic over no matched relation is null
+            out[f"{name}_mean_{unit}"] = mean if np.isfinite(mean) else None
+            out[f"{name}_std_{unit}"] = std if np.isfinite(std) else None
         return out
 
     def summary(self) -> str:
@@ -244,6 +245,22 @@ def _trajectory(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return np.array([r[0] for r in recs]), np.array([r[1] for r in recs]).reshape(-1, 3)
 
 
+def nothing_matched(
+    res: RelationsResult, rel: np.ndarray, t: np.ndarray, relations: str | Path, trajectory: str | Path
+) -> str | None:
+    """The error when no relation matched a pose (statistics over nothing: the two files do not belong
+    together), naming both files and their time spans; None when some matched."""
+    if res.n_matched:
+        return None
+    if not len(rel):
+        return f"{relations} holds no relation"
+    where = f"stamps {np.min(t):.3f}-{np.max(t):.3f} s" if len(t) else "no pose"
+    return (
+        f"no relation of {relations} matched a pose of {trajectory} ({where}; relations "
+        f"{rel[:, :2].min():.3f}-{rel[:, :2].max():.3f} s)"
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hybridmap.relations", description=__doc__.splitlines()[0])
     ap.add_argument("relations")
@@ -252,8 +269,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--convention", choices=("kummerle", "cartographer"), default="kummerle")
     args = ap.parse_args(argv)
     t, p = _trajectory(Path(args.trajectory))
-    res = evaluate_relations(read_relations(args.relations), t, p, args.tolerance, args.convention)
+    rel = read_relations(args.relations)
+    res = evaluate_relations(rel, t, p, args.tolerance, args.convention)
     print(res.summary())
+    error = nothing_matched(res, rel, t, args.relations, args.trajectory)
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
     return 0
 
 

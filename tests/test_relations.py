@@ -170,3 +170,47 @@ def test_intel_raw_odometry_score(capsys):
     out = capsys.readouterr().out
     assert "Abs translational error 7.37024 +/- 14.35153 m" in out
     assert "relations matched 2984 of 2984 (0 unmatched)" in out
+
+
+def test_relations_that_match_no_pose_are_an_error_naming_both_files(tmp_path, capsys):
+    """A relations file and a trajectory that do not belong together: the statistics print as null in
+    JSON (not NaN, which is no JSON), and both command lines end with exit status 2 naming the files."""
+    import json
+
+    from hybridmap.cli import main as cli_main
+
+    t, truth = random_trajectory(6)
+    traj = tmp_path / "traj.tum"
+    traj.write_text(
+        "".join(
+            f"{s:.6f} {x} {y} 0 0 0 {math.sin(a / 2)} {math.cos(a / 2)}\n"
+            for s, (x, y, a) in zip(t, truth, strict=True)
+        )
+    )
+    rel = tmp_path / "x.relations"
+    rel.write_text(
+        "".join(
+            f"{a + 500:.6f} {b + 500:.6f} {x} {y} 0 0 0 {a_}\n"
+            for a, b, x, y, a_ in relations_of(t, truth, [(0, 2), (1, 3)])
+        )
+    )
+    assert cli_main(["eval", "relations", str(rel), str(traj), "--json"]) == 2
+    captured = capsys.readouterr()
+
+    def no_constant(name):
+        raise ValueError(f"{name} is not JSON")
+
+    out = json.loads(captured.out, parse_constant=no_constant)  # valid JSON: no NaN
+    assert out["matched"] == 0 and out["abs_translational_mean_m"] is None
+    assert f"no relation of {rel} matched a pose of {traj} (stamps {t[0]:.3f}-{t[-1]:.3f} s" in captured.err
+    assert main([str(rel), str(traj)]) == 2
+    assert "no relation of" in capsys.readouterr().err
+    # the same files shifted back in time match, and both commands succeed
+    rel.write_text(
+        "".join(
+            f"{a:.6f} {b:.6f} {x} {y} 0 0 0 {a_}\n"
+            for a, b, x, y, a_ in relations_of(t, truth, [(0, 2), (1, 3)])
+        )
+    )
+    assert cli_main(["eval", "relations", str(rel), str(traj), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["matched"] == 2
