@@ -18,7 +18,7 @@ outside the true free space, the trajectory error and the decision time.
 
 Reads the HouseExpo plans of ``../shared/data/worlds/raw/houseexpo`` when that folder exists (it says so),
 otherwise the repository's bundled worlds. Runs in parallel worker processes and is resumable: finished
-runs are kept in the CSV and skipped on the next call.
+runs are kept in the CSV and skipped on the next call; ``--dry-run`` lists the runs a call would make.
 
     make exploration-benchmark       # the whole of docs/benchmarks.md: these commands, and the opt-in
                                      # variants (exhaust, noblind, cont) on both sets of plans
@@ -391,6 +391,7 @@ def main() -> int:
     ap.add_argument("--csv", type=Path, default=REPO / "benchmarks" / "results" / "exploration.csv")
     ap.add_argument("--report", action="store_true", help="write docs/benchmarks.md from the CSV and stop")
     ap.add_argument("--buildings", action="store_true", help="the ipa building maps instead of HouseExpo")
+    ap.add_argument("--dry-run", action="store_true", help="list the runs not yet in the CSV and stop")
     ap.add_argument(
         "--rerun", type=Path, help="with --report: a CSV of the same runs made on another machine, compared"
     )
@@ -423,6 +424,10 @@ def main() -> int:
         if (Path(w).stem[:12], s, seed) not in done
     ]
     print(f"{len(jobs)} runs to do ({len(done)} already in {args.csv})", file=sys.stderr)
+    if args.dry_run:
+        for (w, s), n in Counter((Path(w).stem[:12], s) for w, s, _ in jobs).items():
+            print(f"  {w} {s}: {n} seeds", file=sys.stderr)
+        return 0
     run_jobs(
         args.csv,
         FIELDS,
@@ -873,6 +878,113 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
 PAIRED.update(PAIRED_SINCE_GUARD_TOLERANCE)
 
 
+#: what each variant's suffix changes, for the run-by-run section (only those with rows are listed)
+VARIANT_NOTES = {
+    "_exhaust": (
+        "`[run] exhaust_frontiers` (frontiers an unproductive sensing operation saw from about as close "
+        "as the robot can get are no longer explored, `nbv.exhaustion`)"
+    ),
+    "_noblind": (
+        "`planner.blind_view` false (no candidate meets even the quartered overlap: stop, rather than a "
+        "view without overlap)"
+    ),
+    "_cont": (
+        "`planner.wall_continuation` 0.5 m (the gain's rays stop where they cross, in unexplored space, "
+        "the line of a straight wall that ends at a free edge, `nbv.wall_continuation`: an unseen room "
+        "corner is credited with the corner, not with the outside of the building)"
+    ),
+    "_gbump": (
+        "`[run] guard_bump_unmapped_only` (a leg the guard stops at once leaves a bump only on a wall "
+        "that lies inside the map's safe region, and one just covering it: a 0.1 m disc on each jamb of a"
+        " seen 0.55 m door had shut it for the planner)"
+    ),
+    "_anchored": (
+        '`slam.align_factor` "anchored" and `slam.align_factor_inflation` 25 (ALIGN\'s factor of a '
+        "keyframe no scan link holds is tied to the earlier keyframe whose walls hold the scan, "
+        "`hybridmap.align_anchor`, not to the predecessor, whose own error it carried, and its "
+        "covariance's data part is inflated for the points along one wall sharing that wall's model "
+        "error)"
+    ),
+    "_relink": (
+        "`slam.relink_from_odometry` (a keyframe that no scan link holds from ALIGN's pose is linked "
+        "again from the odometry's prediction, and ALIGN, off by more than the links' gate, gives no "
+        "factor where links hold)"
+    ),
+    "_signed": (
+        "`slam.signed_normals` (scan links compare the directions of normals that face their sensors, not"
+        " their lines: a wall's face does not pair with its other face seen from the next room)"
+    ),
+    "_tour": (
+        "`planner.tour` (the goal is the first stop of a short open tour from the robot through the "
+        "largest-gain view of every free curve, `nbv.tour`)"
+    ),
+    "_rate": (
+        '`planner.score_form` "rate" (the score is the unexplored area per metre of path, A / (L + 1 m), '
+        "not eq. 1)"
+    ),
+    "_look": (
+        "`planner.lookahead` 10 (the goal is the view of best two-step value, its eq. 1 score plus that "
+        "of the best second view after it less what both see, among the 10 best by g and every free "
+        "curve's best view, `nbv.lookahead`)"
+    ),
+    "_legview": (
+        "`[run] leg_stops_in_view` (a leg ends where its sensing operation sees the planner's overlap of "
+        "mapped wall, not every 2 m: `hybridmap.legs.leg_length_in_view`)"
+    ),
+    "_margin10": (
+        "`robot.safety_margin` 0.1 m instead of 0.05 (the planner's disc, and with it the reachable space"
+        " coverage is measured on)"
+    ),
+    "_clear": (
+        "`planner.corner_clearance` 0.1 m (the paths' bends moved up to 0.1 m away from the corners they "
+        "wrap where the shrunk region leaves room, `nbv.paths.keep_clear`; the margin and coverage's "
+        "space unchanged)"
+    ),
+    "_gate": (
+        "`slam.align_gate_sigma` 2 (the heading factor ALIGN gives a keyframe no scan link holds takes "
+        "the pose tracker's predicted heading and variance where ALIGN's lies more than 2 combined "
+        "standard deviations from it: an innovation gate)"
+    ),
+    "_oracle": (
+        "not a strategy, an oracle: the gain A(q) is the area a view at q would truly see outside the "
+        "safe region, among the world's walls (`benchmarks/oracle_gain.py`)"
+    ),
+    "_oracle2": "the same made again in session 25 with the guard's tolerance",
+    "_dense": (
+        "candidates drawn four times as densely (`planner.rho` 8) from twice as many points of the free "
+        "curves (`planner.sigma` 2), up to 1200 evaluated (`planner.max_candidates`): whether the "
+        "sampling misses eq. 1's best view"
+    ),
+    "_approach": (
+        "`planner.frontier_candidates` (the candidates also hold the spots next to every frontier that "
+        "nearest frontier drives to, `nbv.candidates.approach_points`, scored by eq. 1)"
+    ),
+    "_nearstart": (
+        "`[run] guard_near_start_m` 0.5 (a leg started nearer than the guard's disc to a wall it sees may"
+        " stay that near for its first 0.5 m only, then the whole disc must be clear)"
+    ),
+    "_reanchor": (
+        "`slam.reanchor` (the walls of keyframes placed by the odometry alone, and of those tied only to "
+        "such, are no reference for ALIGN where the other walls hold the view; a keyframe tied only to "
+        "such ones that ALIGN so holds gets ALIGN's factor, Huber, from the keyframe whose walls hold it)"
+    ),
+    "_gtol0": (
+        "`[run] guard_tolerance` 0, the default before session 24 (the leg guard kept the planner's whole"
+        " disc clear of the walls the robot sees, and refused legs whose path passed a few mm nearer to a"
+        " scan's wall than to the map's); every other variant was measured then, with 0, and is paired "
+        "with its base as it was, `nbv_pg_gtol0` or `frontier_gtol0`"
+    ),
+}
+
+
+def _variant_notes(strategies: set[str]) -> str:
+    """The notes of :data:`VARIANT_NOTES` whose suffix ends one of ``strategies``, joined."""
+    return (
+        "; ".join(f"`{k}`: {v}" for k, v in VARIANT_NOTES.items() if any(s.endswith(k) for s in strategies))
+        + "."
+    )
+
+
 def _paired(rows: list[dict]) -> list[str]:
     """Each opt-in variant against its base strategy, run by run (same plan, same seed: same start and
     noise): the path to 95 % summed over the runs where both reached it, how many reached it, the
@@ -884,56 +996,9 @@ def _paired(rows: list[dict]) -> list[str]:
         "",
         "Each variant against the strategy it differs from by one option, over the runs both have (same "
         "plan and seed: the same start pose and odometry noise until their decisions part). *Path to 95 %*: "
-        "the sum over the runs where both reached 95 %, variant over base. `_exhaust`: "
-        "`[run] exhaust_frontiers` (frontiers an unproductive sensing operation saw from about as close "
-        "as the robot can get are no longer explored, `nbv.exhaustion`); `_noblind`: `planner.blind_view` "
-        "false (no candidate meets even the quartered overlap: stop, rather than a view without overlap); "
-        "`_cont`: `planner.wall_continuation` 0.5 m (the gain's rays stop where they cross, in unexplored "
-        "space, the line of a straight wall that ends at a free edge, `nbv.wall_continuation`: an unseen "
-        "room corner is credited with the corner, not with the outside of the building); `_gbump`: "
-        "`[run] guard_bump_unmapped_only` (a leg the guard stops at once leaves a bump only on a wall "
-        "that lies inside the map's safe region, and one just covering it: a 0.1 m disc on each jamb of a "
-        'seen 0.55 m door had shut it for the planner); `_anchored`: `slam.align_factor` "anchored" '
-        "and `slam.align_factor_inflation` 25 (ALIGN's factor of a keyframe no scan link holds is tied "
-        "to the earlier keyframe whose walls hold the scan, `hybridmap.align_anchor`, not to the "
-        "predecessor, whose own error it carried, and its covariance's data part is inflated for the "
-        "points along one wall sharing that wall's model error); `_relink`: `slam.relink_from_odometry` "
-        "(a keyframe that no scan link holds from ALIGN's pose is linked again from the odometry's "
-        "prediction, and ALIGN, off by more than the links' gate, gives no factor where links hold); "
-        "`_signed`: `slam.signed_normals` (scan links compare the directions of normals that face their "
-        "sensors, not their lines: a wall's face does not pair with its other face seen from the next "
-        "room); `_tour`: `planner.tour` (the goal is the first stop of a short open tour from the robot "
-        "through the largest-gain view of every free curve, `nbv.tour`); `_rate`: `planner.score_form` "
-        '"rate" (the score is the unexplored area per metre of path, A / (L + 1 m), not eq. 1); '
-        "`_look`: `planner.lookahead` 10 (the goal is the view of best two-step value, its eq. 1 score "
-        "plus that of the best second view after it less what both see, among the 10 best by g and "
-        "every free curve's best view, `nbv.lookahead`); `_legview`: `[run] leg_stops_in_view` (a leg "
-        "ends where its sensing operation sees the planner's overlap of mapped wall, not every 2 m: "
-        "`hybridmap.legs.leg_length_in_view`); `_margin10`: `robot.safety_margin` 0.1 m instead of 0.05 "
-        "(the planner's disc, and with it the reachable space coverage is measured on); `_clear`: "
-        "`planner.corner_clearance` 0.1 m (the paths' bends moved up to 0.1 m away from the corners "
-        "they wrap where the shrunk region leaves room, `nbv.paths.keep_clear`; the margin and coverage's "
-        "space unchanged); `_gate`: `slam.align_gate_sigma` 2 (the heading factor ALIGN gives a keyframe "
-        "no scan link holds takes the pose tracker's predicted heading and variance where ALIGN's lies "
-        "more than 2 combined standard deviations from it: an innovation gate); "
-        "`_oracle`: not a strategy, an oracle: the gain A(q) is the area a view at q would truly see "
-        "outside the safe region, among the world's walls (`benchmarks/oracle_gain.py`); `_oracle2` the "
-        "same made again in session 25 with the guard's tolerance. "
-        "`_dense`: candidates drawn four times as densely (`planner.rho` 8) from twice as many points of "
-        "the free curves (`planner.sigma` 2), up to 1200 evaluated (`planner.max_candidates`): whether "
-        "the sampling misses eq. 1's best view. "
-        "`_approach`: `planner.frontier_candidates` (the candidates also hold the spots next to every "
-        "frontier that nearest frontier drives to, `nbv.candidates.approach_points`, scored by eq. 1). "
-        "`_nearstart`: `[run] guard_near_start_m` 0.5 (a leg started nearer than the guard's disc to a "
-        "wall it sees may stay that near for its first 0.5 m only, then the whole disc must be clear). "
-        "`_reanchor`: `slam.reanchor` (the walls of keyframes placed by the odometry alone, and of those "
-        "tied only to such, are no reference for ALIGN where the other walls hold the view; a keyframe "
-        "tied only to such ones that ALIGN so holds gets ALIGN's factor, Huber, from the keyframe whose "
-        "walls hold it). "
-        "`_gtol0`: `[run] guard_tolerance` 0, the default before session 24 (the leg guard kept the "
-        "planner's whole disc clear of the walls the robot sees, and refused legs whose path passed a few "
-        "mm nearer to a scan's wall than to the map's); every other variant was measured then, with 0, "
-        "and is paired with its base as it was, `nbv_pg_gtol0` or `frontier_gtol0`. "
+        "the sum over the runs where both reached 95 %, variant over base. "
+        + _variant_notes({r["strategy"] for r in rows})
+        + " "
         "*After the fit*: the runs over 0.5 % once the map is moved by the rigid fit of its trajectory "
         "onto the truth (pairs with the column on both sides). "
         "Only runs made on the same machine are paired (the CSV's `machine` column; see the last section "

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+from pathlib import Path
 
 import pytest
 from bench_modules import load_benchmark
@@ -396,3 +397,17 @@ def test_the_ratio_figure_draws_one_point_per_plan_and_strategy_and_clips_unreac
     assert points["nbv_pg"] == [0.8, 0.8]
     assert points["nbv"] == [0.5, 2.0]  # infinite, drawn at the scale's edge
     assert "frontier" not in points
+
+
+def test_a_dry_run_lists_the_runs_not_yet_in_the_csv_and_makes_none(bench, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "runs.csv"
+    argv = ["bench", "--plans", "1", "--seeds", "2", "--strategies", "nbv_pg,frontier", "--csv", str(out)]
+    monkeypatch.setattr("sys.argv", [*argv, "--dry-run"])
+    assert bench.main() == 0
+    assert "4 runs to do (0 already in" in capsys.readouterr().err and not out.exists()
+    plan = Path(bench.plans(1)[0]).stem[:12]
+    out.write_text(f"world,strategy,seed\n{plan},nbv_pg,1\n{plan},nbv_pg,2\n")
+    assert bench.main() == 0
+    err = capsys.readouterr().err
+    assert "2 runs to do (2 already in" in err and f"{plan} frontier: 2 seeds" in err
+    assert len(out.read_text().splitlines()) == 3  # nothing run, nothing written
