@@ -222,8 +222,9 @@ def _load_geojson(p: Path, name: str) -> World:
             raise WorldError(p, f"{where}: 'properties' must be an object")
         role = props.get("role", "free")
         gtype = f["geometry"].get("type")
-        if _has_non_finite(f["geometry"].get("coordinates")):
-            raise WorldError(p, f"{where}: {gtype} has a non-finite coordinate (NaN or Infinity)")
+        bad = _bad_coordinate(f["geometry"].get("coordinates"))
+        if bad is not None:
+            raise WorldError(p, f"{where}: {gtype} has a coordinate {bad}")
         try:
             geom = shapely.geometry.shape(f["geometry"])
         except (
@@ -269,13 +270,14 @@ def _load_geojson(p: Path, name: str) -> World:
     return World.from_geometry(name, space, glass=g, source=str(p), info=info)
 
 
-def _has_non_finite(coords: Any) -> bool:
-    """True if a (nested) GeoJSON coordinate list holds a NaN or an infinity (JSON's NaN, Infinity)."""
-    if isinstance(coords, float):
-        return not math.isfinite(coords)
+def _bad_coordinate(coords: Any) -> str | None:
+    """What is wrong with a (nested) GeoJSON coordinate list, or None: a value that is not a number (a
+    string, which shapely would convert silently) or not finite (JSON's NaN, Infinity)."""
     if isinstance(coords, list):
-        return any(_has_non_finite(c) for c in coords)
-    return False
+        return next((b for b in map(_bad_coordinate, coords) if b is not None), None)
+    if isinstance(coords, bool) or not isinstance(coords, int | float):
+        return f"that is not a number: {coords!r}" if coords is not None else None
+    return None if math.isfinite(coords) else f"that is not finite: {coords!r} (NaN or Infinity)"
 
 
 # -- occupancy images ----------------------------------------------------------------------------------

@@ -413,14 +413,18 @@ BAD_GEOJSON = {
     "nanpoly.geojson": (
         '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {}, "geometry": '
         '{"type": "Polygon", "coordinates": [[[NaN, 0], [1, 0], [1, 1], [0, 0]]]}}]}',
-        "feature 0: Polygon has a non-finite coordinate",
+        "feature 0: Polygon has a coordinate that is not finite: nan",
     ),
     "infglass.geojson": (
         '{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {}, "geometry": '
         '{"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1], [0, 0]]]}}, {"type": "Feature", '
         '"properties": {"role": "glass"}, "geometry": {"type": "LineString", "coordinates": '
         "[[0.2, 0.1], [Infinity, 0.1]]}}]}",
-        "feature 1: LineString has a non-finite coordinate",
+        "feature 1: LineString has a coordinate that is not finite: inf",
+    ),
+    "strcoord.geojson": (
+        _fc(({}, {"type": "Polygon", "coordinates": [[[0, 0], ["1", 0], [1, 1], [0, 0]]]})),
+        "feature 0: Polygon has a coordinate that is not a number: '1'",
     ),
     "second.geojson": (
         _fc(({}, TRIANGLE), ({"role": "obstacle"}, {"type": "LineString", "coordinates": []})),
