@@ -2,8 +2,9 @@
 
 Conventions (REP 103 / REP 117): angles in radians, counter-clockwise, 0 along the sensor's x axis;
 ``ranges`` in metres; ``+inf`` means "no return" (nothing detected within ``range_max``, Section 5 of
-the paper: surfaces out of range or seen at grazing incidence give no reading). NaN is never stored:
-drivers turn invalid readings into ``inf`` or refuse the input with an error naming the source.
+the paper: surfaces out of range or seen at grazing incidence give no reading). NaN and ``-inf`` (REP
+117's "too close") are never stored: drivers turn invalid readings into ``inf`` or a return, or refuse
+the input with an error naming the source.
 """
 
 from __future__ import annotations
@@ -53,6 +54,12 @@ class Scan:
             raise ScanError(f"timestamp must be finite{where}, got {self.timestamp}")
         if not (np.isfinite(self.range_max) and self.range_max > 0):
             raise ScanError(f"range_max must be > 0{where}, got {self.range_max}")
+        if (r == -np.inf).any():  # REP 117: an object too close to measure, not "no return"
+            bad = int(np.flatnonzero(r == -np.inf)[0])
+            raise ScanError(
+                f"-inf range at beam {bad}{where}: an object closer than the sensor's minimum range; a "
+                "driver must map it to a return at range_min or refuse it"
+            )
         if (r[np.isfinite(r)] <= 0).any():
             raise ScanError(f"non-positive range{where}")
         r = r.copy()

@@ -295,6 +295,10 @@ def test_scan_refuses_non_finite_angle_and_stamp():
         Scan(np.full(4, np.nan), 0.0, 0.5, 5.0, source="a.clf:7")
     with pytest.raises(ScanError, match=r"empty scan \(a\.clf:7\)"):
         Scan(np.zeros(0), 0.0, 0.5, 5.0, source="a.clf:7")
+    # REP 117's -inf is an object too close to measure: never read as "no return" (+inf)
+    with pytest.raises(ScanError, match=r"-inf range at beam 1 \(a\.clf:7\): an object closer"):
+        Scan(np.array([1.0, -np.inf, np.inf]), 0.0, 0.5, 5.0, source="a.clf:7")
+    assert np.isposinf(Scan(np.array([1.0, np.inf, 7.0]), 0.0, 0.5, 5.0).ranges[1:]).all()
 
 
 def test_record_and_adapter_validation():
