@@ -1171,22 +1171,37 @@ def _missing_buildings(rows: list[dict]) -> str:
 
 
 def _losses(rows: list[dict], strategies: list[str]) -> list[str]:
-    """Where the paper's NBV (with the graph) loses to nearest frontier: the plans whose median path to
-    95 % is longer, or that only frontier reached."""
-    if "frontier" not in strategies or "nbv_pg" not in strategies:
+    """Where the paper's NBV, with and without the graph, loses to nearest frontier: the plans whose
+    median path to 95 % is longer, or that only frontier reached."""
+    if "frontier" not in strategies:
         return []
-    out = ["", "### Where `nbv_pg` loses", ""]
+    out = []
     area = {r["world"]: float(r["area_m2"]) for r in rows}
-    for plan in sorted(area, key=area.get):
-        f, n = path_to(rows, plan, "frontier", 95), path_to(rows, plan, "nbv_pg", 95)
-        if np.isnan(f) or np.isnan(n):
-            continue
-        if n > f:  # also a plan only frontier reached (infinite against finite)
-            nb = "never (median)" if np.isinf(n) else f"{n:.1f} m"
-            fr = "never (median)" if np.isinf(f) else f"{f:.1f} m"
-            out.append(f"* {plan} ({area[plan]:.0f} m²): nbv_pg {nb} against frontier's {fr} to 95 %.")
-    if len(out) == 3:
-        out.append("* nowhere.")
+    for s in (s for s in ("nbv_pg", "nbv") if s in strategies):
+        out += ["", f"### Where `{s}` loses", ""]
+        head = len(out)
+        for plan in sorted(area, key=area.get):
+            f, n = path_to(rows, plan, "frontier", 95), path_to(rows, plan, s, 95)
+            if np.isnan(f) or np.isnan(n):
+                continue
+            if n > f:  # also a plan only frontier reached (infinite against finite)
+                nb = "never (median)" if np.isinf(n) else f"{n:.1f} m"
+                fr = "never (median)" if np.isinf(f) else f"{f:.1f} m"
+                out.append(f"* {plan} ({area[plan]:.0f} m²): {s} {nb} against frontier's {fr} to 95 %.")
+        if len(out) == head:
+            out.append("* nowhere.")
+    if "db88164d9803" in area:
+        out += [
+            "",
+            "Traced (session 26, db88164d9803 seed 2, an apartment of four rooms): both strategies are "
+            "at 90 % after 8 m; nearest frontier then clears what is left of the room beside the start, "
+            "seen through its wide door, and one far room gives it 95 % (4.0 m more); NBV rates those "
+            "remnants below the far rooms' larger unexplored areas, leaves them for last and needs both "
+            "far rooms to reach 95 % (13.5 m more). With the true gain it does the same (`nbv_pg_oracle2`, "
+            "21.8 m, median over seeds), while eq. 1 with the map known takes 12.7 m: not the gain's "
+            "estimate but the views an exploring robot has to choose from (near the frontiers of what it "
+            "has seen, reached through it) are what cost it here.",
+        ]
     return out
 
 
