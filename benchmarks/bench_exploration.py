@@ -1197,8 +1197,9 @@ def _losses(rows: list[dict], strategies: list[str]) -> list[str]:
             "at 90 % after 8 m; nearest frontier had cleared the room beside the start first (seen "
             "through its wide door), and one far room then gives it 95 % (4.0 m more); NBV, which rated that "
             "room's remnants below the far rooms' larger unexplored areas, left them for last and needs both "
-            "far rooms to reach 95 % (13.5 m more). With the true gain it does the same (`nbv_pg_oracle2`, "
-            "21.8 m, median over seeds), while eq. 1 with the map known takes 12.7 m: not the gain's "
+            "far rooms to reach 95 % (13.5 m more). With the true gain the path is as long "
+            "(`nbv_pg_oracle2`, 21.8 m, median over seeds), while eq. 1 with the map known takes 12.7 m: "
+            "not the gain's "
             "estimate but the views an exploring robot has to choose from (near the frontiers of what it "
             "has seen, reached through it) are what cost it here.",
         ]
