@@ -6,10 +6,16 @@ from __future__ import annotations
 
 import csv
 import json
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 from bench_modules import load_benchmark
+
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
 
 
 @pytest.fixture(scope="module")
@@ -32,9 +38,20 @@ def _row(world, strategy, seed, path95, machine, views=10, outside=0.001, collis
     }
 
 
-def test_machine_id_is_a_stable_short_fingerprint(bench):
-    a, b = bench.machine_id(), bench.machine_id()
-    assert a == b and len(a) == 10 and int(a, 16) >= 0
+def test_machine_id_is_a_stable_short_fingerprint(bench, monkeypatch):
+    a = bench.machine_id()
+    assert a == bench.machine_id() and re.fullmatch(r"[0-9a-f]{10}", a)
+    # the same in another process: rows written by the benchmark's workers pair with the report's (a
+    # fingerprint of Python's salted str hash would differ from one process to the next)
+    code = f"import sys; sys.path.insert(0, {str(TESTS)!r}); from bench_modules import load_benchmark; "
+    code += "print(load_benchmark('bench_exploration').machine_id())"
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip() == a
+    # and it changes with the numeric libraries' versions, which decide the floating point as the CPU does
+    monkeypatch.setattr(bench.np, "__version__", "0.0.0-not-this-one")
+    assert bench.machine_id() != a
 
 
 def test_variants_pair_only_with_bases_from_the_same_machine(bench):
@@ -153,10 +170,27 @@ def test_strategies_missing_from_the_csv_are_named(bench):
     assert bench._missing_strategies([*rows, _row("p", "nbv_pg_zeta", 1, 9.0, "m")]) == ""
 
 
+def _git(*args: str) -> subprocess.CompletedProcess | None:
+    """``git -C <repository> args``, or None where there is no git."""
+    try:
+        return subprocess.run(["git", "-C", str(ROOT), *args], capture_output=True, text=True, timeout=60)
+    except OSError:
+        return None
+
+
 def test_code_id_names_the_commit_the_benchmark_runs(bench):
     code = bench.code_id()
-    head = code.removesuffix("-dirty")
-    assert head == "?" or (len(head) >= 7 and int(head, 16) >= 0)
+    head = _git("rev-parse", "HEAD")
+    if head is None or head.returncode != 0:  # no git, or not a checkout: the benchmark says it does not know
+        assert code == "?"
+        return
+    # `git describe --always` of the checkout the tests run in: the commit (or tag-N-g<commit>), and
+    # -dirty exactly when a tracked file differs from it
+    described = code.removesuffix("-dirty")
+    commit = described.rsplit("-g", 1)[-1]
+    assert len(commit) >= 7 and head.stdout.strip().startswith(commit), (code, head.stdout)
+    dirty = _git("diff", "--quiet", "HEAD").returncode != 0
+    assert code.endswith("-dirty") == dirty, (code, dirty)
 
 
 def test_strategies_run_with_different_code_are_named(bench):

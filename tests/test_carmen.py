@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import bz2
 import gzip
+import itertools
 import math
 import shutil
 from pathlib import Path
@@ -317,10 +318,33 @@ def test_record_and_adapter_validation():
         as_record(42)
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.lists(st.floats(0, 100, allow_nan=False), min_size=1, max_size=60), st.floats(0, 3))
-def test_reorder_buffer_property(times, window):
-    """Sorted and complete output when no item is later than the window; a clear error otherwise."""
+@st.composite
+def jittered_stream(draw) -> tuple[list[float], float]:
+    """A window and a stream of keys: an increasing clock (a few keys per window), each key arriving up to
+    ``lag`` late. With ``lag`` within the window (most draws) the stream is out of order but placeable;
+    beyond it, some key may come too late. Independent uniform keys (the other strategy) are almost never
+    both: 4 of 300 such draws reached the end of the stream out of order."""
+    window = draw(st.floats(0.0, 3.0))
+    steps = draw(st.lists(st.floats(0.0, 1.0), min_size=4, max_size=60))
+    lag = draw(st.sampled_from([0.5, 1.0, 1.0, 1.0, 1.5])) * window
+    late = draw(st.lists(st.floats(0.0, 1.0), min_size=len(steps), max_size=len(steps)))
+    clock = np.cumsum(steps) * max(window, 1e-3) / 2  # a few keys per window
+    return [float(c - lag * d) for c, d in zip(clock, late, strict=True)], window
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.one_of(
+        st.tuples(st.lists(st.floats(0, 100, allow_nan=False), min_size=1, max_size=60), st.floats(0, 3)),
+        jittered_stream(),
+        jittered_stream(),
+    )
+)
+def test_reorder_buffer_property(stream):
+    """Sorted and complete output when no item is later than the window; a clear error otherwise. The
+    buffer holds only the items within the window of the newest key, and releases none before an item
+    still to come could precede it."""
+    times, window = stream
     buf: ReorderBuffer[int] = ReorderBuffer(window)
     out: list[int] = []
     newest = -math.inf
@@ -330,12 +354,20 @@ def test_reorder_buffer_property(times, window):
                 buf.push(t, k)
             return
         newest = max(newest, t)
-        out += buf.push(t, k)
-        assert len(buf) <= k + 1
+        released = buf.push(t, k)
+        # what is released may no longer be preceded by a placeable key (one >= newest - window)
+        assert all(times[j] <= newest - window for j in released)
+        out += released
+        # what is held is exactly what was pushed and not released, all of it within the window
+        held = set(range(k + 1)) - set(out)
+        assert len(buf) == len(held)
+        assert all(times[j] > newest - window for j in held)
     out += buf.flush()
+    assert len(buf) == 0
     assert sorted(out) == list(range(len(times)))
     keys = [(times[k], k) for k in out]
     assert keys == sorted(keys)  # sorted by time, ties in input order
+    assert buf.reordered == sum(b < a for a, b in itertools.pairwise(times))
 
 
 @pytest.mark.skipif(not FULL.is_file(), reason="full Intel log not in /work/shared/data/real")

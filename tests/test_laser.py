@@ -50,10 +50,14 @@ def test_sensor_model_and_noise_bound() -> None:
     sm = laser.sensor_model()
     assert (sm.r_max, sm.tau, sm.fov) == (4.0, np.deg2rad(60), np.pi)
     assert laser.noise_bound() == pytest.approx(0.06)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="n_beams must be a positive integer, got 0"):
         LaserModel(n_beams=0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"n_beams must be a positive integer, got 2\.5"):
+        LaserModel(n_beams=2.5)
+    with pytest.raises(ValueError, match=r"tau must be in \[0, pi/2\)"):
         LaserModel(tau=np.pi / 2)
+    with pytest.raises(ValueError, match="range_sigma must be >= 0, got nan"):
+        LaserModel(range_sigma=np.nan)
     with pytest.raises(ValueError, match="not in the free space"):
         laser.scan(SQUARE, (3.0, 0.0, 0.0), rng=0)
 

@@ -38,7 +38,7 @@ def test_noiseless_sample_is_exact() -> None:
     delta = np.array([1.0, 0.5, 0.7])
     np.testing.assert_allclose(m.sample(delta, 0), delta, atol=1e-12)
     assert m.is_noiseless and not OdometryModel().is_noiseless
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=r"alpha1 must be >= 0, got -1\.0"):
         OdometryModel(alpha1=-1.0)
 
 
@@ -67,7 +67,7 @@ def test_covariance_floor_and_growth() -> None:
     c4 = m.covariance(np.array([4.0, 0, 0]))
     assert c4[0, 0] > 10 * (c1[0, 0] - c0[0, 0])  # variance grows with the square of the distance
     assert c1[0, 0] == pytest.approx(m.alpha3 * 1.0 + m.min_std[0] ** 2)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="frame must be 'end' or 'start', got 'world'"):
         m.covariance(np.zeros(3), frame="world")
 
 

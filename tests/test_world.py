@@ -13,7 +13,7 @@ import pytest
 import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from shapely.geometry import LineString, Polygon, box
+from shapely.geometry import Polygon, box
 
 from drivers.laser import cast_rays
 from drivers.occupancy_polygons import occupancy_to_free_space
@@ -493,13 +493,22 @@ def test_bad_files_and_images(tmp_path) -> None:
 def test_world_rejects_invalid_geometry() -> None:
     with pytest.raises(WorldError, match="empty"):
         World.from_geometry("e", Polygon())
-    with pytest.raises(WorldError):
+    with pytest.raises(WorldError, match=r"walls must be \(m >= 3, 2, 2\)"):
         World("x", box(0, 0, 1, 1), np.zeros((1, 2, 2)), np.zeros(1, int), np.zeros((0, 2, 2)))
+    with pytest.raises(WorldError, match="wall_next holds an index out of range"):
+        World("x", box(0, 0, 1, 1), np.zeros((3, 2, 2)), np.array([1, 2, 3]), np.zeros((0, 2, 2)))
+    with pytest.raises(WorldError, match="not a valid polygon"):
+        World("x", Polygon([(0, 0), (2, 2), (2, 0), (0, 2)]), np.zeros((3, 2, 2)), np.arange(3), np.zeros(0))
     bowtie = Polygon([(0, 0), (2, 2), (2, 0), (0, 2)])
     assert not bowtie.is_valid
     w = World.from_geometry("b", bowtie)  # from_geometry repairs (make_valid); files are stricter
     assert w.free.is_valid
-    assert LineString([(0, 0), (1, 1)]).length > 0
+    # both triangles of the bow tie are kept (a buffer(0) repair keeps one of them), walls directed
+    assert w.area == pytest.approx(2.0) and len(w.components) == 2
+    assert w.contains(np.array([[0.5, 1.0], [1.5, 1.0]])).all()
+    assert not w.contains(np.array([[1.0, 0.5], [1.0, 1.5]])).any()
+    left, right = _left_offsets(w)
+    assert w.contains(left).all() and not w.contains(right).any()
 
 
 def test_generated_worlds_are_reproducible() -> None:
