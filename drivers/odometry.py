@@ -48,6 +48,9 @@ class OdometryModel:
             v = getattr(self, k)
             if not (np.isfinite(v) and v >= 0):
                 raise ValueError(f"{k} must be >= 0, got {v}")
+        m = np.asarray(self.min_std, dtype=float)
+        if m.shape != (3,) or not (np.isfinite(m).all() and (m >= 0).all()):
+            raise ValueError(f"min_std must be three numbers >= 0 (m, m, rad), got {self.min_std}")
 
     @classmethod
     def noiseless(cls) -> OdometryModel:

@@ -40,6 +40,9 @@ def test_noiseless_sample_is_exact() -> None:
     assert m.is_noiseless and not OdometryModel().is_noiseless
     with pytest.raises(ValueError, match=r"alpha1 must be >= 0, got -1\.0"):
         OdometryModel(alpha1=-1.0)
+    for bad in ((-1.0, 0.0, 0.0), (0.0, float("nan"), 0.0), (0.1, 0.1)):
+        with pytest.raises(ValueError, match=r"min_std must be three numbers >= 0"):
+            OdometryModel(min_std=bad)
 
 
 @pytest.mark.parametrize("frame", ["start", "end"])
