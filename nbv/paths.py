@@ -36,8 +36,10 @@ Array = np.ndarray
 SLACK = 1e-9
 #: direction bins of the Hough cells that enumerate tangent node pairs (see :func:`tangent_pairs`)
 HOUGH_BINS = 128
-#: up to this many road-map nodes, testing all pairs is cheaper than the Hough cells (dense tangencies)
-BRUTE_NODES = 2000
+#: up to this many road-map nodes, testing all pairs is cheaper than the Hough cells (both give the same
+#: pairs; measured on the road maps of large_house: all pairs 0.4 / 3.1 / 12 ms at 100 / 312 / 790 nodes,
+#: the Hough cells 0.4 / 0.9 / 1.9 ms)
+BRUTE_NODES = 100
 #: angle (rad) by which every node's set of tangent directions is widened (far above the tests' roundoff)
 _ANGLE_PAD = 1e-6
 #: relative tolerance of the orientation tests (collinear within this counts as collinear)

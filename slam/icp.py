@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from drivers.se2 import compose, transform_points
 
@@ -109,6 +110,22 @@ class _Pairing:
     oriented: bool  # directions must also point the same way (free space on the same side)
     along: np.ndarray  # (j, 2) map-frame directions fixed by the caller (the walls of a parallel case)
     cross_sin: float  # with ``along``: segments more than asin(cross_sin) from parallel to it are not used
+    tree: shapely.STRtree | None = None  # the segments' bounding boxes grown by ``max_dist`` (``_boxes``)
+
+
+#: the boxes of :func:`_boxes` are grown by this much (m) beyond ``max_dist``, far above the roundoff of a
+#: point-to-segment distance, so that no pair within ``max_dist`` is missed
+_BOX_PAD = 1e-6
+
+
+def _boxes(seg: np.ndarray, max_dist: float) -> shapely.STRtree | None:
+    """STRtree over the segments' bounding boxes grown by ``max_dist``: a point farther out of a segment's
+    box lies farther than ``max_dist`` from it (None when ``max_dist`` is not finite)."""
+    if not np.isfinite(max_dist) or len(seg) == 0:
+        return None
+    grow = max(float(max_dist), 0.0) + _BOX_PAD
+    lo, hi = seg.min(axis=1) - grow, seg.max(axis=1) + grow
+    return shapely.STRtree(shapely.box(lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1]))
 
 
 def _pair(points: np.ndarray, pose: np.ndarray, seg: np.ndarray, how: _Pairing):
@@ -117,7 +134,50 @@ def _pair(points: np.ndarray, pose: np.ndarray, seg: np.ndarray, how: _Pairing):
     A segment is compatible when it runs along the point's own surface (within the angle tolerance, same
     way when oriented): near a corner a point of one wall is never paired with the other wall, whose line
     would pull the pose along the first wall.
+
+    With ``how.tree`` only the (point, segment) pairs whose grown box holds the point are measured (every
+    pair within ``max_dist`` is among them), with the same arithmetic as :func:`_pair_dense`, which measures
+    all of them: the pairs, residuals and normals of the points within ``max_dist`` are the same bit for bit
+    (the residual and normal of the other points, which the mask drops, may differ).
     """
+    if how.tree is None:
+        return _pair_dense(points, pose, seg, how)
+    q = transform_points(pose, points)
+    a, b = seg[:, 0], seg[:, 1]
+    ab = b - a
+    L2 = np.maximum((ab * ab).sum(-1), 1e-24)
+    pi, pj = how.tree.query(shapely.points(q))  # box overlap
+    rel = q[pi] - a[pj]
+    abj = ab[pj]
+    t = np.clip((rel * abj).sum(-1) / L2[pj], 0.0, 1.0)
+    gap = rel - t[:, None] * abj
+    dist = np.hypot(gap[:, 0], gap[:, 1])
+    if np.isnan(dist).any():  # argmin's rule for NaN (the first NaN wins) is the dense one's
+        return _pair_dense(points, pose, seg, how)
+    if how.directions is not None:
+        c, s = np.cos(pose[2]), np.sin(pose[2])
+        dp = how.directions @ np.array([[c, s], [-s, c]])  # rows R d
+        cos = (dp @ ab.T)[pi, pj] / np.sqrt(L2)[pj]  # the dense product, so the same bits
+        compatible = cos >= how.cos_tol if how.oriented else np.abs(cos) >= how.cos_tol
+        dist = np.where(compatible, dist, np.inf)
+    # per point, the nearest pair, the lowest segment index among equals (as argmin)
+    order = np.lexsort((pj, dist, pi))
+    head = order[np.r_[True, pi[order[1:]] != pi[order[:-1]]]] if order.size else order
+    j = np.zeros(q.shape[0], dtype=np.int64)
+    best = np.full(q.shape[0], np.inf)
+    j[pi[head]] = pj[head]
+    best[pi[head]] = dist[head]
+    ok = best <= how.max_dist
+    d = ab[j] / np.sqrt(L2[j])[:, None]
+    nrm = np.column_stack((-d[:, 1], d[:, 0]))
+    r = np.einsum("ij,ij->i", nrm, q - a[j])
+    if how.along.size:  # parallel case: only the parallel walls, cross features would pull the rotation
+        ok &= (np.abs(nrm @ how.along.T) <= how.cross_sin).all(axis=1)
+    return ok, r, nrm
+
+
+def _pair_dense(points: np.ndarray, pose: np.ndarray, seg: np.ndarray, how: _Pairing):
+    """:func:`_pair` over every (point, segment) pair (the reference; O(points x segments))."""
     q = transform_points(pose, points)
     a, b = seg[:, 0], seg[:, 1]
     ab = b - a
@@ -197,7 +257,15 @@ def point_to_line_icp(
     dirs = None if directions is None else np.asarray(directions, dtype=float).reshape(-1, 2)
     fixed_map = np.zeros((0, 2)) if fixed_directions is None else np.asarray(fixed_directions, float)
     fixed_map = fixed_map.reshape(-1, 2)
-    how = _Pairing(max_dist, dirs, float(np.cos(angle_tol)), oriented, fixed_map, float(np.sin(parallel_tol)))
+    how = _Pairing(
+        max_dist,
+        dirs,
+        float(np.cos(angle_tol)),
+        oriented,
+        fixed_map,
+        float(np.sin(parallel_tol)),
+        _boxes(seg, max_dist),
+    )
 
     def fixed_body(theta: float) -> np.ndarray:  # map-frame translation directions -> body tangent (3, k)
         c, s = np.cos(theta), np.sin(theta)

@@ -346,16 +346,23 @@ def _match(poses: np.ndarray, scan: Lines, mp: Lines, p) -> _Matches:
     ``match_dist_tol`` of the map line over the whole overlap, and overlapping along the line."""
     poses = np.atleast_2d(poses)
     k, u, v = _compatible(poses, scan, mp, p)
-    c, s = np.cos(poses[k, 2]), np.sin(poses[k, 2])
+    th = poses[:, 2].copy()
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
 
-    def tf(q):  # scan-frame points (r, 2) -> map frame under pose k
-        x = c * q[:, 0] - s * q[:, 1] + poses[k, 0]
-        return np.column_stack((x, s * q[:, 0] + c * q[:, 1] + poses[k, 1]))
+    def tf(q):  # scan-frame points (n, 2) -> map frame under every pose, (K, n, 2)
+        x = c * q[None, :, 0] - s * q[None, :, 1] + poses[:, 0, None]
+        return np.stack((x, s * q[None, :, 0] + c * q[None, :, 1] + poses[:, 1, None]), axis=-1)
 
-    A, B = tf(scan.a[u]), tf(scan.b[u])
-    n, d, a0 = mp.n[v], mp.d[v], mp.a[v]
+    A, B = tf(scan.a)[k, u], tf(scan.b)[k, u]
+    n = mp.n[v]
     dA = np.einsum("ij,ij->i", A, n) - mp.c[v]
     dB = np.einsum("ij,ij->i", B, n) - mp.c[v]
+    # both ends farther than the tolerance on one side of the map line: so is every point between (the
+    # interpolated distances below lie between dA and dB but for roundoff, far below the margin)
+    far = p.match_dist_tol + 1e-9 * (1.0 + np.abs(dA) + np.abs(dB))
+    near = np.flatnonzero(~(((dA > far) & (dB > far)) | ((dA < -far) & (dB < -far))))
+    k, u, v, A, B, dA, dB = k[near], u[near], v[near], A[near], B[near], dA[near], dB[near]
+    d, a0 = mp.d[v], mp.a[v]
     sA = np.einsum("ij,ij->i", A - a0, d)
     sB = np.einsum("ij,ij->i", B - a0, d)
     lo = np.maximum(np.minimum(sA, sB), 0.0)
