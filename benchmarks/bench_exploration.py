@@ -1416,9 +1416,9 @@ def _bound(rows: list[dict], bound: list[dict], name: str) -> list[str]:
 def _strategy_table(
     rows: list[dict], strategies: list[str], label: dict[str, str] | None = None
 ) -> list[str]:
-    """One row per strategy: medians over its runs of coverage, path and views to 95 % (over the runs that
-    reached it), whole path, safety (outside the free space, before and after the rigid fit; contacts),
-    trajectory error and decision time."""
+    """One row per strategy: medians over its runs of coverage, path and views to 90 % and 95 % (over the
+    runs that reached each), whole path, safety (outside the free space, before and after the rigid fit;
+    contacts), trajectory error and decision time."""
 
     def med(key: str, runs: list[dict]) -> tuple[float, int]:
         v = [float(r[key]) for r in runs if r[key] not in ("", None)]
@@ -1426,15 +1426,18 @@ def _strategy_table(
 
     label = label or {}
     out = [
-        "| strategy | final coverage (component) | path to 95 % (m) | views to 95 % | path (m) | "
-        "outside (median / max) | runs > 0.5 % | outside after the fit (median / max) | runs > 0.5 % after "
-        "it | runs with contact | ATE (m) | ATE after the fit (m) | decision (ms) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| strategy | final coverage (component) | path to 90 % (m) | views to 90 % | path to 95 % (m) | "
+        "views to 95 % | path (m) | outside (median / max) | runs > 0.5 % | outside after the fit (median "
+        "/ max) | runs > 0.5 % after it | runs with contact | ATE (m) | ATE after the fit (m) | decision "
+        "(ms) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s in strategies:
         runs = [r for r in rows if r["strategy"] == s]
         c, _ = med("coverage", runs)
         cc, _ = med("coverage_of_component", runs)
+        p90, n90 = med("path_to_90", runs)
+        v90, _ = med("views_to_90", runs)
         p95, n95 = med("path_to_95", runs)
         v95, _ = med("views_to_95", runs)
         p, _ = med("path_m", runs)
@@ -1448,8 +1451,9 @@ def _strategy_table(
         a_fit_cell = f"{a_fit:.3f}" if n_a else "-"
         name = f"{label[s]}: `{s}`" if s in label else s
         out.append(
-            f"| {name} | {c:.3f} ({cc:.3f}) | {p95:.1f} ({n95} of {len(runs)} runs reached 95 %) |"
-            f" {v95:.0f} | {p:.1f} | {100 * o:.2f} / {100 * worst:.1f} % | {n_over} | {o_fit} | {n_fit} |"
+            f"| {name} | {c:.3f} ({cc:.3f}) | {p90:.1f} ({n90} reached) | {v90:.0f} |"
+            f" {p95:.1f} ({n95} of {len(runs)} runs reached 95 %) | {v95:.0f} | {p:.1f} |"
+            f" {100 * o:.2f} / {100 * worst:.1f} % | {n_over} | {o_fit} | {n_fit} |"
             f" {n_touched} | {a:.3f} | {a_fit_cell} | {d:.0f} |"
         )
     return out

@@ -374,12 +374,17 @@ def test_the_report_puts_the_issues_four_strategies_first_and_the_variants_apart
     short = text[text.index("## In short") : text.index("## How the runs are made")]
     first = [x for x in short.splitlines() if x.startswith("| (")]
     assert [x.split("`")[1] for x in first] == ["nbv", "nbv_pg", "frontier", "nbv_no_overlap"]
-    assert first[1].startswith("| (b) NBV with the pose graph: `nbv_pg` | 0.990 (0.990) | 8.0 (4 of 4 runs")
+    assert first[1].startswith(
+        "| (b) NBV with the pose graph: `nbv_pg` | 0.990 (0.990) | 6.4 (4 reached) | 5 | 8.0 (4 of 4 runs"
+    )
     assert "nbv_pg_tour" not in short
     # the goal's figure: nbv_pg 8 m against frontier's 10 m on both plans
     assert "`nbv_pg`: path to 95 % 0.80x frontier's on the median plan" in short
     variants = text[text.index("## Variants") :]
-    assert "| nbv_pg_tour | 0.945 (0.945) | 12.0 (1 of 2 runs reached 95 %) |" in variants
+    # to 90 %: 9.6 m and 16 m (the seed that never reached 95 % reached 90 %); to 95 %: one seed
+    assert (
+        "| nbv_pg_tour | 0.945 (0.945) | 12.8 (2 reached) | 5 | 12.0 (1 of 2 runs reached 95 %) |" in variants
+    )
     assert "| nbv_pg_tour | 12 (1/2) |  |" in variants  # plan b: not run
     per_plan = text[text.index("## Per plan") : text.index("## Variants")]
     assert "| a | 50 | 7 / 9 (2/2) | 6 / 8 (2/2) | 8 / 10 (2/2) | 9 / 11 (2/2) |" in per_plan
