@@ -34,11 +34,11 @@ VARIANTS := nbv_pg_reanchor,frontier_reanchor,nbv_pg_dense,nbv_pg_approach,nbv_p
 # (nbv_pg_exhaust and frontier_exhaust were measured on older code, in docs/exploration_results_s10.csv, and
 # nbv_pg_mingain and _mingain_commit in _s8.csv; nbv_pg_zeta and _commit on the HouseExpo plans only; --strategies
 # still runs any of them. `bench_exploration.py ... --dry-run` lists the runs a line would make)
-# (the goal's two strategies, nbv_pg and frontier, the two before the guard's tolerance, and nbv_pg_relink, _signed, _tour, _rate, _look, both oracles, _legview, _clear and _gate also run seeds 4-6: the
+# (the issue's four strategies, nbv, nbv_pg, frontier and nbv_no_overlap, the two before the guard's tolerance, and nbv_pg_relink, _signed, _tour, _rate, _look, both oracles, _legview, _clear and _gate also run seeds 4-6: the
 # goal's figure rests on the seeds)
 exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../shared plans (about 8 h on 2 cores from scratch; resumable)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 --csv $(EXPLORATION_CSV)
-	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 6 --max-views 300 --strategies nbv_pg,frontier,nbv_pg_gtol0,frontier_gtol0,nbv_pg_reanchor,frontier_reanchor,nbv_pg_dense,nbv_pg_approach,nbv_pg_nearstart,frontier_nearstart,nbv_pg_relink,nbv_pg_signed,nbv_pg_tour,nbv_pg_rate,nbv_pg_look,nbv_pg_oracle,nbv_pg_oracle2,\
+	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 6 --max-views 300 --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_gtol0,frontier_gtol0,nbv_pg_reanchor,frontier_reanchor,nbv_pg_dense,nbv_pg_approach,nbv_pg_nearstart,frontier_nearstart,nbv_pg_relink,nbv_pg_signed,nbv_pg_tour,nbv_pg_rate,nbv_pg_look,nbv_pg_oracle,nbv_pg_oracle2,\
 	nbv_pg_legview,frontier_legview,nbv_pg_clear,frontier_clear,nbv_pg_gate,frontier_gate \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
