@@ -171,6 +171,11 @@ SWEEP["frontier_reanchor"] = [*STRATEGIES["frontier"], "slam.reanchor=true"]
 #: gain A(q)): what of today's gap to the goal is the gain's estimate
 SWEEP["nbv_pg_oracle2"] = list(STRATEGIES["nbv_pg"])
 ORACLES.add("nbv_pg_oracle2")
+#: run only when asked for: the lambda sweep made again with the guard's tolerance (session 26), on either
+#: side of the default 0.5 /m
+SWEEP_TOL = {"nbv_pg_lam025_tol": 0.25, "nbv_pg_lam1_tol": 1.0}
+for _name, _lam in SWEEP_TOL.items():
+    SWEEP[_name] = [*STRATEGIES["nbv_pg"], f"planner.lam={_lam}"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
 ISSUE_STRATEGIES = {
@@ -737,9 +742,16 @@ def _sweep_text(rows: list[dict]) -> str:
     )
     if len(cells) < 2:
         return first + " The sweep was not run on this code (`make exploration-benchmark` runs it)."
+    now = []
+    for name, lam in sorted([*SWEEP_TOL.items(), ("nbv_pg", 0.5)], key=lambda x: x[1]):
+        if name in done:
+            ratios = path_ratios(rows, plans, name, 95, strict=False)
+            if ratios:
+                now.append(f"{lam:g} /m: {np.median(ratios):.2f}x")
+    again = f"; with it (session 26, 6 seeds): {', '.join(now)}" if len(now) > 1 else ""
     return (
         f"{first} The sweep on the code before the guard's tolerance (session 24), over the HouseExpo "
-        f"plans: {', '.join(cells)}."
+        f"plans: {', '.join(cells)}{again}."
     )
 
 
@@ -874,12 +886,16 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
     "nbv_pg_reanchor": "nbv_pg",
     "frontier_reanchor": "frontier",
     "nbv_pg_oracle2": "nbv_pg",
+    "nbv_pg_lam025_tol": "nbv_pg",
+    "nbv_pg_lam1_tol": "nbv_pg",
 }
 PAIRED.update(PAIRED_SINCE_GUARD_TOLERANCE)
 
 
 #: what each variant's suffix changes, for the run-by-run section (only those with rows are listed)
 VARIANT_NOTES = {
+    "_lam025_tol": "`planner.lam` 0.25 /m instead of 0.5, with the guard's tolerance (session 26)",
+    "_lam1_tol": "`planner.lam` 1 /m, the same",
     "_exhaust": (
         "`[run] exhaust_frontiers` (frontiers an unproductive sensing operation saw from about as close "
         "as the robot can get are no longer explored, `nbv.exhaustion`)"
