@@ -38,7 +38,7 @@ VARIANTS := nbv_pg_reanchor,frontier_reanchor,nbv_pg_dense,nbv_pg_approach,nbv_p
 # goal's figure rests on the seeds)
 exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../shared plans (about 8 h on 2 cores from scratch; resumable)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 --csv $(EXPLORATION_CSV)
-	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 6 --max-views 300 --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_gtol0,frontier_gtol0,nbv_pg_reanchor,frontier_reanchor,nbv_pg_dense,nbv_pg_approach,nbv_pg_nearstart,frontier_nearstart,nbv_pg_relink,nbv_pg_signed,nbv_pg_tour,nbv_pg_rate,nbv_pg_look,nbv_pg_oracle,nbv_pg_oracle2,\
+	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 6 --max-views 300 --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_gtol0,frontier_gtol0,nbv_pg_reanchor,frontier_reanchor,nbv_pg_dense,nbv_pg_approach,nbv_pg_nearstart,frontier_nearstart,nbv_pg_relink,nbv_pg_signed,nbv_pg_tour,nbv_pg_rate,nbv_pg_look,nbv_pg_oracle,nbv_pg_oracle2,nbv_pg_lam025_tol,nbv_pg_lam1_tol,\
 	nbv_pg_legview,frontier_legview,nbv_pg_clear,frontier_clear,nbv_pg_gate,frontier_gate \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
