@@ -164,6 +164,21 @@ def test_safe_region_inside_free_space_on_real_plans(name, seed, tau, r_max, n_b
     _check(world, _pose_in(world, seed), tau, r_max, n, sigma)
 
 
+@pytest.mark.xfail(
+    strict=True, raises=AssertionError, reason="known limitation, not yet fixed (see the docstring)"
+)
+def test_region_keeps_room_round_a_sensor_on_the_line_of_a_grazed_wall():
+    """Found by hypothesis (session 26): freiburg52, a sensor in a doorway 1.6 cm below the line of the
+    wall beside the door, seen at up to 87 deg incidence (tau 87, r_max 4 m, sigma 0.01). The region is
+    safe (inside the free space) but its boundary, the sight line to the far jamb's corner, passes 1.5 cm
+    from the sensor, which stands 0.42 m from every wall: the room invariant of :func:`_check` asks for
+    4.2 cm. Mending the free curve there changes every exploration run; left for a later change, and
+    strict so that the fix is noticed."""
+    world = real_world("freiburg52")
+    n = resolving_beams(360, 4.0, 360, 0.10, 87.0)
+    _check(world, _pose_in(world, 3645), 87.0, 4.0, n, 0.01)
+
+
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     world=random_world(),
