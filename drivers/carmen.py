@@ -197,6 +197,8 @@ class CarmenReader(StreamingReader):
     def _records(self) -> Iterator[LogRecord]:
         with open_text(self.path) as fh:
             for lineno, line in enumerate(fh, 1):
+                if "\x00" in line:  # CARMEN logs are text; a NUL byte is a binary file given a log's name
+                    raise LogError("binary data (a NUL byte): not a CARMEN text log", self.path, lineno)
                 f = line.split()
                 if not f or f[0].startswith("#"):
                     continue

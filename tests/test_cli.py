@@ -137,6 +137,16 @@ def test_malformed_log_is_one_clear_line(tmp_path, capsys, edit, needle):
     assert report["status"] == "failed" and f"bad.clf:{k + 1}" in report["error"]
 
 
+def test_a_binary_file_named_like_a_log_is_not_read_as_an_empty_log(tmp_path, capsys):
+    log = tmp_path / "x.clf"
+    log.write_bytes(b"# header\n" + bytes(range(256)) * 4)
+    cfg = _write(tmp_path, f"[run]\nmode = 'log'\n[log]\npath = '{log.name}'\n")
+    code = main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert f"{log}:2: binary data (a NUL byte): not a CARMEN text log" in err[0]
+
+
 def test_invalid_readings_can_be_read_as_no_return_from_the_config(tmp_path, capsys):
     """[log] invalid_readings = "no_return": the NaN and zero readings that stop the run by default are
     read as no return and counted in the report."""
