@@ -168,12 +168,7 @@ def _pair(points: np.ndarray, pose: np.ndarray, seg: np.ndarray, how: _Pairing):
     j[pi[head]] = pj[head]
     best[pi[head]] = dist[head]
     ok = best <= how.max_dist
-    d = ab[j] / np.sqrt(L2[j])[:, None]
-    nrm = np.column_stack((-d[:, 1], d[:, 0]))
-    r = np.einsum("ij,ij->i", nrm, q - a[j])
-    if how.along.size:  # parallel case: only the parallel walls, cross features would pull the rotation
-        ok &= (np.abs(nrm @ how.along.T) <= how.cross_sin).all(axis=1)
-    return ok, r, nrm
+    return _residuals(q, a, ab, L2, j, ok, how)
 
 
 def _pair_dense(points: np.ndarray, pose: np.ndarray, seg: np.ndarray, how: _Pairing):
@@ -195,6 +190,12 @@ def _pair_dense(points: np.ndarray, pose: np.ndarray, seg: np.ndarray, how: _Pai
     j = np.argmin(dist, axis=1)
     rows = np.arange(q.shape[0])
     ok = dist[rows, j] <= how.max_dist
+    return _residuals(q, a, ab, L2, j, ok, how)
+
+
+def _residuals(q, a, ab, L2, j, ok, how: _Pairing):
+    """For each map-frame point ``q`` paired with segment ``j``: the pair mask ``ok`` (less, in the parallel
+    case, the segments across the fixed walls), the signed point-to-line residual and the line's normal."""
     d = ab[j] / np.sqrt(L2[j])[:, None]
     nrm = np.column_stack((-d[:, 1], d[:, 0]))
     r = np.einsum("ij,ij->i", nrm, q - a[j])

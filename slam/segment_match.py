@@ -362,6 +362,13 @@ def _match(poses: np.ndarray, scan: Lines, mp: Lines, p) -> _Matches:
     far = p.match_dist_tol + 1e-9 * (1.0 + np.abs(dA) + np.abs(dB))
     near = np.flatnonzero(~(((dA > far) & (dB > far)) | ((dA < -far) & (dB < -far))))
     k, u, v, A, B, dA, dB = k[near], u[near], v[near], A[near], B[near], dA[near], dB[near]
+    return _overlaps(poses.shape[0], k, u, v, A, B, dA, dB, scan, mp, p)
+
+
+def _overlaps(n_poses: int, k, u, v, A, B, dA, dB, scan: Lines, mp: Lines, p) -> _Matches:
+    """The triples (pose k, scan segment u, map segment v) whose map-frame scan segment ``A``-``B`` (signed
+    distances ``dA``, ``dB`` from the map line) overlaps the map segment along its line and stays within
+    ``match_dist_tol`` of it over the overlap, with their overlap length and fit quality."""
     d, a0 = mp.d[v], mp.a[v]
     sA = np.einsum("ij,ij->i", A - a0, d)
     sB = np.einsum("ij,ij->i", B - a0, d)
@@ -378,7 +385,7 @@ def _match(poses: np.ndarray, scan: Lines, mp: Lines, p) -> _Matches:
     lam = 0.5 * (lam_lo + lam_hi)[ok]
     uu = u[ok]
     mid = scan.a[uu] + lam[:, None] * (scan.b[uu] - scan.a[uu])
-    return _Matches(poses.shape[0], k[ok], uu, v[ok], (hi - lo)[ok], 1.0 - ms2 / p.match_dist_tol**2, mid)
+    return _Matches(n_poses, k[ok], uu, v[ok], (hi - lo)[ok], 1.0 - ms2 / p.match_dist_tol**2, mid)
 
 
 @dataclass(frozen=True)

@@ -60,7 +60,7 @@ def test_icp_pairing_without_finite_gate_is_dense():
 
 
 def _match_dense(poses, scan, mp, p):
-    """``segment_match._match`` as it was: every compatible triple through the whole test."""
+    """``segment_match._match`` without its pruning: every compatible triple through the overlap test."""
     poses = np.atleast_2d(poses)
     k, u, v = sm._compatible(poses, scan, mp, p)
     c, s = np.cos(poses[k, 2]), np.sin(poses[k, 2])
@@ -70,25 +70,10 @@ def _match_dense(poses, scan, mp, p):
         return np.column_stack((x, s * q[:, 0] + c * q[:, 1] + poses[k, 1]))
 
     A, B = tf(scan.a[u]), tf(scan.b[u])
-    n, d, a0 = mp.n[v], mp.d[v], mp.a[v]
+    n = mp.n[v]
     dA = np.einsum("ij,ij->i", A, n) - mp.c[v]
     dB = np.einsum("ij,ij->i", B, n) - mp.c[v]
-    sA = np.einsum("ij,ij->i", A - a0, d)
-    sB = np.einsum("ij,ij->i", B - a0, d)
-    lo = np.maximum(np.minimum(sA, sB), 0.0)
-    hi = np.minimum(np.maximum(sA, sB), mp.length[v])
-    span = sB - sA
-    safe = np.where(np.abs(span) > 1e-12, span, 1.0)
-    lam_lo = np.clip((lo - sA) / safe, 0.0, 1.0)
-    lam_hi = np.clip((hi - sA) / safe, 0.0, 1.0)
-    d_lo = dA + (dB - dA) * lam_lo
-    d_hi = dA + (dB - dA) * lam_hi
-    ok = (hi > lo) & (np.maximum(np.abs(d_lo), np.abs(d_hi)) <= p.match_dist_tol)
-    ms2 = (d_lo * d_lo + d_lo * d_hi + d_hi * d_hi)[ok] / 3.0
-    lam = 0.5 * (lam_lo + lam_hi)[ok]
-    uu = u[ok]
-    mid = scan.a[uu] + lam[:, None] * (scan.b[uu] - scan.a[uu])
-    return sm._Matches(poses.shape[0], k[ok], uu, v[ok], (hi - lo)[ok], 1.0 - ms2 / p.match_dist_tol**2, mid)
+    return sm._overlaps(poses.shape[0], k, u, v, A, B, dA, dB, scan, mp, p)  # no triple dropped first
 
 
 @pytest.mark.parametrize("seed", range(40))
