@@ -536,8 +536,13 @@ def _plan_median(rows: list[dict], plan: str, strategy: str, key: str) -> tuple[
     """Median of ``key`` over the runs of ``strategy`` on ``plan`` that have it, how many have it, and how
     many runs there are."""
     runs = [r for r in rows if r["world"] == plan and r["strategy"] == strategy]
-    v = [float(r[key]) for r in runs if r[key] != ""]
-    return (float(np.median(v)) if v else float("nan")), len(v), len(runs)
+    return (*_median_of(runs, key), len(runs))
+
+
+def _median_of(runs: list[dict], key: str) -> tuple[float, int]:
+    """Median of ``key`` over the runs that have it (NaN when none does), and how many have it."""
+    v = [float(r[key]) for r in runs if r.get(key) not in ("", None)]
+    return (float(np.median(v)), len(v)) if v else (float("nan"), 0)
 
 
 def _ratio_table(rows: list[dict], strategies: list[str]) -> list[str]:
@@ -1435,11 +1440,6 @@ def _strategy_table(
     """One row per strategy: medians over its runs of coverage, path and views to 90 % and 95 % (over the
     runs that reached each), whole path, safety (outside the free space, before and after the rigid fit;
     contacts), trajectory error and decision time."""
-
-    def med(key: str, runs: list[dict]) -> tuple[float, int]:
-        v = [float(r[key]) for r in runs if r[key] not in ("", None)]
-        return (float(np.median(v)), len(v)) if v else (float("nan"), 0)
-
     label = label or {}
     out = [
         "| strategy | final coverage (component) | path to 90 % (m) | views to 90 % | path to 95 % (m) | "
@@ -1450,20 +1450,20 @@ def _strategy_table(
     ]
     for s in strategies:
         runs = [r for r in rows if r["strategy"] == s]
-        c, _ = med("coverage", runs)
-        cc, _ = med("coverage_of_component", runs)
-        p90, n90 = med("path_to_90", runs)
-        v90, _ = med("views_to_90", runs)
-        p95, n95 = med("path_to_95", runs)
-        v95, _ = med("views_to_95", runs)
-        p, _ = med("path_m", runs)
-        o, _ = med("outside_fraction", runs)
-        a, _ = med("ate_m", runs)
-        d, _ = med("decision_ms", runs)
+        c, _ = _median_of(runs, "coverage")
+        cc, _ = _median_of(runs, "coverage_of_component")
+        p90, n90 = _median_of(runs, "path_to_90")
+        v90, _ = _median_of(runs, "views_to_90")
+        p95, n95 = _median_of(runs, "path_to_95")
+        v95, _ = _median_of(runs, "views_to_95")
+        p, _ = _median_of(runs, "path_m")
+        o, _ = _median_of(runs, "outside_fraction")
+        a, _ = _median_of(runs, "ate_m")
+        d, _ = _median_of(runs, "decision_ms")
         worst = max(float(r["outside_fraction"]) for r in runs)
         n_over, n_touched = sum(map(over, runs)), sum(map(touched, runs))
         o_fit, n_fit = _aligned_cells(runs)
-        a_fit, n_a = med("ate_aligned_m", runs)
+        a_fit, n_a = _median_of(runs, "ate_aligned_m")
         a_fit_cell = f"{a_fit:.3f}" if n_a else "-"
         name = f"{label[s]}: `{s}`" if s in label else s
         out.append(
