@@ -537,9 +537,7 @@ def _end_continuation(P, s, p, q, th_e, d, sector: tuple[float, float], k: _Curv
         c, tn = ext[0] - margin, _near(ext[1], th_e)
         reach = min(gap, max(0.0, d * (tn + d * tau - th_e)))
         t = th_e + d * reach
-        if reach > 0:
-            P.add(np.log(c), 0.0, 1.0, tn, min(th_e, t), max(th_e, t), s)
-        base_t = np.log(c) - np.log(max(np.cos(t - tn), 1e-9))
+        base_t = _line_or_spiral(P, s, np.log(c), tn, base, th_e, t, d, lam)
     else:
         P.add(base + lam * d * th_e, -lam * d, 0.0, 0.0, min(th_e, t), max(th_e, t), s)
         base_t = base - lam * gap
@@ -547,3 +545,35 @@ def _end_continuation(P, s, p, q, th_e, d, sector: tuple[float, float], k: _Curv
         P.add(base_t - lam * t, lam, 0.0, 0.0, t, hi, s)
     else:
         P.add(base_t + lam * t, -lam, 0.0, 0.0, lo, t, s)
+
+
+def _line_or_spiral(P, s, ln_c, tn, base, th_e, t, d, lam) -> float:
+    """The larger of two lower bounds on a wall's extension over ``[th_e, t]`` (a part of one beam gap):
+    its line ``ln r = ln_c - ln cos(theta - tn)``, moved in by the margin across the line, and the spiral
+    ``ln r = base - lam * d * (theta - th_e)`` from its point on the ray ``th_e``, which lies at least
+    ``exp(base)`` out (within the margin of the end vertex) and from which a surface whose incidence stays
+    within tau cannot shrink faster. At grazing incidence the moved line alone passes the sensor closer
+    by margin / cos(incidence) along the ray: it pinched the region to the sensor (hypothesis: freiburg52,
+    a sensor 4.6 cm below the line of a wall seen at 87 deg). Along ``d`` the line shrinks no faster than
+    the spiral (its incidence is within tau over the reach), so they cross at most once and the line is
+    the larger past the crossing. Adds the pieces; returns ln r at ``t``."""
+
+    def gap_between(th):  # ln r_line - ln r_spiral, increasing along d
+        return ln_c - np.log(max(np.cos(th - tn), 1e-9)) - (base - lam * d * (th - th_e))
+
+    f0, f1 = gap_between(th_e), gap_between(t)
+    if f0 >= 0:
+        cross = th_e
+    elif f1 <= 0:
+        cross = t
+    else:
+        a, b = th_e, t
+        for _ in range(40):
+            m = 0.5 * (a + b)
+            a, b = (a, m) if gap_between(m) > 0 else (m, b)
+        cross = 0.5 * (a + b)
+    if cross != th_e:  # the spiral is the larger from th_e to the crossing
+        P.add(base + lam * d * th_e, -lam * d, 0.0, 0.0, min(th_e, cross), max(th_e, cross), s)
+    if cross != t:  # the line from the crossing on
+        P.add(ln_c, 0.0, 1.0, tn, min(cross, t), max(cross, t), s)
+    return float(max(ln_c - np.log(max(np.cos(t - tn), 1e-9)), base - lam * d * (t - th_e)))

@@ -164,16 +164,13 @@ def test_safe_region_inside_free_space_on_real_plans(name, seed, tau, r_max, n_b
     _check(world, _pose_in(world, seed), tau, r_max, n, sigma)
 
 
-@pytest.mark.xfail(
-    strict=True, raises=AssertionError, reason="known limitation, not yet fixed (see the docstring)"
-)
 def test_region_keeps_room_round_a_sensor_on_the_line_of_a_grazed_wall():
-    """Found by hypothesis (session 26): freiburg52, a sensor in a doorway 1.6 cm below the line of the
-    wall beside the door, seen at up to 87 deg incidence (tau 87, r_max 4 m, sigma 0.01). The region is
-    safe (inside the free space) but its boundary, the sight line to the far jamb's corner, passes 1.5 cm
-    from the sensor, which stands 0.42 m from every wall: the room invariant of :func:`_check` asks for
-    4.2 cm. Mending the free curve there changes every exploration run; left for a later change, and
-    strict so that the fix is noticed."""
+    """Found by hypothesis (session 26): freiburg52, a sensor in a doorway 4.6 cm below the line of the
+    wall beside the door, seen at up to 87 deg incidence (tau 87, r_max 4 m, sigma 0.01). The region was
+    safe but its boundary passed 1.5 cm from the sensor, which stands 0.42 m from every wall: the wall's
+    extension into the next beam gap, moved in by eps + noise across the line, passed 0.6 mm from the
+    sensor (at 85 deg incidence that is 1 m closer along the ray). The extension is now also bounded by
+    the spiral from the wall's point on the last ray (``_line_or_spiral``)."""
     world = real_world("freiburg52")
     n = resolving_beams(360, 4.0, 360, 0.10, 87.0)
     _check(world, _pose_in(world, 3645), 87.0, 4.0, n, 0.01)
