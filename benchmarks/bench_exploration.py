@@ -176,6 +176,15 @@ ORACLES.add("nbv_pg_oracle2")
 SWEEP_TOL = {"nbv_pg_lam025_tol": 0.25, "nbv_pg_lam1_tol": 1.0}
 for _name, _lam in SWEEP_TOL.items():
     SWEEP[_name] = [*STRATEGIES["nbv_pg"], f"planner.lam={_lam}"]
+#: session 27 mended the local safe region (a wall's extension into a beam gap is also bounded by the
+#: spiral from its point on the last ray, hybridmap.safe_region._line_or_spiral), which changed every run.
+#: The issue's four strategies were made again; their runs on the code before are kept in the CSV under
+#: these names, rows only (that code is gone: the benchmark refuses to make them), and the variants
+#: measured since session 24 on that code (PAIRED_SINCE_GUARD_TOLERANCE) are paired with them
+BEFORE_S27 = {s: f"{s}_s26" for s in ("nbv", "nbv_pg", "frontier", "nbv_no_overlap")}
+for _base, _name in BEFORE_S27.items():
+    SWEEP[_name] = list(STRATEGIES[_base])
+ROWS_ONLY = set(BEFORE_S27.values())
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
 ISSUE_STRATEGIES = {
@@ -415,6 +424,13 @@ def main() -> int:
             args.previous.resolve() if args.previous else None,
             args.bound.resolve() if args.bound else None,
         )
+    asked = args.strategies.split(",")
+    unknown = [s for s in asked if s not in STRATEGIES_ALL]
+    if unknown:
+        ap.error(f"--strategies: unknown {', '.join(unknown)} (known: {', '.join(sorted(STRATEGIES_ALL))})")
+    old = [s for s in asked if s in ROWS_ONLY]
+    if old:
+        ap.error(f"--strategies: {', '.join(old)} are runs of the code before session 27, not made again")
     args.csv.parent.mkdir(parents=True, exist_ok=True)
     done = done_keys(args.csv)
     jobs = [
@@ -424,7 +440,7 @@ def main() -> int:
             if args.buildings
             else plans(args.plans)
         )
-        for s in args.strategies.split(",")
+        for s in asked
         for seed in range(1, args.seeds + 1)
         if (Path(w).stem[:12], s, seed) not in done
     ]
@@ -575,9 +591,11 @@ def _ratio_table(rows: list[dict], strategies: list[str]) -> list[str]:
 
 def frontier_for(strategy: str) -> str:
     """The nearest-frontier runs ``strategy`` is compared with: ``frontier_gtol0`` for a strategy measured
-    with the leg guard's tolerance 0 (every variant measured before session 24), else ``frontier``."""
-    before = "run.guard_tolerance=0" in STRATEGIES_ALL.get(strategy, ())
-    return BEFORE_GUARD_TOLERANCE["frontier"] if before else "frontier"
+    with the leg guard's tolerance 0 (every variant measured before session 24), ``frontier_s26`` for one
+    measured on the code before session 27 (:data:`BEFORE_S27`), else ``frontier``."""
+    if "run.guard_tolerance=0" in STRATEGIES_ALL.get(strategy, ()):
+        return BEFORE_GUARD_TOLERANCE["frontier"]
+    return BEFORE_S27["frontier"] if strategy in MEASURED_BEFORE_S27 else "frontier"
 
 
 def seed_paths(rows: list[dict], plan: str, strategy: str, goal: int) -> np.ndarray:
@@ -748,7 +766,9 @@ def _sweep_text(rows: list[dict]) -> str:
     if len(cells) < 2:
         return first + " The sweep was not run on this code (`make exploration-benchmark` runs it)."
     now = []
-    for name, lam in sorted([*SWEEP_TOL.items(), ("nbv_pg", 0.5)], key=lambda x: x[1]):
+    # the sweep with the tolerance was made on the code before session 27: its 0.5 /m is nbv_pg_s26
+    base = BEFORE_S27["nbv_pg"] if BEFORE_S27["nbv_pg"] in done else "nbv_pg"
+    for name, lam in sorted([*SWEEP_TOL.items(), (base, 0.5)], key=lambda x: x[1]):
         if name in done:
             ratios = path_ratios(rows, plans, name, 95, strict=False)
             if ratios:
@@ -894,7 +914,11 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
     "nbv_pg_lam025_tol": "nbv_pg",
     "nbv_pg_lam1_tol": "nbv_pg",
 }
-PAIRED.update(PAIRED_SINCE_GUARD_TOLERANCE)
+PAIRED.update({variant: BEFORE_S27[base] for variant, base in PAIRED_SINCE_GUARD_TOLERANCE.items()})
+#: and the code before session 27 against the code now, the same strategies
+PAIRED.update({old: base for base, old in BEFORE_S27.items()})
+#: every strategy whose runs were made on the code before session 27 (see BEFORE_S27)
+MEASURED_BEFORE_S27 = {*PAIRED_SINCE_GUARD_TOLERANCE, *ROWS_ONLY}
 
 
 #: what each variant's suffix changes, for the run-by-run section (only those with rows are listed)
@@ -988,6 +1012,13 @@ VARIANT_NOTES = {
         "`slam.reanchor` (the walls of keyframes placed by the odometry alone, and of those tied only to "
         "such, are no reference for ALIGN where the other walls hold the view; a keyframe tied only to "
         "such ones that ALIGN so holds gets ALIGN's factor, Huber, from the keyframe whose walls hold it)"
+    ),
+    "_s26": (
+        "the same strategy on the code before session 27, whose safe region moved a wall's extension "
+        "into the next beam gap in by eps + noise across the wall's line only (at grazing incidence that "
+        "is margin / cos(incidence) along the ray: the region could pass within mm of the sensor); "
+        + ", ".join(f"`{v}`" for v in PAIRED_SINCE_GUARD_TOLERANCE)
+        + " were measured then, and are paired with these and with `frontier_s26`"
     ),
     "_gtol0": (
         "`[run] guard_tolerance` 0, the default before session 24 (the leg guard kept the planner's whole"
@@ -1214,7 +1245,8 @@ def _losses(rows: list[dict], strategies: list[str]) -> list[str]:
     if "db88164d9803" in area:
         out += [
             "",
-            "Traced (session 26, db88164d9803 seed 2, an apartment of four rooms): both strategies are "
+            "Traced (session 26, db88164d9803 seed 2, an apartment of four rooms, on the code before "
+            "session 27, `nbv_pg_s26` and `frontier_s26`): both strategies are "
             "at 90 % after 8 m; nearest frontier had cleared the room beside the start first (seen "
             "through its wide door), and one far room then gives it 95 % (4.0 m more); NBV, which rated that "
             "room's remnants below the far rooms' larger unexplored areas, left them for last and needs both "
@@ -1555,6 +1587,14 @@ def report(
         "made the runs of `nbv`, `nbv_pg`, `frontier` and `nbv_no_overlap` again; those made before are "
         "`nbv_pg_gtol0` and `frontier_gtol0` (and `exploration_results_s23.csv`), against which the "
         "variants, all measured before, are paired. "
+        "Since session 27 the local safe region bounds a wall's extension into the next beam gap also by "
+        "the spiral from the wall's point on the last ray (`hybridmap.safe_region._line_or_spiral`): the "
+        "wall's line moved in by eps + noise across it, the bound alone before, comes margin / "
+        "cos(incidence) closer along the ray and at grazing incidence passed within mm of the sensor "
+        "(found by hypothesis; single scans' regions 0.16 % larger, their area outside the free space the "
+        "same over 1200 scans). Every run changed; session 27 made the runs of the four strategies again, "
+        "and those made before are `nbv_s26`, `nbv_pg_s26`, `frontier_s26` and `nbv_no_overlap_s26`, "
+        "against which the variants measured in sessions 24-26 are paired. "
         "Since session 11 a scan is cut between two neighbouring returns farther "
         "apart than one flat wall seen within tau allows (`polylines.join_limit`; the former bound let a "
         "polyline bridge a corner at grazing incidence and the safe region hold its end), and between "
