@@ -15,6 +15,12 @@ A scan with a negative ``angle_increment`` (a clockwise scanner) is reversed so 
 the yaw of the quaternion) is interpolated at the scan's ``header.stamp`` (or the nearest one is taken),
 and composed with ``laser_offset`` (the sensor pose in the odometry child frame, default identity; TF is
 not read).
+
+A message that cannot be used raises :class:`~drivers.log_source.LogError` naming the bag, the topic and
+the message index: non-finite angles, unusable ``range_min`` / ``range_max``, ranges whose count disagrees
+with ``angle_min`` / ``angle_max`` / ``angle_increment`` by more than one beam, beams spanning more than a
+turn, a header stamp that is not a time (``nanosec >= 1e9``), a non-finite odometry position or
+quaternion. So does a bag in which no scan has odometry (an empty odometry topic).
 """
 
 from __future__ import annotations
@@ -53,8 +59,13 @@ def _rosbags() -> Any:
 
 
 def _stamp(header: Any, bag_ns: int) -> tuple[float, str]:
-    """``header.stamp`` as seconds and as exact ``sec.nanosec`` text; the bag time if the stamp is zero."""
+    """``header.stamp`` as seconds and as exact ``sec.nanosec`` text; the bag time if the stamp is zero.
+    ValueError for a stamp outside ``sec >= 0``, ``0 <= nanosec < 1e9`` (its text would be another time)."""
     sec, nsec = int(header.stamp.sec), int(header.stamp.nanosec)
+    if sec < 0 or not 0 <= nsec < 1_000_000_000:
+        raise ValueError(
+            f"header.stamp sec={sec} nanosec={nsec} is not a time (sec >= 0, 0 <= nanosec < 1e9)"
+        )
     if sec == 0 and nsec == 0:
         sec, nsec = divmod(int(bag_ns), 1_000_000_000)
     text = f"{sec}.{nsec:09d}"
@@ -72,6 +83,8 @@ def stamp_ns(timestamp: float, text: str = "") -> int:
 def yaw_of(q: Any) -> float:
     """Yaw (rad) of a quaternion with fields x, y, z, w (normalised first)."""
     x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    if not all(math.isfinite(v) for v in (x, y, z, w)):
+        raise ValueError(f"non-finite quaternion ({x}, {y}, {z}, {w})")
     norm = math.sqrt(x * x + y * y + z * z + w * w)
     if not norm > 0:
         raise ValueError("zero quaternion")
@@ -193,7 +206,11 @@ class RosbagReader(StreamingReader):
                 rec = self._record(msg, bag_ns, where)
                 if rec is None:
                     continue
-                for r in self._buffer.push(rec.timestamp, rec, self.path):
+                try:
+                    ready = self._buffer.push(rec.timestamp, rec, self.path)
+                except LogError as err:
+                    raise LogError(f"{where}: {err.what}", self.path) from None
+                for r in ready:
                     self.records += 1
                     yield r
         finally:
@@ -201,6 +218,14 @@ class RosbagReader(StreamingReader):
         for r in self._buffer.flush():
             self.records += 1
             yield r
+        if self.records == 0 and self.no_odometry > 0:
+            ts = self.odom_times
+            span = f"{ts.size} messages from t={ts[0]:.3f} to {ts[-1]:.3f}" if ts.size else "no message"
+            raise LogError(
+                f"none of the {self.no_odometry} scans on {self.scan_topic} has odometry within "
+                f"{self.max_odom_gap} s ({self.odom_topic}: {span})",
+                self.path,
+            )
 
     def _read_odometry(self, reader: Any, conns: Iterable[Any]) -> None:
         rows = []
@@ -211,16 +236,21 @@ class RosbagReader(StreamingReader):
                 raise LogError(
                     f"message {k} on {conn.topic}: cannot deserialize: {_one_line(err)}", self.path
                 ) from None
-            t, _ = _stamp(msg.header, bag_ns)
-            p = msg.pose.pose
+            where = f"message {k} on {conn.topic}"
             try:
-                rows.append((t, float(p.position.x), float(p.position.y), yaw_of(p.orientation)))
+                t, text = _stamp(msg.header, bag_ns)
             except ValueError as err:
-                raise LogError(f"odometry at t={t:.9f} on {conn.topic}: {err}", self.path) from None
+                raise LogError(f"{where}: {err}", self.path) from None
+            p = msg.pose.pose
+            x, y = float(p.position.x), float(p.position.y)
+            try:
+                if not (math.isfinite(x) and math.isfinite(y)):
+                    raise ValueError(f"non-finite position ({x}, {y})")
+                rows.append((t, x, y, yaw_of(p.orientation)))
+            except ValueError as err:
+                raise LogError(f"{where} (t={text}): {err}", self.path) from None
         a = np.array(rows, dtype=float).reshape(-1, 4)
         a = a[np.argsort(a[:, 0], kind="stable")]
-        if not np.isfinite(a).all():
-            raise LogError(f"non-finite odometry on {self.odom_topic}", self.path)
         self.odom_times, self.odom_poses = a[:, 0].copy(), a[:, 1:].copy()
 
     def pose_at(self, t: float) -> np.ndarray | None:
@@ -242,7 +272,10 @@ class RosbagReader(StreamingReader):
         return np.array([xy[0], xy[1], th])
 
     def _record(self, msg: Any, bag_ns: int, where: str) -> LogRecord | None:
-        t, text = _stamp(msg.header, bag_ns)
+        try:
+            t, text = _stamp(msg.header, bag_ns)
+        except ValueError as err:
+            raise LogError(f"{where}: {err}", self.path) from None
         if self.odom_topic is None:
             pose = self.laser_offset.copy()
         else:
@@ -266,6 +299,13 @@ class RosbagReader(StreamingReader):
             raise LogError(f"{source}: LaserScan with no ranges")
         if not (math.isfinite(inc) and inc != 0) or not math.isfinite(a0):
             raise LogError(f"{source}: angle_min {a0} / angle_increment {inc} unusable")
+        a1 = float(msg.angle_max)
+        beams = (a1 - a0) / inc + 1  # what angle_min, angle_max and angle_increment describe
+        if not abs(beams - r.size) <= 1.5:  # drivers are often off by one beam
+            raise LogError(
+                f"{source}: {r.size} ranges, but angle_min {a0} to angle_max {a1} in steps of {inc} make "
+                f"{beams:.1f} beams"
+            )
         if not (math.isfinite(rmax) and rmax > 0) or not (math.isfinite(rmin) and 0 <= rmin < rmax):
             raise LogError(f"{source}: range_min {rmin} / range_max {rmax} unusable")
         nan = np.isnan(r)

@@ -15,7 +15,7 @@ import numpy as np
 
 
 class ScanError(ValueError):
-    """A scan that cannot be used (empty, NaN ranges, inconsistent sizes)."""
+    """A scan that cannot be used (empty, NaN ranges, inconsistent sizes, beams spanning more than a turn)."""
 
 
 @dataclass(frozen=True)
@@ -48,6 +48,12 @@ class Scan:
             raise ScanError(f"NaN range at beam {bad}{where}: use inf for 'no return'")
         if not (np.isfinite(self.angle_increment) and self.angle_increment > 0):
             raise ScanError(f"angle_increment must be > 0{where}, got {self.angle_increment}")
+        span = (r.size - 1) * self.angle_increment  # first to last beam; a full circle: 2 pi - increment
+        if span > 2 * np.pi + 0.5 * self.angle_increment:
+            raise ScanError(
+                f"{r.size} beams {self.angle_increment} rad apart span {span:.4f} rad, more than a full "
+                f"turn{where}"
+            )
         if not np.isfinite(self.angle_min):
             raise ScanError(f"angle_min must be finite{where}, got {self.angle_min}")
         if not np.isfinite(self.timestamp):

@@ -54,20 +54,31 @@ class BagWriter:
     def _ser(self, msg, typ):
         return self.store.serialize_ros1(msg, typ) if self.ros == 1 else self.store.serialize_cdr(msg, typ)
 
-    def _header(self, ns: int, frame: str):
+    def _header(self, ns: int, frame: str, stamp: tuple[int, int] | None = None):
         T = self.store.types
-        sec, nsec = divmod(ns, 1_000_000_000)
+        sec, nsec = divmod(ns, 1_000_000_000) if stamp is None else stamp
         stamp = T["builtin_interfaces/msg/Time"](sec=sec, nanosec=nsec)
         extra = {"seq": 0} if self.ros == 1 else {}
         return T["std_msgs/msg/Header"](stamp=stamp, frame_id=frame, **extra)
 
-    def scan(self, stamp_ns: int, ranges, angle_min=-1.0, inc=0.5, rmin=0.1, rmax=10.0, bag_ns=None):
+    def scan(
+        self,
+        stamp_ns: int,
+        ranges,
+        angle_min=-1.0,
+        inc=0.5,
+        rmin=0.1,
+        rmax=10.0,
+        bag_ns=None,
+        angle_max=None,
+        stamp=None,
+    ):
         T = self.store.types
         r = np.asarray(ranges, dtype=np.float32)
         msg = T[SCAN_TYPE](
-            header=self._header(stamp_ns, "laser"),
+            header=self._header(stamp_ns, "laser", stamp),
             angle_min=angle_min,
-            angle_max=angle_min + inc * (r.size - 1),
+            angle_max=angle_min + inc * (r.size - 1) if angle_max is None else angle_max,
             angle_increment=inc,
             time_increment=0.0,
             scan_time=0.1,
@@ -78,12 +89,12 @@ class BagWriter:
         )
         self.w.write(self.sc, stamp_ns if bag_ns is None else bag_ns, self._ser(msg, SCAN_TYPE))
 
-    def odom(self, stamp_ns: int, pose) -> None:
+    def odom(self, stamp_ns: int, pose, stamp=None) -> None:
         T = self.store.types
         x, y, th = pose
         v3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
         msg = T[ODOM_TYPE](
-            header=self._header(stamp_ns, "odom"),
+            header=self._header(stamp_ns, "odom", stamp),
             child_frame_id="base_link",
             pose=T["geometry_msgs/msg/PoseWithCovariance"](
                 pose=T["geometry_msgs/msg/Pose"](
@@ -244,3 +255,116 @@ def test_bare_mcap_file_and_bad_bag(tmp_path):
         next(open_log(r2))
     assert str(e.value).startswith(f"{r2}: cannot open bag: ") and "metadata.yaml" in str(e.value)
     assert "\n" not in str(e.value)  # the YAML parser's message spans lines; the CLI prints one
+
+
+# -- bags that open but hold bad messages: a LogError naming the bag, the topic and the message ----------
+
+
+def odometry_bag(path: Path, n: int = 31) -> BagWriter:
+    """A ROS 1 bag with odometry every 0.1 s from t = 0 (standing still), scans to be added."""
+    w = BagWriter(path, 1)
+    for k in range(n):
+        w.odom(100_000_000 * k, (0.0, 0.0, 0.0))
+    return w
+
+
+def test_header_stamp_out_of_range(tmp_path):
+    """nanosec >= 1e9 was read as text "1.1500000000", i.e. t = 1.15 s instead of 2.5 s (a wrong pose)."""
+    w = odometry_bag(tmp_path / "s.bag")
+    w.scan(1_000_000_000, [1.0, 2.0])
+    w.scan(0, [1.0, 2.0], stamp=(1, 1_500_000_000), bag_ns=1_100_000_000)
+    w.close()
+    with pytest.raises(LogError, match=r"s\.bag: message 1 on /scan: header\.stamp sec=1 nanosec=1500000000"):
+        list(RosbagReader(tmp_path / "s.bag"))
+    w = BagWriter(tmp_path / "o.bag", 1)
+    w.odom(1_000_000_000, (0.0, 0.0, 0.0))
+    w.odom(1_100_000_000, (0.0, 0.0, 0.0), stamp=(1, 2_000_000_000))
+    w.scan(1_000_000_000, [1.0, 2.0])
+    w.close()
+    with pytest.raises(LogError, match=r"o\.bag: message 1 on /odom: header\.stamp sec=1 nanosec=2000000000"):
+        list(RosbagReader(tmp_path / "o.bag"))
+
+
+@pytest.mark.parametrize(
+    ("pose", "what"),
+    [
+        ((np.nan, 0.0, 0.0), r"non-finite position \(nan, 0\.0\)"),
+        ((0.0, np.inf, 0.0), r"non-finite position \(0\.0, inf\)"),
+        ((0.0, 0.0, np.nan), r"non-finite quaternion"),  # was "zero quaternion"
+    ],
+)
+def test_non_finite_odometry_names_the_message(tmp_path, pose, what):
+    w = BagWriter(tmp_path / "n.bag", 1)
+    w.odom(900_000_000, (0.0, 0.0, 0.0))
+    w.odom(1_000_000_000, pose)
+    w.scan(1_000_000_000, [1.0, 2.0])
+    w.close()
+    with pytest.raises(LogError, match=r"n\.bag: message 1 on /odom \(t=1\.000000000\): " + what):
+        next(RosbagReader(tmp_path / "n.bag"))
+
+
+def test_ranges_disagreeing_with_the_angles(tmp_path):
+    """angle_max says 100 beams, the message holds 5: which of angle_increment and the ranges is wrong is
+    unknown, so the scan is refused (it was mapped with the increment). One beam off is tolerated."""
+    w = odometry_bag(tmp_path / "ok.bag")
+    w.scan(1_000_000_000, [1.0] * 5, angle_max=-1.0 + 0.5 * 5)  # off by one: accepted
+    w.close()
+    assert [r.scan.n for r in RosbagReader(tmp_path / "ok.bag")] == [5]
+    w = odometry_bag(tmp_path / "a.bag")
+    w.scan(1_000_000_000, [1.0] * 5)
+    w.scan(1_100_000_000, [1.0] * 5, angle_max=-1.0 + 0.5 * 99)
+    w.close()
+    reader = RosbagReader(tmp_path / "a.bag")
+    with pytest.raises(
+        LogError, match=r"a\.bag:message 1 on /scan: 5 ranges, but angle_min -1\.0 to angle_max 48\.5"
+    ):
+        list(reader)
+    w = odometry_bag(tmp_path / "nan.bag")
+    w.scan(1_000_000_000, [1.0] * 5, angle_max=np.nan)
+    w.close()
+    with pytest.raises(LogError, match=r"message 0 on /scan: 5 ranges, but .* angle_max nan"):
+        next(RosbagReader(tmp_path / "nan.bag"))
+
+
+def test_beams_spanning_more_than_a_turn(tmp_path):
+    """5 beams 3 rad apart (12 rad): the first scan made the CLI fail with a traceback (the sensor model's
+    fov check), a later one was mapped."""
+    w = odometry_bag(tmp_path / "f.bag")
+    w.scan(1_000_000_000, [1.0] * 5, inc=3.0)
+    w.close()
+    with pytest.raises(LogError, match=r"5 beams 3\.0 rad apart span 12\.0000 rad, more than a full turn "):
+        next(RosbagReader(tmp_path / "f.bag"))
+    with pytest.raises(LogError, match=r"f\.bag:message 0 on /scan"):
+        next(RosbagReader(tmp_path / "f.bag"))
+
+
+def test_reorder_error_names_the_message(tmp_path):
+    w = BagWriter(tmp_path / "r.bag", 1)
+    for k, stamp in enumerate((5_000_000_000, 5_100_000_000, 1_000_000_000)):
+        w.scan(stamp, [1.0, 2.0], bag_ns=6_000_000_000 + k)
+    w.close()
+    with pytest.raises(
+        LogError, match=r"r\.bag: message 2 on /scan: message at t=1\.000000 arrives 4\.100 s"
+    ):
+        list(RosbagReader(tmp_path / "r.bag", odom_topic=None))
+
+
+def test_no_scan_with_odometry_is_an_error(tmp_path):
+    """An odometry topic without messages (or far from every scan) skipped every scan: the bag read as
+    empty, and the CLI said it "holds no scan"."""
+    w = BagWriter(tmp_path / "e.bag", 1)
+    for k in range(3):
+        w.scan(1_000_000_000 + 100_000_000 * k, [1.0, 2.0])
+    w.close()
+    with pytest.raises(
+        LogError,
+        match=r"e\.bag: none of the 3 scans on /scan has odometry within 0\.5 s \(/odom: no message\)",
+    ):
+        list(RosbagReader(tmp_path / "e.bag"))
+    w = odometry_bag(tmp_path / "far.bag", n=3)  # odometry from 0 to 0.2 s
+    w.scan(5_000_000_000, [1.0, 2.0])
+    w.close()
+    with pytest.raises(
+        LogError, match=r"none of the 1 scans .* \(/odom: 3 messages from t=0\.000 to 0\.200\)"
+    ):
+        list(RosbagReader(tmp_path / "far.bag"))
