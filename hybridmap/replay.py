@@ -244,6 +244,7 @@ def _mapper_for(cfg: Config, first) -> Mapper:
     sensor = SensorModel(
         r_max=min(cfg.sensor.r_max, first.scan.range_max),
         tau=np.deg2rad(cfg.sensor.tau_deg),
-        fov=first.scan.fov,
+        # n * increment of a full circle exceeds 2 pi when the increment was rounded up (float32 in ROS)
+        fov=min(first.scan.fov, 2 * np.pi),
     )
     return build_mapper_for(cfg, sensor, noise_bound=3 * cfg.sensor.range_sigma)

@@ -338,6 +338,33 @@ def test_beams_spanning_more_than_a_turn(tmp_path):
         next(RosbagReader(tmp_path / "f.bag"))
 
 
+def test_full_circle_with_a_float32_increment_is_mapped(tmp_path):
+    """400 beams over 360 deg: float32(2 pi / 400) * 400 exceeds 2 pi by 3e-7, which the sensor model's
+    fov check refused (the CLI failed with a traceback on a valid bag)."""
+    from hybridmap.cli import main
+
+    n = 400
+    inc = float(np.float32(2 * np.pi / n))
+    a = -np.pi + inc * np.arange(n)
+    r = 3.0 / np.maximum(np.abs(np.cos(a)), np.abs(np.sin(a)))  # a 6 m square room
+    w = odometry_bag(tmp_path / "c.bag")
+    for k in range(5):
+        w.scan(100_000_000 + 200_000_000 * k, r, angle_min=-np.pi, inc=inc, rmin=0.05)
+    w.close()
+    assert next(RosbagReader(tmp_path / "c.bag")).scan.fov > 2 * np.pi
+    config = Path(__file__).resolve().parents[1] / "configs" / "intel_log.toml"
+    args = [
+        "run",
+        str(config),
+        "--out",
+        str(tmp_path / "out"),
+        "--quiet",
+        "--set",
+        f'log.path="{tmp_path / "c.bag"}"',
+    ]
+    assert main(args) == 0
+
+
 def test_reorder_error_names_the_message(tmp_path):
     w = BagWriter(tmp_path / "r.bag", 1)
     for k, stamp in enumerate((5_000_000_000, 5_100_000_000, 1_000_000_000)):
