@@ -54,6 +54,7 @@ HELLO, SUBSCRIBE, SCAN, HEARTBEAT, END = 1, 2, 3, 4, 5
 HEADER = struct.Struct("<4sHHII")  # magic, version, type, payload length, crc32
 SCAN_FIXED = struct.Struct("<Qd3ddddIH")  # seq, t, x, y, theta, angle_min, increment, range_max, n, k
 MAX_PAYLOAD = 64 << 20
+MAX_HEARTBEAT = 3600.0  # s; a HELLO announcing a longer (or no finite positive) heartbeat is refused
 PROTOCOL = "hybridmap-scan-link"
 
 
@@ -104,9 +105,22 @@ def decode_scan(payload: bytes, source: str = "") -> tuple[int, LogRecord]:
     ranges = np.frombuffer(payload, dtype="<f4", count=n, offset=SCAN_FIXED.size + k).astype(float)
     try:
         scan = Scan(ranges, a0, inc, rmax, t, source=f"{source}#{seq}")
-        return seq, LogRecord(t, scan, np.array([x, y, th]), stamp)
+        rec = LogRecord(t, scan, np.array([x, y, th]), stamp)
     except (ScanError, ValueError) as err:
         raise LinkError(f"SCAN {seq}: {err}") from None
+    if stamp and not _is_stamp_of(stamp, t):  # it is written as is to trajectory.tum
+        raise LinkError(f"SCAN {seq}: timestamp text {stamp!r} is not a number equal to its timestamp {t!r}")
+    return seq, rec
+
+
+def _is_stamp_of(text: str, t: float) -> bool:
+    """Whether ``text`` is one printable ASCII word that reads as ``t`` (to 1 ms)."""
+    if not (text.isascii() and text.isprintable()) or " " in text:
+        return False
+    try:
+        return abs(float(text) - t) <= 1e-3
+    except ValueError:
+        return False
 
 
 def read_frame(fh: BinaryIO) -> tuple[int, bytes] | None:
@@ -115,7 +129,7 @@ def read_frame(fh: BinaryIO) -> tuple[int, bytes] | None:
     if not head:
         return None
     if len(head) < HEADER.size:
-        raise ConnectionError("connection closed inside a frame header")
+        raise LinkError(f"connection closed inside a frame header ({len(head)} of {HEADER.size} bytes)")
     magic, version, kind, length, crc = HEADER.unpack(head)
     if magic != MAGIC:
         raise ProtocolMismatch(f"bad magic {magic!r} (expected {MAGIC!r}): not a scan link")
@@ -125,20 +139,28 @@ def read_frame(fh: BinaryIO) -> tuple[int, bytes] | None:
         raise LinkError(f"frame of {length} bytes exceeds the {MAX_PAYLOAD}-byte limit")
     payload = fh.read(length) if length else b""
     if len(payload) < length:
-        raise ConnectionError("connection closed inside a frame")
+        raise LinkError(f"connection closed inside a frame of type {kind} ({len(payload)} of {length} bytes)")
     if zlib.crc32(payload) != crc:
         raise LinkError(f"CRC mismatch on a frame of type {kind}")
     return kind, payload
 
 
-def _json(payload: bytes, what: str) -> dict[str, Any]:
+def _json(payload: bytes, what: str, error: type[LinkError] = LinkError) -> dict[str, Any]:
     try:
         obj = json.loads(payload.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise LinkError(f"{what} is not JSON: {err}") from None
+        raise error(f"{what} is not JSON: {err}") from None
     if not isinstance(obj, dict):
-        raise LinkError(f"{what} is not a JSON object")
+        raise error(f"{what} is not a JSON object")
     return obj
+
+
+def _heartbeat(hello: dict[str, Any]) -> float:
+    """The HELLO's heartbeat (s); ProtocolMismatch unless a number in (0, MAX_HEARTBEAT]."""
+    hb = hello.get("heartbeat", 1.0)
+    if isinstance(hb, bool) or not isinstance(hb, int | float) or not 0 < hb <= MAX_HEARTBEAT:
+        raise ProtocolMismatch(f"HELLO heartbeat {hb!r}: expected seconds in (0, {MAX_HEARTBEAT:g}]")
+    return float(hb)
 
 
 # -- server ---------------------------------------------------------------------------------------------
@@ -220,8 +242,10 @@ class ScanServer:
     ) -> None:
         self.speed = _speed(rate)
         self.rate = rate
-        if queue_size < 1 or not heartbeat > 0 or not send_timeout > 0:
-            raise ValueError("queue_size must be >= 1, heartbeat and send_timeout > 0")
+        if queue_size < 1 or not 0 < heartbeat <= MAX_HEARTBEAT or not send_timeout > 0:
+            raise ValueError(
+                f"queue_size must be >= 1, heartbeat in (0, {MAX_HEARTBEAT:g}] s, send_timeout > 0"
+            )
         self.source = source
         self.stream_id = stream_id or default_stream_id(source)
         self.wait_for_client = wait_for_client
@@ -471,7 +495,15 @@ class ScanClient:
     ) -> None:
         if maxlen < 1:
             raise ValueError(f"maxlen must be >= 1, got {maxlen}")
-        self.host, self.port = host, int(port)
+        try:
+            port = int(port)
+        except (TypeError, ValueError):
+            port = -1
+        if not isinstance(host, str) or not 0 < port < 65536:
+            raise ValueError(f"host must be a string and port an integer in 1..65535, got {host!r}, {port!r}")
+        self.host, self.port = host, port
+        self.source = f"tcp://{host}:{port}"
+        self._frame = 0  # frames read on the current connection (HELLO is frame 1)
         self.maxlen = int(maxlen)
         self.backoff = (float(backoff[0]), float(backoff[1]))
         self.connect_timeout = float(connect_timeout)
@@ -558,6 +590,7 @@ class ScanClient:
                 sock = socket.create_connection((self.host, self.port), timeout=self.connect_timeout)
             except OSError as err:
                 self.error = err
+                log.debug("%s: %s", self.source, err)
                 if self._closed.wait(delay):
                     break
                 delay = min(2 * delay, self.backoff[1])
@@ -570,10 +603,15 @@ class ScanClient:
                 if self._session(sock):
                     delay = self.backoff[0]
             except ProtocolMismatch as err:
-                self.error = self.fatal = err
+                self.error = self.fatal = self._located(err)
+                log.error("%s; giving up", self.fatal)
                 break
-            except OSError as err:  # LinkError included: a corrupted frame, reconnect
+            except LinkError as err:  # a corrupted frame: reconnect
+                self.error = self._located(err)
+                log.warning("%s; reconnecting", self.error)
+            except OSError as err:
                 self.error = err
+                log.warning("%s: %s; reconnecting", self.source, err)
             finally:
                 self.connected = False
                 self._sock = None
@@ -587,30 +625,37 @@ class ScanClient:
         with self._cond:
             self._cond.notify_all()
 
+    def _located(self, err: LinkError) -> LinkError:
+        """``err`` naming the server, the frame of the connection and the last SCAN received."""
+        last = "no SCAN yet" if self.last_seq < 0 else f"after SCAN {self.last_seq}"
+        return type(err)(f"{self.source} frame {self._frame} ({last}): {err}")
+
     def _session(self, sock: socket.socket) -> bool:
         """One connection: HELLO, SUBSCRIBE, then frames until END / EOF. True if HELLO arrived."""
         sock.settimeout(self.connect_timeout)
+        self._frame = 1
         with sock.makefile("rb", buffering=1 << 16) as fh:
             frame = read_frame(fh)
             if frame is None or frame[0] != HELLO:
                 raise ProtocolMismatch("the server did not start with HELLO")
-            hello = _json(frame[1], "HELLO")
+            hello = _json(frame[1], "HELLO", ProtocolMismatch)
             if hello.get("protocol") != PROTOCOL:
                 raise ProtocolMismatch(f"HELLO from a {hello.get('protocol')!r} server, not {PROTOCOL}")
+            heartbeat = _heartbeat(hello)
             if hello.get("stream_id") != self.stream_id:
                 self.stream_id, self.last_seq = hello.get("stream_id"), -1
             self.hello = hello
             sock.sendall(_json_frame(SUBSCRIBE, {"stream_id": self.stream_id, "resume_after": self.last_seq}))
-            sock.settimeout(max(3.0 * float(hello.get("heartbeat", 1.0)), 0.5))
+            sock.settimeout(max(3.0 * heartbeat, 0.5))
             self.connected = True
-            source = f"tcp://{self.host}:{self.port}"
             while not self._closed.is_set():
+                self._frame += 1
                 frame = read_frame(fh)
                 if frame is None:
                     return True
                 kind, payload = frame
                 if kind == SCAN:
-                    self._deliver(*decode_scan(payload, source))
+                    self._deliver(*decode_scan(payload, self.source))
                 elif kind == END:
                     with self._cond:
                         self.finished = True

@@ -50,11 +50,13 @@ def _parser() -> argparse.ArgumentParser:
 def _input_errors() -> tuple[type[BaseException], ...]:
     from drivers.log_source import LogError
     from drivers.scan import ScanError
+    from drivers.tcp_link import LinkError
     from drivers.world import WorldError
 
     from .config import ConfigError
 
-    return (ConfigError, WorldError, ScanError, LogError, FileNotFoundError)
+    # LinkError: a live link's server that does not speak the protocol (the client gives up)
+    return (ConfigError, WorldError, ScanError, LogError, LinkError, FileNotFoundError)
 
 
 def cmd_run(args: argparse.Namespace) -> int:

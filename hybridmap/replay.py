@@ -67,6 +67,12 @@ def replay_tcp(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
         )
         result.report["tcp"] = {"received": client.received, "dropped": client.dropped, "gaps": client.gaps}
         return result
+    except ConfigError as err:
+        if client.received or client.error is None:
+            raise
+        raise ConfigError(
+            f"{err} in {c.idle_timeout_s:g} s (last connection error: {client.error})"
+        ) from None
     finally:
         client.close()
 

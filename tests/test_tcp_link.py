@@ -3,7 +3,10 @@ slow consumers. Every wait is bounded by a deadline; only 127.0.0.1 is used."""
 
 from __future__ import annotations
 
+import contextlib
+import json
 import multiprocessing as mp
+import re
 import select
 import socket
 import struct
@@ -23,8 +26,10 @@ from drivers.robot import SimulatedRobot
 from drivers.scan import Scan
 from drivers.tcp_link import (
     HEADER,
+    HELLO,
     MAGIC,
     SCAN,
+    SCAN_FIXED,
     SUBSCRIBE,
     LinkError,
     ProtocolMismatch,
@@ -357,3 +362,149 @@ def test_hybridmap_run_maps_from_a_live_link(servers, tmp_path):
     for o in ("run.mode=tcp", 'log.path=""', "tcp.port=1", "tcp.idle_timeout_s=1"):
         bad += ["--set", o]
     assert main(bad) == 2
+
+
+# -- bad input from a peer: the connection is dropped with a logged reason naming the peer and the frame;
+# nothing a mapper could misuse is delivered ---------------------------------------------------------------
+
+
+class FakeServer:
+    """Sends ``blob`` (crafted frames) to every client, reads its SUBSCRIBE, then closes."""
+
+    def __init__(self, blob: bytes) -> None:
+        self.blob = blob
+        self.listener = socket.socket()
+        self.listener.bind((HOST, 0))
+        self.listener.listen(8)
+        self.listener.settimeout(0.1)
+        self.port = self.listener.getsockname()[1]
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._serve, daemon=True)
+        self.thread.start()
+
+    def _serve(self) -> None:
+        while not self.stop.is_set():
+            try:
+                conn, _ = self.listener.accept()
+            except TimeoutError:
+                continue
+            with conn:
+                conn.sendall(self.blob)
+                conn.settimeout(1.0)
+                with contextlib.suppress(OSError):  # the SUBSCRIBE: unread, closing would reset the link
+                    conn.recv(1 << 16)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(2)
+        self.listener.close()
+
+
+def hello_frame(**fields) -> bytes:
+    hello = {"protocol": "hybridmap-scan-link", "version": 1, "stream_id": "fake", "heartbeat": 1.0}
+    hello.update(fields)
+    return encode_frame(HELLO, json.dumps(hello).encode())
+
+
+def scan_frame(seq: int, ranges=(1.0, 2.0, np.inf), stamp: bytes = b"", inc: float = 0.25) -> bytes:
+    r = np.asarray(ranges, "<f4")
+    fixed = SCAN_FIXED.pack(seq, 10.0 + seq, 0.0, 0.0, 0.0, -0.5, inc, 5.0, r.size, len(stamp))
+    return encode_frame(SCAN, fixed + stamp + r.tobytes())
+
+
+def test_scan_payload_stamp_text_and_span_checked():
+    """The stamp text goes as is into trajectory.tum (a newline in it broke the file); beams spanning more
+    than a turn made the CLI fail with a traceback on the first scan (the sensor model's fov check)."""
+    seq, rec = decode_scan(scan_frame(4, stamp=b"14.000000")[16:])
+    assert seq == 4 and rec.stamp_text == "14.000000"
+    for stamp in (b"x y\nz", b"99.5", b"\xff"):
+        with pytest.raises(
+            LinkError, match=r"SCAN 4: timestamp text .* is not a number equal to its timestamp"
+        ):
+            decode_scan(scan_frame(4, stamp=stamp)[16:])
+    with pytest.raises(
+        LinkError, match=r"SCAN 2: 4 beams 3\.0 rad apart span 9\.0000 rad, more than a full turn"
+    ):
+        decode_scan(scan_frame(2, ranges=(1.0, 2.0, 3.0, 4.0), inc=3.0)[16:])
+
+
+@pytest.mark.parametrize(
+    ("hello", "what"),
+    [
+        (hello_frame(heartbeat="fast"), "HELLO heartbeat 'fast'"),  # the receiver thread died (ValueError)
+        (hello_frame(heartbeat=None), "HELLO heartbeat None"),  # (TypeError)
+        (hello_frame(heartbeat=1e308), r"HELLO heartbeat 1e\+308"),  # (OverflowError in settimeout)
+        (encode_frame(HELLO, b"{not json"), "HELLO is not JSON"),  # was retried for ever
+    ],
+    ids=["heartbeat-text", "heartbeat-null", "heartbeat-huge", "not-json"],
+)
+def test_bad_hello_is_a_protocol_mismatch(hello, what):
+    server = FakeServer(hello + scan_frame(0))
+    client = ScanClient(HOST, server.port, backoff=(0.05, 0.1))
+    try:
+        assert wait_until(lambda: client.fatal is not None, 5), client.error
+        with pytest.raises(
+            ProtocolMismatch, match=rf"^tcp://127\.0\.0\.1:{server.port} frame 1 \(no SCAN yet\): {what}"
+        ):
+            client.get(timeout=1)
+        assert client.received == 0
+    finally:
+        client.close()
+        server.close()
+
+
+def test_bad_frame_logged_naming_peer_and_frame(caplog):
+    """A NaN range in SCAN 1 (frame 3 after HELLO and SCAN 0): the connection is dropped with a warning
+    naming the server, the frame and the last good SCAN; only SCAN 0 reaches the queue."""
+    server = FakeServer(hello_frame() + scan_frame(0) + scan_frame(1, ranges=(1.0, np.nan, 2.0)))
+    client = ScanClient(HOST, server.port, backoff=(5.0, 5.0))
+    try:
+        with caplog.at_level("WARNING", logger="drivers.tcp_link"):
+            assert wait_until(lambda: client.error is not None, 5)
+        expected = rf"tcp://127\.0\.0\.1:{server.port} frame 3 \(after SCAN 0\): SCAN 1: NaN range at beam 1"
+        assert isinstance(client.error, LinkError) and re.match(expected, str(client.error))
+        assert any(re.match(expected + r".*; reconnecting$", r.getMessage()) for r in caplog.records)
+        assert client.received == 1 and client.get(timeout=0).scan.n == 3 and client.get(timeout=0) is None
+    finally:
+        client.close()
+        server.close()
+
+
+def test_client_port_validated():
+    """Port 70000 killed the receiver thread (OverflowError); get() then waited out every timeout."""
+    for port in (70000, 0, -1, "http"):
+        with pytest.raises(ValueError, match=r"port an integer in 1\.\.65535"):
+            ScanClient(HOST, port)
+
+
+def test_hybridmap_run_against_bad_servers(tmp_path, capsys):
+    """A server that does not speak the protocol: one line, exit status 2 (was a traceback and status 1).
+    No scan at all: the line says why (the last connection error)."""
+    from hybridmap.cli import main
+
+    def run(port: int) -> tuple[int, str]:
+        args = ["run", str(REPO / "configs" / "intel_log.toml"), "--out", str(tmp_path / "o"), "--quiet"]
+        for o in ("run.mode=tcp", 'log.path=""', f"tcp.port={port}", "tcp.idle_timeout_s=1"):
+            args += ["--set", o]
+        code = main(args)
+        return code, capsys.readouterr().err.strip().splitlines()[-1]
+
+    server = FakeServer(b"SSH-2.0-OpenSSH_9.0\r\n" + b"\0" * 32)
+    try:
+        code, line = run(server.port)
+    finally:
+        server.close()
+    assert code == 2
+    assert line.startswith(
+        f"hybridmap: error: tcp://127.0.0.1:{server.port} frame 1 (no SCAN yet): bad magic"
+    )
+    server = FakeServer(hello_frame() + scan_frame(0, stamp=b"not a time"))
+    try:
+        code, line = run(server.port)
+    finally:
+        server.close()
+    assert code == 2
+    assert line.endswith(
+        f"holds no scan in 1 s (last connection error: tcp://127.0.0.1:{server.port} frame 2 (no SCAN yet): "
+        "SCAN 0: timestamp text 'not a time' is not a number equal to its timestamp 10.0)"
+    )
