@@ -89,8 +89,10 @@ class Scan:
 
     @property
     def is_full_circle(self) -> bool:
-        """True when the beams cover 360 degrees (the last beam is one increment before the first)."""
-        return bool(self.fov >= 2 * np.pi - 1e-9)
+        """True when the beams cover 360 degrees (the last beam is one increment before the first), up to
+        1e-4 of an increment: a ROS LaserScan's float32 increment of a 360-beam scanner falls 4.9e-8 rad
+        short of a full circle (it was read as a 359-degree scan with a gap at its ends)."""
+        return bool(self.fov >= 2 * np.pi - 1e-4 * self.angle_increment)
 
     @property
     def valid(self) -> np.ndarray:

@@ -158,3 +158,17 @@ def test_circular_room_is_one_closed_solid_polyline():
     free_len = np.hypot(*(free[:, 1] - free[:, 0]).T).sum()
     assert free_len < 0.05
     assert region.polygon.area == pytest.approx(np.pi * 9, rel=1e-3)
+
+
+def test_a_full_circle_with_a_float32_increment_is_one_closed_region():
+    """A ROS LaserScan stores its increment as float32: 360 beams of float32(2 pi / 360) fall 4.9e-8 rad
+    short of a full turn. Read as a 359.99-degree scan, the region was closed through the sensor (a
+    radial free edge in a room seen all round); one beam fewer is a limited field of view."""
+    inc = float(np.float32(2 * np.pi / 360))
+    assert 360 * inc < 2 * np.pi
+    scan = Scan(np.full(360, 3.0), 0.0, inc, 5.0)
+    assert scan.is_full_circle
+    region, _ = _region(scan, 60)
+    assert np.hypot(*region.ring.T).min() > 2.9  # no vertex at the sensor
+    assert region.polygon.area == pytest.approx(np.pi * 9, rel=1e-3)
+    assert not Scan(np.full(359, 3.0), 0.0, inc, 5.0).is_full_circle
