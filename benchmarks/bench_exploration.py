@@ -176,6 +176,10 @@ ORACLES.add("nbv_pg_oracle2")
 SWEEP_TOL = {"nbv_pg_lam025_tol": 0.25, "nbv_pg_lam1_tol": 1.0}
 for _name, _lam in SWEEP_TOL.items():
     SWEEP[_name] = [*STRATEGIES["nbv_pg"], f"planner.lam={_lam}"]
+#: run only when asked for: the leg guard again on every tracking scan on the way (run.guard_on_track):
+#: a wall the leg's first scan did not see, held in the map a few cm off, is seen before it is touched
+SWEEP["nbv_pg_trackguard"] = [*STRATEGIES["nbv_pg"], "run.guard_on_track=true"]
+SWEEP["frontier_trackguard"] = [*STRATEGIES["frontier"], "run.guard_on_track=true"]
 #: session 27 mended the local safe region (a wall's extension into a beam gap is also bounded by the
 #: spiral from its point on the last ray, hybridmap.safe_region._line_or_spiral), which changed every run.
 #: The issue's four strategies were made again; their runs on the code before are kept in the CSV under

@@ -67,6 +67,10 @@ class RunConfig:
     # to it only this far, then the whole disc must be clear again (0: along the whole leg; measured: one
     # ran 1.08 m along a wall at 0.19 m and touched it, 61bb855d31b0)
     guard_near_start_m: float = 0.0
+    # the guard again on every tracking scan on the way (track_every_m): the rest of the leg is cut where
+    # the disc would touch a wall that scan sees; a wall the leg's first scan saw at grazing incidence, or
+    # not at all, held in the map a few cm off by drift, was driven into (measured: 61bb855d31b0, session 27)
+    guard_on_track: bool = False
     # when no candidate is reachable by the planner's disc (robot radius plus safety margin), it is asked
     # once more with a smaller one before the run ends (hybridmap.explore.retry_radius: the bare radius
     # for a robot standing in a door the margin closes, half the margin otherwise); false: stop there

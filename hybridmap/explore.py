@@ -24,6 +24,7 @@ import nbv
 from drivers.laser import LaserModel
 from drivers.odometry import OdometryModel
 from drivers.robot import SimulatedRobot
+from drivers.scan import Scan
 from drivers.se2 import compose, inverse, transform_points, wrap_angle
 from drivers.world import World
 from drivers.world_files import bundled_world, bundled_world_names, load_world
@@ -35,6 +36,7 @@ from .local_model import LocalModelParams
 from .map_layers import MapLayers
 from .mapper import Mapper, MapperSettings
 from .occupancy import OccupancyParams
+from .polylines import extract_polylines
 from .run_report import run_report
 from .safe_region import ring_edges
 
@@ -276,6 +278,7 @@ class _Session:
         self.bumps: list[np.ndarray] = []
         self.reason = "limit on sensing operations"
         self.guard_blocks = 0  # paths the leg guard confirmed nothing of ([run] leg_guard)
+        self.guard_track_cuts = 0  # legs cut on the way by a tracking scan ([run] guard_on_track)
         self.margin_retries = 0  # goals planned with a smaller disc ([run] retry_without_margin)
         self.frontier_views = 0  # nearest frontier: goals that view a frontier from afar (plan_view)
         self.last_views = range(0)  # keyframes of the last sensing operation
@@ -316,6 +319,41 @@ class _Session:
             for p in self.mapper.keyframes[j].local.polylines
         ]
         return shapely.GeometryCollection(lines)
+
+    def _guard_rest(self, scan: Scan, pieces: list[np.ndarray], clearance: float | None):
+        """``[run] guard_on_track``: the leg guard again on a tracking scan taken on the way. The rest of
+        the path (the ends of the straight ``pieces`` still to drive, from the tracker's estimate) is cut
+        where the disc would touch a wall this scan sees (:func:`legs.confirmed_leg`): a wall the leg's
+        first scan saw at grazing incidence, or not at all, is seen on the way, with no map error between
+        the robot and it. Returns the pieces of the part kept, or None when the rest is confirmed whole."""
+        params = self.mapper.local_params
+        polylines = extract_polylines(
+            scan, params.eps, params.noise_bound, self.mapper.sensor.tau, params.max_point_gap
+        )
+        if not polylines:
+            return None
+        est = robot_pose_in_map(self.mapper, self.robot)
+        walls = shapely.GeometryCollection(
+            [
+                shapely.linestrings(transform_points(est, p.vertices))
+                if len(p.vertices) > 1
+                else shapely.points(transform_points(est, p.vertices)[0])
+                for p in polylines
+            ]
+        )
+        rest = np.vstack((est[:2], [p[-1] for p in pieces]))
+        near = self.cfg.run.guard_near_start_m or None
+        kept = confirmed_leg(rest, walls, guard_radius(self.cfg, clearance), near_start=near)
+        if leg_is_whole_path(kept, rest):
+            return None
+        self.guard_track_cuts += 1
+        if path_length(kept) < 1e-3:
+            return []
+        return [
+            p
+            for seg in split_path(kept, np.inf, at_vertices=True)
+            for p in split_path(seg, self.cfg.run.track_every_m)
+        ]
 
     def stop(self, step: ExplorationStep, reason: str) -> None:
         self.reason = step.stop_reason = reason
@@ -390,9 +428,19 @@ class _Session:
         ]
         distance = 0.0
         collided = reached_end = False
-        for k, piece in enumerate(pieces):
+        k = 0
+        while k < len(pieces):
             if tracking and k:
-                self.mapper.localise(self.robot.sense()[0].scan)
+                scan = self.robot.sense()[0].scan
+                self.mapper.localise(scan)
+                if guard and self.cfg.run.guard_on_track:
+                    rest = self._guard_rest(scan, pieces[k:], clearance)
+                    if rest is not None:
+                        cut = True
+                        pieces = pieces[:k] + rest
+                        if k == len(pieces):
+                            break
+            piece = pieces[k]
             est = robot_pose_in_map(self.mapper, self.robot)
             if tracking and abs(_turn_towards(est, piece[-1])) > TRACK_AFTER_TURN:
                 # the heading error of a turn grows with it (alpha1): measured before it is driven on
@@ -407,6 +455,7 @@ class _Session:
             if collided:
                 break
             reached_end = k == len(pieces) - 1 and motion.waypoints_reached == 1 and not cut
+            k += 1
         self.travelled += distance
         self.collisions += int(collided)
         self.collisions_in_a_row = self.collisions_in_a_row + 1 if collided else 0
@@ -438,6 +487,7 @@ class _Session:
         report["exhausted_frontier_m"] = _length(self.exhausted)
         report["walled_frontier_m"] = _length(model.walled_free_edges(self.cfg.planner.walled_frontier_reach))
         report["guard_blocks"] = self.guard_blocks
+        report["guard_track_cuts"] = self.guard_track_cuts
         report["margin_retries"] = self.margin_retries
         report["frontier_views"] = self.frontier_views
         return ExplorationResult(

@@ -198,3 +198,48 @@ def test_near_start_keeps_a_prefix_no_longer_than_the_start_rule_alone(pts, wall
     if done > near + 1e-6:  # beyond its first metres the whole disc is clear of the walls
         beyond = substring(line, near + 1e-6, done)
         assert float(shapely.distance(beyond, geom)) >= radius * (1 - 2e-3) - 1e-9
+
+
+def test_the_guard_on_tracking_scans_stops_a_leg_at_a_wall_its_first_scan_did_not_see(tmp_path):
+    """``[run] guard_on_track``: a 12 m corridor whose end wall lies beyond r_max (5.5 m) of the leg's
+    first scan; the leg guard confirms the whole path into it. With the guard on the tracking scans taken
+    every 0.5 m on the way, the leg is cut once the end wall is in view and the robot stops the guard's
+    disc short of it; without, it drives into the wall (as robots of the benchmark drove into walls their
+    first scan saw at grazing incidence and the drifted map held a few cm off, session 27)."""
+    import json
+
+    from hybridmap.explore import _Session, guard_radius
+
+    world = tmp_path / "corridor.geojson"
+    corridor = [[0.0, 0.0], [12.0, 0.0], [12.0, 2.0], [0.0, 2.0], [0.0, 0.0]]
+    world.write_text(
+        json.dumps(
+            {
+                "type": "FeatureCollection",
+                "features": [
+                    {
+                        "type": "Feature",
+                        "properties": {"role": "free"},
+                        "geometry": {"type": "Polygon", "coordinates": [corridor]},
+                    }
+                ],
+            }
+        )
+    )
+    moved = {}
+    for on in (False, True):
+        cfg = _cfg(
+            f"world.path={json.dumps(str(world))}",
+            "world.start=[0.5, 1.0, 0.0]",
+            f"run.guard_on_track={str(on).lower()}",
+        )
+        run = _Session(cfg, None)
+        run.sense()
+        motion = run.move(np.array([[11.9, 1.0]]), guard=True)
+        moved[on] = (motion, float(run.world.clearance(run.robot.true_pose[:2])), run.guard_track_cuts)
+    (plain, plain_clear, plain_cuts), (track, track_clear, track_cuts) = moved[False], moved[True]
+    assert plain.collided and not plain.cut and plain_cuts == 0 and plain_clear < 0.21
+    assert not track.collided and track.cut and not track.reached_end and track_cuts >= 1
+    cfg = _cfg()
+    assert track_clear >= guard_radius(cfg) - cfg.mapping.eps - 0.01
+    assert track.distance > 10.0  # it went as far as the disc allows, not stopping at the first cut
