@@ -49,7 +49,7 @@ exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../
 	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
 		--strategies $(VARIANTS) --csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
-		--strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3 \
+		--strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3,nbv_pg_trackguard,frontier_trackguard \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/known_map_bound.py --plans 12 --seeds 6 --csv $(KNOWN_MAP_CSV)
 	$(PY) benchmarks/known_map_bound.py --buildings --seeds 3 --csv $(KNOWN_MAP_CSV)

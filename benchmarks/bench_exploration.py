@@ -921,6 +921,9 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
 PAIRED.update({variant: BEFORE_S27[base] for variant, base in PAIRED_SINCE_GUARD_TOLERANCE.items()})
 #: and the code before session 27 against the code now, the same strategies
 PAIRED.update({old: base for base, old in BEFORE_S27.items()})
+#: the variants measured since session 27, against today's bases
+PAIRED_SINCE_S27 = {"nbv_pg_trackguard": "nbv_pg", "frontier_trackguard": "frontier"}
+PAIRED.update(PAIRED_SINCE_S27)
 #: every strategy whose runs were made on the code before session 27 (see BEFORE_S27)
 MEASURED_BEFORE_S27 = {*PAIRED_SINCE_GUARD_TOLERANCE, *ROWS_ONLY}
 
@@ -1016,6 +1019,11 @@ VARIANT_NOTES = {
         "`slam.reanchor` (the walls of keyframes placed by the odometry alone, and of those tied only to "
         "such, are no reference for ALIGN where the other walls hold the view; a keyframe tied only to "
         "such ones that ALIGN so holds gets ALIGN's factor, Huber, from the keyframe whose walls hold it)"
+    ),
+    "_trackguard": (
+        "`[run] guard_on_track` (the leg guard again on every tracking scan on the way, 0.5 m apart: the "
+        "rest of the leg is cut where the disc would touch a wall that scan sees; session 27, on today's "
+        "code)"
     ),
     "_s26": (
         "the same strategy on the code before session 27, whose safe region moved a wall's extension "

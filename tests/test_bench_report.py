@@ -157,6 +157,10 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
             assert base in bench.ROWS_ONLY and "run.guard_tolerance=0" not in options
             assert set(bench.STRATEGIES_ALL[base]) <= set(options), variant
             continue
+        if variant in bench.PAIRED_SINCE_S27:  # measured on today's code: against today's bases
+            assert base in bench.STRATEGIES and "run.guard_tolerance=0" not in options
+            assert set(bench.STRATEGIES[base]) < set(options), variant
+            continue
         if variant in bench.ROWS_ONLY:  # the code before session 27 against the code now
             assert bench.BEFORE_S27[base] == variant and options == bench.STRATEGIES[base]
             continue
