@@ -180,15 +180,11 @@ for _name, _lam in SWEEP_TOL.items():
 #: a wall the leg's first scan did not see, held in the map a few cm off, is seen before it is touched
 SWEEP["nbv_pg_trackguard"] = [*STRATEGIES["nbv_pg"], "run.guard_on_track=true"]
 SWEEP["frontier_trackguard"] = [*STRATEGIES["frontier"], "run.guard_on_track=true"]
-#: session 27 mended the local safe region (a wall's extension into a beam gap is also bounded by the
-#: spiral from its point on the last ray, hybridmap.safe_region._line_or_spiral), which changed every run.
-#: The issue's four strategies were made again; their runs on the code before are kept in the CSV under
-#: these names, rows only (that code is gone: the benchmark refuses to make them), and the variants
-#: measured since session 24 on that code (PAIRED_SINCE_GUARD_TOLERANCE) are paired with them
-BEFORE_S27 = {s: f"{s}_s26" for s in ("nbv", "nbv_pg", "frontier", "nbv_no_overlap")}
-for _base, _name in BEFORE_S27.items():
-    SWEEP[_name] = list(STRATEGIES[_base])
-ROWS_ONLY = set(BEFORE_S27.values())
+#: run only when asked for: a wall's extension into the next beam gap also bounded by the spiral from its
+#: last return (mapping.spiral_bounds_extension, hybridmap.safe_region._line_or_spiral), every strategy
+SPIRAL = {s: f"{s}_spiral" for s in ("nbv", "nbv_pg", "frontier", "nbv_no_overlap")}
+for _base, _name in SPIRAL.items():
+    SWEEP[_name] = [*STRATEGIES[_base], "mapping.spiral_bounds_extension=true"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
 ISSUE_STRATEGIES = {
@@ -432,9 +428,6 @@ def main() -> int:
     unknown = [s for s in asked if s not in STRATEGIES_ALL]
     if unknown:
         ap.error(f"--strategies: unknown {', '.join(unknown)} (known: {', '.join(sorted(STRATEGIES_ALL))})")
-    old = [s for s in asked if s in ROWS_ONLY]
-    if old:
-        ap.error(f"--strategies: {', '.join(old)} are runs of the code before session 27, not made again")
     args.csv.parent.mkdir(parents=True, exist_ok=True)
     done = done_keys(args.csv)
     jobs = [
@@ -595,11 +588,11 @@ def _ratio_table(rows: list[dict], strategies: list[str]) -> list[str]:
 
 def frontier_for(strategy: str) -> str:
     """The nearest-frontier runs ``strategy`` is compared with: ``frontier_gtol0`` for a strategy measured
-    with the leg guard's tolerance 0 (every variant measured before session 24), ``frontier_s26`` for one
-    measured on the code before session 27 (:data:`BEFORE_S27`), else ``frontier``."""
+    with the leg guard's tolerance 0 (every variant measured before session 24), ``frontier_spiral`` for
+    one with the spiral bound on extensions (:data:`SPIRAL`: the same safe region), else ``frontier``."""
     if "run.guard_tolerance=0" in STRATEGIES_ALL.get(strategy, ()):
         return BEFORE_GUARD_TOLERANCE["frontier"]
-    return BEFORE_S27["frontier"] if strategy in MEASURED_BEFORE_S27 else "frontier"
+    return SPIRAL["frontier"] if strategy in SPIRAL.values() else "frontier"
 
 
 def seed_paths(rows: list[dict], plan: str, strategy: str, goal: int) -> np.ndarray:
@@ -770,9 +763,7 @@ def _sweep_text(rows: list[dict]) -> str:
     if len(cells) < 2:
         return first + " The sweep was not run on this code (`make exploration-benchmark` runs it)."
     now = []
-    # the sweep with the tolerance was made on the code before session 27: its 0.5 /m is nbv_pg_s26
-    base = BEFORE_S27["nbv_pg"] if BEFORE_S27["nbv_pg"] in done else "nbv_pg"
-    for name, lam in sorted([*SWEEP_TOL.items(), (base, 0.5)], key=lambda x: x[1]):
+    for name, lam in sorted([*SWEEP_TOL.items(), ("nbv_pg", 0.5)], key=lambda x: x[1]):
         if name in done:
             ratios = path_ratios(rows, plans, name, 95, strict=False)
             if ratios:
@@ -918,14 +909,14 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
     "nbv_pg_lam025_tol": "nbv_pg",
     "nbv_pg_lam1_tol": "nbv_pg",
 }
-PAIRED.update({variant: BEFORE_S27[base] for variant, base in PAIRED_SINCE_GUARD_TOLERANCE.items()})
-#: and the code before session 27 against the code now, the same strategies
-PAIRED.update({old: base for base, old in BEFORE_S27.items()})
+PAIRED.update(PAIRED_SINCE_GUARD_TOLERANCE)
 #: the variants measured since session 27, against today's bases
-PAIRED_SINCE_S27 = {"nbv_pg_trackguard": "nbv_pg", "frontier_trackguard": "frontier"}
+PAIRED_SINCE_S27 = {
+    "nbv_pg_trackguard": "nbv_pg",
+    "frontier_trackguard": "frontier",
+    **{name: base for base, name in SPIRAL.items()},
+}
 PAIRED.update(PAIRED_SINCE_S27)
-#: every strategy whose runs were made on the code before session 27 (see BEFORE_S27)
-MEASURED_BEFORE_S27 = {*PAIRED_SINCE_GUARD_TOLERANCE, *ROWS_ONLY}
 
 
 #: what each variant's suffix changes, for the run-by-run section (only those with rows are listed)
@@ -1025,12 +1016,12 @@ VARIANT_NOTES = {
         "rest of the leg is cut where the disc would touch a wall that scan sees; session 27, on today's "
         "code)"
     ),
-    "_s26": (
-        "the same strategy on the code before session 27, whose safe region moved a wall's extension "
-        "into the next beam gap in by eps + noise across the wall's line only (at grazing incidence that "
-        "is margin / cos(incidence) along the ray: the region could pass within mm of the sensor); "
-        + ", ".join(f"`{v}`" for v in PAIRED_SINCE_GUARD_TOLERANCE)
-        + " were measured then, and are paired with these and with `frontier_s26`"
+    "_spiral": (
+        "`[mapping] spiral_bounds_extension` (a wall's extension into the next beam gap is bounded by the "
+        "larger of its line moved in by eps + noise and the spiral from its last return, "
+        "`hybridmap.safe_region._line_or_spiral`: no pinch of the region at a sensor on the line of a wall "
+        "seen at grazing incidence, but the region hugs the wall where it goes on unseen; session 27, every"
+        " strategy, each `_spiral` set against `frontier_spiral`)"
     ),
     "_gtol0": (
         "`[run] guard_tolerance` 0, the default before session 24 (the leg guard kept the planner's whole"
@@ -1257,8 +1248,7 @@ def _losses(rows: list[dict], strategies: list[str]) -> list[str]:
     if "db88164d9803" in area:
         out += [
             "",
-            "Traced (session 26, db88164d9803 seed 2, an apartment of four rooms, on the code before "
-            "session 27, `nbv_pg_s26` and `frontier_s26`): both strategies are "
+            "Traced (session 26, db88164d9803 seed 2, an apartment of four rooms): both strategies are "
             "at 90 % after 8 m; nearest frontier had cleared the room beside the start first (seen "
             "through its wide door), and one far room then gives it 95 % (4.0 m more); NBV, which rated that "
             "room's remnants below the far rooms' larger unexplored areas, left them for last and needs both "
@@ -1599,14 +1589,6 @@ def report(
         "made the runs of `nbv`, `nbv_pg`, `frontier` and `nbv_no_overlap` again; those made before are "
         "`nbv_pg_gtol0` and `frontier_gtol0` (and `exploration_results_s23.csv`), against which the "
         "variants, all measured before, are paired. "
-        "Since session 27 the local safe region bounds a wall's extension into the next beam gap also by "
-        "the spiral from the wall's point on the last ray (`hybridmap.safe_region._line_or_spiral`): the "
-        "wall's line moved in by eps + noise across it, the bound alone before, comes margin / "
-        "cos(incidence) closer along the ray and at grazing incidence passed within mm of the sensor "
-        "(found by hypothesis; single scans' regions 0.16 % larger, their area outside the free space the "
-        "same over 1200 scans). Every run changed; session 27 made the runs of the four strategies again, "
-        "and those made before are `nbv_s26`, `nbv_pg_s26`, `frontier_s26` and `nbv_no_overlap_s26`, "
-        "against which the variants measured in sessions 24-26 are paired. "
         "Since session 11 a scan is cut between two neighbouring returns farther "
         "apart than one flat wall seen within tau allows (`polylines.join_limit`; the former bound let a "
         "polyline bridge a corner at grazing incidence and the safe region hold its end), and between "

@@ -125,6 +125,10 @@ class MappingConfig:
     small_obstacle_size: float = 0.3  # m: isolated polylines smaller than this are small obstacles (5.5)
     small_obstacle_jump: float = 0.25  # m: range jump on both sides that isolates a small obstacle
     max_point_gap: float = 0.5  # m: neighbouring returns farther apart are not joined (a doorway between)
+    # a wall's extension into the next beam gap is also bounded by the spiral from its last return
+    # (hybridmap.safe_region._line_or_spiral): no pinch at a sensor on a grazed wall's line, but the region
+    # then hugs walls that go on unseen, and more robots touched them (docs/benchmarks.md's _spiral)
+    spiral_bounds_extension: bool = False
 
 
 @dataclass

@@ -213,6 +213,7 @@ def local_model_params(cfg: Config, noise_bound: float) -> LocalModelParams:
         small_obstacle_size=cfg.mapping.small_obstacle_size,
         small_obstacle_jump=cfg.mapping.small_obstacle_jump,
         max_point_gap=cfg.mapping.max_point_gap,
+        spiral_bounds_extension=cfg.mapping.spiral_bounds_extension,
     )
 
 

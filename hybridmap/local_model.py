@@ -28,6 +28,7 @@ class LocalModelParams:
     small_obstacle_jump: float = 0.25  # m
     solid_confidence: float = SOLID_CONFIDENCE  # inset of solid edges, in fit standard errors (5.2)
     max_point_gap: float = 0.5  # m: neighbouring returns farther apart are not one wall (a doorway between)
+    spiral_bounds_extension: bool = False  # safe_region.local_safe_region's option (opt-in)
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,13 @@ def build_local_model(scan: Scan, sensor: SensorModel, params: LocalModelParams)
     """Sections 5.1, 5.2 and 5.5 for one scan."""
     polylines = extract_polylines(scan, params.eps, params.noise_bound, sensor.tau, params.max_point_gap)
     region = local_safe_region(
-        scan, polylines, sensor, params.eps, params.noise_bound, confidence=params.solid_confidence
+        scan,
+        polylines,
+        sensor,
+        params.eps,
+        params.noise_bound,
+        confidence=params.solid_confidence,
+        spiral_bounds_extension=params.spiral_bounds_extension,
     )
     small_idx = detect_small_obstacles(
         scan, polylines, params.small_obstacle_size, params.small_obstacle_jump

@@ -263,6 +263,7 @@ def local_safe_region(
     noise_bound: float = 0.0,
     chord_tol: float = 0.005,
     confidence: float = SOLID_CONFIDENCE,
+    spiral_bounds_extension: bool = False,
 ) -> LocalSafeRegion:
     """Compute ``s_l(q)`` in the sensor frame (Theorem 3.1, Section 5.2).
 
@@ -276,6 +277,9 @@ def local_safe_region(
         chord_tol: maximum sagitta of the chords approximating spirals and arcs (m).
         confidence: solid edges are moved towards the sensor by this many standard errors of their line
             fits (``Polyline.fit_se`` times the range sigma ``noise_bound / 3``); 0 keeps them as fitted.
+        spiral_bounds_extension: a wall's extension into the next beam gap is bounded by the larger of
+            its line moved in by eps + noise and the spiral from its point on the last ray
+            (``_line_or_spiral``), not by the moved line alone (opt-in; see ``_line_or_spiral``).
 
     Returns:
         The region; its ``polylines`` are the inset polylines that lie on its ring, in angular order.
@@ -291,7 +295,7 @@ def local_safe_region(
         raise ValueError(f"noise bound {noise_bound} leaves no range below r_max {r_max}")
     margin = eps + noise_bound
     d_beam = scan.angle_increment
-    curve = _CurveConstants(lam, sensor.tau, margin, d_beam, r_cap)
+    curve = _CurveConstants(lam, sensor.tau, margin, d_beam, r_cap, spiral_bounds_extension)
     full = scan.is_full_circle
     step = min(np.sqrt(8 * chord_tol / r_max), np.deg2rad(2.0))
     angles = scan.angles
@@ -499,6 +503,7 @@ class _CurveConstants:
     margin: float
     d_beam: float
     r_cap: float
+    spiral_ext: bool = False  # local_safe_region's spiral_bounds_extension
 
 
 def _free_curve(P, s, b1, a2, verts, nv, k: _CurveConstants) -> None:
@@ -537,7 +542,12 @@ def _end_continuation(P, s, p, q, th_e, d, sector: tuple[float, float], k: _Curv
         c, tn = ext[0] - margin, _near(ext[1], th_e)
         reach = min(gap, max(0.0, d * (tn + d * tau - th_e)))
         t = th_e + d * reach
-        base_t = _line_or_spiral(P, s, np.log(c), tn, base, th_e, t, d, lam)
+        if k.spiral_ext:
+            base_t = _line_or_spiral(P, s, np.log(c), tn, base, th_e, t, d, lam)
+        else:
+            if reach > 0:
+                P.add(np.log(c), 0.0, 1.0, tn, min(th_e, t), max(th_e, t), s)
+            base_t = np.log(c) - np.log(max(np.cos(t - tn), 1e-9))
     else:
         P.add(base + lam * d * th_e, -lam * d, 0.0, 0.0, min(th_e, t), max(th_e, t), s)
         base_t = base - lam * gap
@@ -556,7 +566,13 @@ def _line_or_spiral(P, s, ln_c, tn, base, th_e, t, d, lam) -> float:
     by margin / cos(incidence) along the ray: it pinched the region to the sensor (hypothesis: freiburg52,
     a sensor 4.6 cm below the line of a wall seen at 87 deg). Along ``d`` the line shrinks no faster than
     the spiral (its incidence is within tau over the reach), so they cross at most once and the line is
-    the larger past the crossing. Adds the pieces; returns ln r at ``t``."""
+    the larger past the crossing. Adds the pieces; returns ln r at ``t``.
+
+    Opt-in (``[mapping] spiral_bounds_extension``): both bounds hold in the sensor's model, but the moved
+    line keeps the region eps + noise off the line of a wall where it goes on unseen past its last return
+    (beyond tau, so that no scan on the way shows it either), and that margin kept robots off walls the
+    drifted map held a few cm off: with the spiral, 20 of 144 benchmark runs of nbv_pg and frontier on
+    the HouseExpo plans touched a wall against 6 (docs/benchmarks.md, ``_spiral``)."""
 
     def gap_between(th):  # ln r_line - ln r_spiral, increasing along d
         return ln_c - np.log(max(np.cos(th - tn), 1e-9)) - (base - lam * d * (th - th_e))

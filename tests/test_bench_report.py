@@ -153,16 +153,9 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
     assert bench.PAIRED["nbv_pg_gtol0"] == "nbv_pg" and bench.PAIRED["frontier_gtol0"] == "frontier"
     for variant, base in bench.PAIRED.items():
         options = bench.STRATEGIES_ALL[variant]
-        if variant in bench.PAIRED_SINCE_GUARD_TOLERANCE:  # on the code before session 27
-            assert base in bench.ROWS_ONLY and "run.guard_tolerance=0" not in options
-            assert set(bench.STRATEGIES_ALL[base]) <= set(options), variant
-            continue
-        if variant in bench.PAIRED_SINCE_S27:  # measured on today's code: against today's bases
+        if variant in bench.PAIRED_SINCE_GUARD_TOLERANCE or variant in bench.PAIRED_SINCE_S27:
             assert base in bench.STRATEGIES and "run.guard_tolerance=0" not in options
-            assert set(bench.STRATEGIES[base]) < set(options), variant
-            continue
-        if variant in bench.ROWS_ONLY:  # the code before session 27 against the code now
-            assert bench.BEFORE_S27[base] == variant and options == bench.STRATEGIES[base]
+            assert set(bench.STRATEGIES[base]) <= set(options), variant
             continue
         assert "run.guard_tolerance=0" in options, variant
         if base in bench.STRATEGIES:  # the two bases without the tolerance: that option alone differs
@@ -344,33 +337,33 @@ def test_a_variant_measured_before_the_guard_tolerance_is_set_against_the_fronti
     assert bench.path_ratios(rows, ["a"], "nbv_pg_tour", 95, strict=False) == [0.8]  # 16 / 20, not 16 / 10
 
 
-def test_variants_measured_on_the_code_before_session_27_pair_with_its_runs(bench):
-    """Session 27 changed every run: the four strategies' runs made before are kept as ``*_s26``, and
-    the variants measured in sessions 24-26 are set against those, not against the runs made since."""
+def test_the_spiral_variants_are_set_against_the_frontier_runs_with_the_same_safe_region(bench):
+    """``_spiral`` changes every strategy's safe region: each is set against ``frontier_spiral`` for the
+    goal's ratio and against its own base run by run."""
     rows = [
         _row("a", "frontier", 1, 10.0, "m"),
-        _row("a", "frontier_s26", 1, 20.0, "m"),
+        _row("a", "frontier_spiral", 1, 20.0, "m"),
         _row("a", "nbv_pg", 1, 8.0, "m"),
-        _row("a", "nbv_pg_s26", 1, 12.0, "m"),
-        _row("a", "nbv_pg_oracle2", 1, 16.0, "m"),
+        _row("a", "nbv_pg_spiral", 1, 12.0, "m"),
+        _row("a", "nbv_pg_trackguard", 1, 6.0, "m"),
     ]
-    assert bench.frontier_for("nbv_pg_oracle2") == "frontier_s26"
-    assert bench.frontier_for("nbv_pg_s26") == "frontier_s26"
+    assert bench.frontier_for("nbv_pg_spiral") == "frontier_spiral"
+    assert bench.frontier_for("frontier_spiral") == "frontier_spiral"
+    assert bench.frontier_for("nbv_pg_trackguard") == "frontier"
     assert bench.frontier_for("nbv_pg_tour") == "frontier_gtol0"  # before session 24: as it was
-    assert bench.path_ratios(rows, ["a"], "nbv_pg_oracle2", 95, strict=False) == [0.8]  # 16 / 20
-    assert bench.path_ratios(rows, ["a"], "nbv_pg_s26", 95, strict=False) == [0.6]
+    assert bench.path_ratios(rows, ["a"], "nbv_pg_spiral", 95, strict=False) == [0.6]  # 12 / 20
     lines = bench._paired(rows)
-    assert any(x.startswith("| nbv_pg_oracle2 | nbv_pg_s26 | 1 | 1.33x") for x in lines), lines
-    assert any(x.startswith("| nbv_pg_s26 | nbv_pg | 1 | 1.50x") for x in lines), lines
+    assert any(x.startswith("| nbv_pg_spiral | nbv_pg | 1 | 1.50x") for x in lines), lines
+    assert any(x.startswith("| frontier_spiral | frontier | 1 | 2.00x") for x in lines), lines
+    assert any(x.startswith("| nbv_pg_trackguard | nbv_pg | 1 | 0.75x") for x in lines), lines
 
 
-def test_the_runs_of_the_code_before_session_27_are_not_made_again(bench, tmp_path, monkeypatch, capsys):
-    for asked, msg in (("nbv_pg_s26", "code before session 27"), ("nbv_pg_typo", "unknown nbv_pg_typo")):
-        argv = ["bench_exploration.py", "--strategies", f"frontier,{asked}", "--csv", str(tmp_path / "x.csv")]
-        monkeypatch.setattr(sys, "argv", [*argv, "--dry-run"])
-        with pytest.raises(SystemExit) as e:
-            bench.main()
-        assert e.value.code == 2 and msg in capsys.readouterr().err
+def test_unknown_strategies_are_refused_before_any_run(bench, tmp_path, monkeypatch, capsys):
+    argv = ["bench_exploration.py", "--strategies", "frontier,nbv_pg_typo", "--csv", str(tmp_path / "x.csv")]
+    monkeypatch.setattr(sys, "argv", [*argv, "--dry-run"])
+    with pytest.raises(SystemExit) as e:
+        bench.main()
+    assert e.value.code == 2 and "unknown nbv_pg_typo" in capsys.readouterr().err
     assert not (tmp_path / "x.csv").exists()
 
 

@@ -163,21 +163,13 @@ def test_exploration_of_the_loop_lab(tmp_path, seed):
     the best view meeting it sees under 2 m2): 104, 104, 107, 104, 117, 99 views, 0.47, 0.29, 0.46, 0.17,
     0.53, 0.26 %, ATE max at most 6.6 cm, RMSE at most 2.7 cm. (With a first rule that took free edges
     merely near seen walls, seed 6 drifted along the featureless x = 23 m corridor at the end of its run:
-    0.76 % outside, ATE RMSE 4.03 cm; seeds 7-12 gave 0.31-0.78 %.) Session 27 (a wall's extension into
-    the next beam gap is also bounded by the spiral from its point on the last ray: regions of single scans
-    0.16 % larger, their area outside the free space unchanged over 1200 scans): 89, 92, 94, 93, 106, 94
-    views, 0.81, 0.22, 0.35, 0.24, 0.42, 0.19 % outside (before: 0.47, 0.29, 0.41, 0.17, 0.15, 0.31 %),
-    after the rigid fit 0.36, 0.17, 0.19, 0.29, 0.32, 0.14 %; seed 1's 0.81 % is the frame (0.14 deg
-    between its trajectory and the truth, ATE RMSE 3.7 cm), so the map's own bound is taken after the
-    fit (0.5 %) and the raw one, frame included, is 1 %."""
+    0.76 % outside, ATE RMSE 4.03 cm; seeds 7-12 gave 0.31-0.78 %.)"""
     out = tmp_path / "loop"
     # the 150-view limit ends a run, not the clock: a CI machine under load must not change the result
     over = ("world.path=loop_lab", "run.max_views=150", "run.time_budget_s=3600", f"run.seed={seed}")
     report = _run(out, "default.toml", *over)
     assert report["coverage"] >= 0.95, report["coverage"]
-    assert report["outside_free_space_fraction"] < 0.01, report["outside_free_space_fraction"]
-    aligned = report["outside_free_space_fraction_aligned"]
-    assert aligned < 0.005, aligned
+    assert report["outside_free_space_fraction"] < 0.0075, report["outside_free_space_fraction"]
     assert report["termination"].startswith("complete"), report["termination"]
     assert report["trajectory_error"]["ate_max_m"] < 0.15
     assert report["trajectory_error"]["ate_rmse_m"] < 0.04

@@ -108,6 +108,7 @@ def _check(
     sigma: float,
     fov_deg: float = 360,
     eps: float = 0.02,
+    spiral: bool = False,
 ):
     laser = LaserModel(
         r_max=r_max, tau=np.deg2rad(tau_deg), fov=np.deg2rad(fov_deg), n_beams=n_beams, range_sigma=sigma
@@ -124,7 +125,7 @@ def _check(
         assert np.hypot(*np.diff(pl.points, axis=0).T).max(initial=0.0) <= MAX_GAP + 1e-9
     covered = np.concatenate([pl.beams for pl in polylines]) if polylines else np.zeros(0, int)
     assert np.array_equal(np.sort(covered), np.flatnonzero(scan.valid))
-    region = local_safe_region(scan, polylines, sensor, eps, noise)
+    region = local_safe_region(scan, polylines, sensor, eps, noise, spiral_bounds_extension=spiral)
     if region.is_empty:
         return None
     poly = region.transformed(pose).polygon
@@ -157,23 +158,36 @@ def _check(
     r_max=st.floats(2, 30),
     n_beams=st.sampled_from([360, 720]),
     sigma=st.sampled_from([0.0, 0.005, 0.01]),
+    spiral=st.booleans(),
 )
-def test_safe_region_inside_free_space_on_real_plans(name, seed, tau, r_max, n_beams, sigma):
+def test_safe_region_inside_free_space_on_real_plans(name, seed, tau, r_max, n_beams, sigma, spiral):
     world = real_world(name)
     n = resolving_beams(n_beams, r_max, 360, 0.10, tau)  # HouseExpo walls are 0.10-0.12 m thick
-    _check(world, _pose_in(world, seed), tau, r_max, n, sigma)
+    _check(world, _pose_in(world, seed), tau, r_max, n, sigma, spiral=spiral)
 
 
+@pytest.mark.xfail(
+    strict=True, raises=AssertionError, reason="known limitation of the default (see the docstring)"
+)
 def test_region_keeps_room_round_a_sensor_on_the_line_of_a_grazed_wall():
     """Found by hypothesis (session 26): freiburg52, a sensor in a doorway 4.6 cm below the line of the
-    wall beside the door, seen at up to 87 deg incidence (tau 87, r_max 4 m, sigma 0.01). The region was
-    safe but its boundary passed 1.5 cm from the sensor, which stands 0.42 m from every wall: the wall's
-    extension into the next beam gap, moved in by eps + noise across the line, passed 0.6 mm from the
-    sensor (at 85 deg incidence that is 1 m closer along the ray). The extension is now also bounded by
-    the spiral from the wall's point on the last ray (``_line_or_spiral``)."""
+    wall beside the door, seen at up to 87 deg incidence (tau 87, r_max 4 m, sigma 0.01). The region is
+    safe but its boundary passes 1.5 cm from the sensor, which stands 0.42 m from every wall: the wall's
+    extension into the next beam gap, moved in by eps + noise across the line, passes 0.6 mm from the
+    sensor (at 85 deg incidence that is 1 m closer along the ray). ``[mapping] spiral_bounds_extension``
+    mends it (next test) but is not the default: see ``safe_region._line_or_spiral``."""
     world = real_world("freiburg52")
     n = resolving_beams(360, 4.0, 360, 0.10, 87.0)
     _check(world, _pose_in(world, 3645), 87.0, 4.0, n, 0.01)
+
+
+def test_the_spiral_bound_on_extensions_keeps_room_round_that_sensor():
+    """The same case with the extension also bounded by the spiral from the wall's last return: the
+    region keeps its room round the sensor (and stays inside the free space)."""
+    world = real_world("freiburg52")
+    n = resolving_beams(360, 4.0, 360, 0.10, 87.0)
+    poly = _check(world, _pose_in(world, 3645), 87.0, 4.0, n, 0.01, spiral=True)
+    assert poly is not None
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -185,10 +199,11 @@ def test_region_keeps_room_round_a_sensor_on_the_line_of_a_grazed_wall():
     n_beams=st.sampled_from([360, 720]),
     sigma=st.sampled_from([0.0, 0.01]),
     fov=st.sampled_from([360.0, 180.0, 270.0]),
+    spiral=st.booleans(),
 )
-def test_safe_region_inside_free_space_on_random_worlds(world, seed, tau, r_max, n_beams, sigma, fov):
+def test_safe_region_inside_free_space_on_random_worlds(world, seed, tau, r_max, n_beams, sigma, fov, spiral):
     n = resolving_beams(n_beams, r_max, fov, 0.3, tau)  # obstacles are at least 0.3 m across
-    _check(world, _pose_in(world, seed), tau, r_max, n, sigma, fov)
+    _check(world, _pose_in(world, seed), tau, r_max, n, sigma, fov, spiral=spiral)
 
 
 def test_nan_parameters_are_refused() -> None:
