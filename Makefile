@@ -39,7 +39,8 @@ VARIANTS := nbv_pg_reanchor,frontier_reanchor,nbv_pg_dense,nbv_pg_approach,nbv_p
 exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../shared plans (about 8 h on 2 cores from scratch; resumable)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 --csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 6 --max-views 300 --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_gtol0,frontier_gtol0,nbv_pg_reanchor,frontier_reanchor,nbv_pg_dense,nbv_pg_approach,nbv_pg_nearstart,frontier_nearstart,nbv_pg_relink,nbv_pg_signed,nbv_pg_tour,nbv_pg_rate,nbv_pg_look,nbv_pg_oracle,nbv_pg_oracle2,nbv_pg_lam025_tol,nbv_pg_lam1_tol,\
-	nbv_pg_legview,frontier_legview,nbv_pg_clear,frontier_clear,nbv_pg_gate,frontier_gate \
+	nbv_pg_legview,frontier_legview,nbv_pg_clear,frontier_clear,nbv_pg_gate,frontier_gate,\
+	nbv_pg_spiral,frontier_spiral,nbv_spiral,nbv_no_overlap_spiral,nbv_pg_trackguard,frontier_trackguard \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
 		--strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_gtol0,frontier_gtol0 \
@@ -49,7 +50,7 @@ exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../
 	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
 		--strategies $(VARIANTS) --csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
-		--strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3,nbv_pg_trackguard,frontier_trackguard \
+		--strategies nbv_pg_lam02,nbv_pg_lam1,nbv_pg_lam3 \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/known_map_bound.py --plans 12 --seeds 6 --csv $(KNOWN_MAP_CSV)
 	$(PY) benchmarks/known_map_bound.py --buildings --seeds 3 --csv $(KNOWN_MAP_CSV)

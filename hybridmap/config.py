@@ -69,8 +69,10 @@ class RunConfig:
     guard_near_start_m: float = 0.0
     # the guard again on every tracking scan on the way (track_every_m): the rest of the leg is cut where
     # the disc would touch a wall that scan sees; a wall the leg's first scan saw at grazing incidence, or
-    # not at all, held in the map a few cm off by drift, was driven into (measured: 61bb855d31b0, session 27)
-    guard_on_track: bool = False
+    # not at all, held in the map a few cm off by drift, was driven into (session 27: over 72 runs each,
+    # runs with a contact frontier 6 -> 0, nbv_pg 0 -> 0, paths to 95 % unchanged; false: the leg's first
+    # scan only, the default before, docs/benchmarks.md's _notrack)
+    guard_on_track: bool = True
     # when no candidate is reachable by the planner's disc (robot radius plus safety margin), it is asked
     # once more with a smaller one before the run ends (hybridmap.explore.retry_radius: the bare radius
     # for a robot standing in a door the margin closes, half the margin otherwise); false: stop there
