@@ -176,15 +176,22 @@ ORACLES.add("nbv_pg_oracle2")
 SWEEP_TOL = {"nbv_pg_lam025_tol": 0.25, "nbv_pg_lam1_tol": 1.0}
 for _name, _lam in SWEEP_TOL.items():
     SWEEP[_name] = [*STRATEGIES["nbv_pg"], f"planner.lam={_lam}"]
-#: run only when asked for: the leg guard again on every tracking scan on the way (run.guard_on_track):
-#: a wall the leg's first scan did not see, held in the map a few cm off, is seen before it is touched
-SWEEP["nbv_pg_trackguard"] = [*STRATEGIES["nbv_pg"], "run.guard_on_track=true"]
-SWEEP["frontier_trackguard"] = [*STRATEGIES["frontier"], "run.guard_on_track=true"]
 #: run only when asked for: a wall's extension into the next beam gap also bounded by the spiral from its
 #: last return (mapping.spiral_bounds_extension, hybridmap.safe_region._line_or_spiral), every strategy
 SPIRAL = {s: f"{s}_spiral" for s in ("nbv", "nbv_pg", "frontier", "nbv_no_overlap")}
 for _base, _name in SPIRAL.items():
     SWEEP[_name] = [*STRATEGIES[_base], "mapping.spiral_bounds_extension=true"]
+#: the leg guard checks every tracking scan on the way by default since session 27 (run.guard_on_track).
+#: Every strategy above was measured before, without it: each is defined without it and paired with its
+#: base as it then was, nbv_pg_notrack or frontier_notrack (the base without it; the runs of the four
+#: bases made before are kept under these names)
+NOTRACK = {s: f"{s}_notrack" for s in ("nbv", "nbv_pg", "frontier", "nbv_no_overlap")}
+for _name in ("nbv_pg_zeta", "nbv_pg_commit"):
+    STRATEGIES[_name] = [*STRATEGIES[_name], "run.guard_on_track=false"]
+for _name in SWEEP:
+    SWEEP[_name] = [*SWEEP[_name], "run.guard_on_track=false"]
+for _base, _name in NOTRACK.items():
+    SWEEP[_name] = [*STRATEGIES[_base], "run.guard_on_track=false"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
 ISSUE_STRATEGIES = {
@@ -574,7 +581,9 @@ def _ratio_table(rows: list[dict], strategies: list[str]) -> list[str]:
         "(a plan only the strategy reached counts 0x, one only frontier reached counts infinite). *Both "
         "reached*: only the plans where both medians are finite. A strategy measured with the leg "
         "guard's tolerance 0 (`_gtol0` and every opt-in variant made before session 24) is set against "
-        "`frontier_gtol0`, the frontier runs made then.",
+        "`frontier_gtol0`, the frontier runs made then; one measured without the guard on the tracking "
+        "scans (`_notrack` and every variant made in sessions 24-27) against `frontier_notrack`, and a "
+        "`_spiral` one against `frontier_spiral`.",
         "",
         "| strategy | to 90 %, all plans | to 95 %, all plans | to 95 %, both reached |",
         "|---|---|---|---|",
@@ -589,10 +598,15 @@ def _ratio_table(rows: list[dict], strategies: list[str]) -> list[str]:
 def frontier_for(strategy: str) -> str:
     """The nearest-frontier runs ``strategy`` is compared with: ``frontier_gtol0`` for a strategy measured
     with the leg guard's tolerance 0 (every variant measured before session 24), ``frontier_spiral`` for
-    one with the spiral bound on extensions (:data:`SPIRAL`: the same safe region), else ``frontier``."""
-    if "run.guard_tolerance=0" in STRATEGIES_ALL.get(strategy, ()):
+    one with the spiral bound on extensions (:data:`SPIRAL`: the same safe region), ``frontier_notrack``
+    for any other measured without the guard on the tracking scans (before session 27), else
+    ``frontier``."""
+    options = STRATEGIES_ALL.get(strategy, ())
+    if "run.guard_tolerance=0" in options:
         return BEFORE_GUARD_TOLERANCE["frontier"]
-    return SPIRAL["frontier"] if strategy in SPIRAL.values() else "frontier"
+    if strategy in SPIRAL.values():
+        return SPIRAL["frontier"]
+    return NOTRACK["frontier"] if "run.guard_on_track=false" in options else "frontier"
 
 
 def seed_paths(rows: list[dict], plan: str, strategy: str, goal: int) -> np.ndarray:
@@ -763,7 +777,9 @@ def _sweep_text(rows: list[dict]) -> str:
     if len(cells) < 2:
         return first + " The sweep was not run on this code (`make exploration-benchmark` runs it)."
     now = []
-    for name, lam in sorted([*SWEEP_TOL.items(), ("nbv_pg", 0.5)], key=lambda x: x[1]):
+    # and made without the guard on the tracking scans (before session 27): its 0.5 /m is nbv_pg_notrack
+    base_tol = NOTRACK["nbv_pg"] if NOTRACK["nbv_pg"] in done else "nbv_pg"
+    for name, lam in sorted([*SWEEP_TOL.items(), (base_tol, 0.5)], key=lambda x: x[1]):
         if name in done:
             ratios = path_ratios(rows, plans, name, 95, strict=False)
             if ratios:
@@ -909,14 +925,12 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
     "nbv_pg_lam025_tol": "nbv_pg",
     "nbv_pg_lam1_tol": "nbv_pg",
 }
-PAIRED.update(PAIRED_SINCE_GUARD_TOLERANCE)
+PAIRED.update({variant: NOTRACK[base] for variant, base in PAIRED_SINCE_GUARD_TOLERANCE.items()})
 #: the variants measured since session 27, against today's bases
-PAIRED_SINCE_S27 = {
-    "nbv_pg_trackguard": "nbv_pg",
-    "frontier_trackguard": "frontier",
-    **{name: base for base, name in SPIRAL.items()},
-}
+PAIRED_SINCE_S27 = {name: NOTRACK[base] for base, name in SPIRAL.items()}
 PAIRED.update(PAIRED_SINCE_S27)
+#: and the guard on the tracking scans itself: the bases without it against the bases
+PAIRED.update({old: base for base, old in NOTRACK.items()})
 
 
 #: what each variant's suffix changes, for the run-by-run section (only those with rows are listed)
@@ -1011,17 +1025,17 @@ VARIANT_NOTES = {
         "such, are no reference for ALIGN where the other walls hold the view; a keyframe tied only to "
         "such ones that ALIGN so holds gets ALIGN's factor, Huber, from the keyframe whose walls hold it)"
     ),
-    "_trackguard": (
-        "`[run] guard_on_track` (the leg guard again on every tracking scan on the way, 0.5 m apart: the "
-        "rest of the leg is cut where the disc would touch a wall that scan sees; session 27, on today's "
-        "code)"
-    ),
     "_spiral": (
         "`[mapping] spiral_bounds_extension` (a wall's extension into the next beam gap is bounded by the "
         "larger of its line moved in by eps + noise and the spiral from its last return, "
         "`hybridmap.safe_region._line_or_spiral`: no pinch of the region at a sensor on the line of a wall "
         "seen at grazing incidence, but the region hugs the wall where it goes on unseen; session 27, every"
         " strategy, each `_spiral` set against `frontier_spiral`)"
+    ),
+    "_notrack": (
+        "`[run] guard_on_track` false, the default before session 27 (the leg guard checked the path "
+        "against the leg's first scan only, not again on the tracking scans on the way); every variant "
+        "above was measured then and is paired with these, or with the `_gtol0` bases"
     ),
     "_gtol0": (
         "`[run] guard_tolerance` 0, the default before session 24 (the leg guard kept the planner's whole"
@@ -1589,6 +1603,12 @@ def report(
         "made the runs of `nbv`, `nbv_pg`, `frontier` and `nbv_no_overlap` again; those made before are "
         "`nbv_pg_gtol0` and `frontier_gtol0` (and `exploration_results_s23.csv`), against which the "
         "variants, all measured before, are paired. "
+        "Since session 27 the leg guard checks the rest of the leg again on every tracking scan taken on "
+        "the way, 0.5 m apart (`[run] guard_on_track`): a wall the leg's first scan did not see (at "
+        "grazing incidence, or beyond range), held a few cm off by the drifted map, had been driven into "
+        "(61bb855d31b0 nbv_pg seed 6: a wall face 11 cm off in the map, the estimate 9.7 cm off). Session "
+        "27 made the runs of `nbv`, `nbv_pg`, `frontier` and `nbv_no_overlap` again; those made before are "
+        "`*_notrack`, against which every variant, all measured before, is paired. "
         "Since session 11 a scan is cut between two neighbouring returns farther "
         "apart than one flat wall seen within tau allows (`polylines.join_limit`; the former bound let a "
         "polyline bridge a corner at grazing incidence and the safe region hold its end), and between "

@@ -154,15 +154,19 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
     for variant, base in bench.PAIRED.items():
         options = bench.STRATEGIES_ALL[variant]
         if variant in bench.PAIRED_SINCE_GUARD_TOLERANCE or variant in bench.PAIRED_SINCE_S27:
-            assert base in bench.STRATEGIES and "run.guard_tolerance=0" not in options
-            assert set(bench.STRATEGIES[base]) <= set(options), variant
+            # measured without the guard on the tracking scans (sessions 24-27): against the bases then
+            assert base in bench.NOTRACK.values() and "run.guard_tolerance=0" not in options
+            assert set(bench.STRATEGIES_ALL[base]) <= set(options), variant
+            continue
+        if variant in bench.NOTRACK.values():  # the bases before session 27 against the bases
+            assert options == [*bench.STRATEGIES[base], "run.guard_on_track=false"]
             continue
         assert "run.guard_tolerance=0" in options, variant
         if base in bench.STRATEGIES:  # the two bases without the tolerance: that option alone differs
-            assert options == [*bench.STRATEGIES[base], "run.guard_tolerance=0"]
+            assert options == [*bench.STRATEGIES[base], "run.guard_tolerance=0", "run.guard_on_track=false"]
         else:
             assert set(bench.STRATEGIES_ALL[base]) <= set(options), variant
-    assert not any("guard_tolerance" in o for s in ("nbv", "nbv_pg", "frontier") for o in bench.STRATEGIES[s])
+    assert not any("guard_" in o for s in ("nbv", "nbv_pg", "frontier") for o in bench.STRATEGIES[s])
 
 
 def test_strategies_missing_from_the_csv_are_named(bench):
@@ -337,25 +341,31 @@ def test_a_variant_measured_before_the_guard_tolerance_is_set_against_the_fronti
     assert bench.path_ratios(rows, ["a"], "nbv_pg_tour", 95, strict=False) == [0.8]  # 16 / 20, not 16 / 10
 
 
-def test_the_spiral_variants_are_set_against_the_frontier_runs_with_the_same_safe_region(bench):
-    """``_spiral`` changes every strategy's safe region: each is set against ``frontier_spiral`` for the
-    goal's ratio and against its own base run by run."""
+def test_variants_are_set_against_the_frontier_runs_made_with_the_same_rules(bench):
+    """``_spiral`` changes every strategy's safe region: each is set against ``frontier_spiral``; every
+    variant measured before the guard on the tracking scans (session 27) against ``frontier_notrack``,
+    and run by run against the base as it then was."""
     rows = [
         _row("a", "frontier", 1, 10.0, "m"),
-        _row("a", "frontier_spiral", 1, 20.0, "m"),
+        _row("a", "frontier_notrack", 1, 20.0, "m"),
+        _row("a", "frontier_spiral", 1, 40.0, "m"),
         _row("a", "nbv_pg", 1, 8.0, "m"),
-        _row("a", "nbv_pg_spiral", 1, 12.0, "m"),
-        _row("a", "nbv_pg_trackguard", 1, 6.0, "m"),
+        _row("a", "nbv_pg_notrack", 1, 12.0, "m"),
+        _row("a", "nbv_pg_spiral", 1, 24.0, "m"),
+        _row("a", "nbv_pg_oracle2", 1, 6.0, "m"),
     ]
     assert bench.frontier_for("nbv_pg_spiral") == "frontier_spiral"
     assert bench.frontier_for("frontier_spiral") == "frontier_spiral"
-    assert bench.frontier_for("nbv_pg_trackguard") == "frontier"
+    assert bench.frontier_for("nbv_pg_oracle2") == "frontier_notrack"
+    assert bench.frontier_for("nbv_pg_notrack") == "frontier_notrack"
+    assert bench.frontier_for("nbv_pg") == "frontier"
     assert bench.frontier_for("nbv_pg_tour") == "frontier_gtol0"  # before session 24: as it was
-    assert bench.path_ratios(rows, ["a"], "nbv_pg_spiral", 95, strict=False) == [0.6]  # 12 / 20
+    assert bench.path_ratios(rows, ["a"], "nbv_pg_spiral", 95, strict=False) == [0.6]  # 24 / 40
+    assert bench.path_ratios(rows, ["a"], "nbv_pg_oracle2", 95, strict=False) == [0.3]  # 6 / 20
     lines = bench._paired(rows)
-    assert any(x.startswith("| nbv_pg_spiral | nbv_pg | 1 | 1.50x") for x in lines), lines
-    assert any(x.startswith("| frontier_spiral | frontier | 1 | 2.00x") for x in lines), lines
-    assert any(x.startswith("| nbv_pg_trackguard | nbv_pg | 1 | 0.75x") for x in lines), lines
+    assert any(x.startswith("| nbv_pg_spiral | nbv_pg_notrack | 1 | 2.00x") for x in lines), lines
+    assert any(x.startswith("| nbv_pg_oracle2 | nbv_pg_notrack | 1 | 0.50x") for x in lines), lines
+    assert any(x.startswith("| nbv_pg_notrack | nbv_pg | 1 | 1.50x") for x in lines), lines
 
 
 def test_unknown_strategies_are_refused_before_any_run(bench, tmp_path, monkeypatch, capsys):
