@@ -192,6 +192,11 @@ for _name in SWEEP:
     SWEEP[_name] = [*SWEEP[_name], "run.guard_on_track=false"]
 for _base, _name in NOTRACK.items():
     SWEEP[_name] = [*STRATEGIES[_base], "run.guard_on_track=false"]
+#: run only when asked for: the spiral bound with the guard on the tracking scans (today's default): does
+#: the guard take away the contacts the spiral added?
+SPIRAL_GUARD = {s: f"{s}_spiralguard" for s in ("nbv_pg", "frontier")}
+for _base, _name in SPIRAL_GUARD.items():
+    SWEEP[_name] = [*STRATEGIES[_base], "mapping.spiral_bounds_extension=true"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
 ISSUE_STRATEGIES = {
@@ -606,6 +611,8 @@ def frontier_for(strategy: str) -> str:
         return BEFORE_GUARD_TOLERANCE["frontier"]
     if strategy in SPIRAL.values():
         return SPIRAL["frontier"]
+    if strategy in SPIRAL_GUARD.values():
+        return SPIRAL_GUARD["frontier"]
     return NOTRACK["frontier"] if "run.guard_on_track=false" in options else "frontier"
 
 
@@ -928,6 +935,7 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
 PAIRED.update({variant: NOTRACK[base] for variant, base in PAIRED_SINCE_GUARD_TOLERANCE.items()})
 #: the variants measured since session 27, against today's bases
 PAIRED_SINCE_S27 = {name: NOTRACK[base] for base, name in SPIRAL.items()}
+PAIRED_SINCE_S27.update({name: base for base, name in SPIRAL_GUARD.items()})
 PAIRED.update(PAIRED_SINCE_S27)
 #: and the guard on the tracking scans itself: the bases without it against the bases
 PAIRED.update({old: base for base, old in NOTRACK.items()})
@@ -1031,6 +1039,10 @@ VARIANT_NOTES = {
         "`hybridmap.safe_region._line_or_spiral`: no pinch of the region at a sensor on the line of a wall "
         "seen at grazing incidence, but the region hugs the wall where it goes on unseen; session 27, every"
         " strategy, each `_spiral` set against `frontier_spiral`)"
+    ),
+    "_spiralguard": (
+        "the same spiral bound with the guard on the tracking scans (today's default), against today's "
+        "bases and `frontier_spiralguard`"
     ),
     "_notrack": (
         "`[run] guard_on_track` false, the default before session 27 (the leg guard checked the path "

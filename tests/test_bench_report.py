@@ -153,6 +153,12 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
     assert bench.PAIRED["nbv_pg_gtol0"] == "nbv_pg" and bench.PAIRED["frontier_gtol0"] == "frontier"
     for variant, base in bench.PAIRED.items():
         options = bench.STRATEGIES_ALL[variant]
+        if variant in bench.SPIRAL_GUARD.values():  # with today's guard: against today's bases
+            assert base in bench.STRATEGIES and options == [
+                *bench.STRATEGIES[base],
+                "mapping.spiral_bounds_extension=true",
+            ]
+            continue
         if variant in bench.PAIRED_SINCE_GUARD_TOLERANCE or variant in bench.PAIRED_SINCE_S27:
             # measured without the guard on the tracking scans (sessions 24-27): against the bases then
             assert base in bench.NOTRACK.values() and "run.guard_tolerance=0" not in options
