@@ -19,8 +19,8 @@ the beam gap before it turns away or is occluded. The free curve therefore first
 the polyline's end segment across that gap (as far as its incidence stays within ``tau``) and only then
 grows its spiral, from the extension's end (opt-in ``spiral_bounds_extension``: the extension is also
 bounded by the spiral from the wall's last return, see ``_line_or_spiral``). Inside a polyline, a *gap
-chord* (a chord across one beam gap without data, see ``polylines``) is capped by the extensions of its two neighbouring segments, which keeps
-an occluding edge hidden between two beams out of the region.
+chord* (a chord across one beam gap without data, see ``polylines``) is capped by the extensions of its
+two neighbouring segments, which keeps an occluding edge hidden between two beams out of the region.
 
 Noise: spiral bases and line extensions are pulled towards the sensor by ``eps + noise_bound`` and the
 range circle by ``noise_bound``, so measurement error cannot push a free curve into an obstacle. Solid
