@@ -444,7 +444,9 @@ class ScanServer:
         if sub.get("stream_id") != self.stream_id:
             return -1
         resume = sub.get("resume_after", -1)
-        return int(resume) if isinstance(resume, int) else -1
+        # a JSON true is a Python int too; a count below -1 is no record number
+        ok = isinstance(resume, int) and not isinstance(resume, bool) and resume >= -1
+        return resume if ok else -1
 
     def _send_loop(self, peer: _Peer) -> None:
         while not self._stop.is_set():

@@ -508,3 +508,14 @@ def test_hybridmap_run_against_bad_servers(tmp_path, capsys):
         f"holds no scan in 1 s (last connection error: tcp://127.0.0.1:{server.port} frame 2 (no SCAN yet): "
         "SCAN 0: timestamp text 'not a time' is not a number equal to its timestamp 10.0)"
     )
+
+
+def test_only_a_record_number_resumes_a_stream():
+    """SUBSCRIBE's resume_after is a record number (-1: from the start); JSON true (a Python int too) or
+    a number below -1 starts from the beginning, as a foreign stream id does."""
+    with ScanServer([make_record(0)], HOST, 0, stream_id="s") as server:
+        for value, expected in (("5", 5), ("-1", -1), ("true", -1), ("-7", -1), ('"3"', -1), ("2.0", -1)):
+            a, b = socket.socketpair()
+            with a, b:
+                a.sendall(encode_frame(SUBSCRIBE, f'{{"stream_id": "s", "resume_after": {value}}}'.encode()))
+                assert server._read_subscribe(b) == expected, value
