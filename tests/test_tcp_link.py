@@ -399,6 +399,12 @@ class FakeServer:
         self.thread.join(2)
         self.listener.close()
 
+    def __enter__(self) -> FakeServer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
 
 def hello_frame(**fields) -> bytes:
     hello = {"protocol": "hybridmap-scan-link", "version": 1, "stream_id": "fake", "heartbeat": 1.0}
@@ -439,35 +445,29 @@ def test_scan_payload_stamp_text_and_span_checked():
     ids=["heartbeat-text", "heartbeat-null", "heartbeat-huge", "not-json"],
 )
 def test_bad_hello_is_a_protocol_mismatch(hello, what):
-    server = FakeServer(hello + scan_frame(0))
-    client = ScanClient(HOST, server.port, backoff=(0.05, 0.1))
-    try:
+    with (
+        FakeServer(hello + scan_frame(0)) as server,
+        ScanClient(HOST, server.port, backoff=(0.05, 0.1)) as client,
+    ):
         assert wait_until(lambda: client.fatal is not None, 5), client.error
         with pytest.raises(
             ProtocolMismatch, match=rf"^tcp://127\.0\.0\.1:{server.port} frame 1 \(no SCAN yet\): {what}"
         ):
             client.get(timeout=1)
         assert client.received == 0
-    finally:
-        client.close()
-        server.close()
 
 
 def test_bad_frame_logged_naming_peer_and_frame(caplog):
     """A NaN range in SCAN 1 (frame 3 after HELLO and SCAN 0): the connection is dropped with a warning
     naming the server, the frame and the last good SCAN; only SCAN 0 reaches the queue."""
-    server = FakeServer(hello_frame() + scan_frame(0) + scan_frame(1, ranges=(1.0, np.nan, 2.0)))
-    client = ScanClient(HOST, server.port, backoff=(5.0, 5.0))
-    try:
+    blob = hello_frame() + scan_frame(0) + scan_frame(1, ranges=(1.0, np.nan, 2.0))
+    with FakeServer(blob) as server, ScanClient(HOST, server.port, backoff=(5.0, 5.0)) as client:
         with caplog.at_level("WARNING", logger="drivers.tcp_link"):
             assert wait_until(lambda: client.error is not None, 5)
         expected = rf"tcp://127\.0\.0\.1:{server.port} frame 3 \(after SCAN 0\): SCAN 1: NaN range at beam 1"
         assert isinstance(client.error, LinkError) and re.match(expected, str(client.error))
         assert any(re.match(expected + r".*; reconnecting$", r.getMessage()) for r in caplog.records)
         assert client.received == 1 and client.get(timeout=0).scan.n == 3 and client.get(timeout=0) is None
-    finally:
-        client.close()
-        server.close()
 
 
 def test_client_port_validated():
@@ -489,20 +489,14 @@ def test_hybridmap_run_against_bad_servers(tmp_path, capsys):
         code = main(args)
         return code, capsys.readouterr().err.strip().splitlines()[-1]
 
-    server = FakeServer(b"SSH-2.0-OpenSSH_9.0\r\n" + b"\0" * 32)
-    try:
+    with FakeServer(b"SSH-2.0-OpenSSH_9.0\r\n" + b"\0" * 32) as server:
         code, line = run(server.port)
-    finally:
-        server.close()
     assert code == 2
     assert line.startswith(
         f"hybridmap: error: tcp://127.0.0.1:{server.port} frame 1 (no SCAN yet): bad magic"
     )
-    server = FakeServer(hello_frame() + scan_frame(0, stamp=b"not a time"))
-    try:
+    with FakeServer(hello_frame() + scan_frame(0, stamp=b"not a time")) as server:
         code, line = run(server.port)
-    finally:
-        server.close()
     assert code == 2
     assert line.endswith(
         f"holds no scan in 1 s (last connection error: tcp://127.0.0.1:{server.port} frame 2 (no SCAN yet): "
