@@ -142,12 +142,21 @@ ORACLES = {"nbv_pg_oracle"}
 #: above was measured before, with 0 (as were nbv_pg_zeta and nbv_pg_commit): each is defined with it,
 #: and paired with its base strategy as it then was, nbv_pg_gtol0 or frontier_gtol0 (the base with 0)
 BEFORE_GUARD_TOLERANCE = {"nbv_pg": "nbv_pg_gtol0", "frontier": "frontier_gtol0"}
-for _name in ("nbv_pg_zeta", "nbv_pg_commit"):
-    STRATEGIES[_name] = [*STRATEGIES[_name], "run.guard_tolerance=0"]
-for _name in SWEEP:
-    SWEEP[_name] = [*SWEEP[_name], "run.guard_tolerance=0"]
-for _base, _name in BEFORE_GUARD_TOLERANCE.items():
-    SWEEP[_name] = [*STRATEGIES[_base], "run.guard_tolerance=0"]
+
+
+def _measured_before(option: str, bases: dict[str, str]) -> None:
+    """A default changed: every strategy defined so far (the opt-in variants, ``nbv_pg_zeta`` and
+    ``nbv_pg_commit``) was measured with the old value, so it is defined with ``option`` (the override
+    that restores it), and each base of ``bases`` (base -> name) as it then was, under its name."""
+    for name in ("nbv_pg_zeta", "nbv_pg_commit"):
+        STRATEGIES[name] = [*STRATEGIES[name], option]
+    for name in SWEEP:
+        SWEEP[name] = [*SWEEP[name], option]
+    for base, name in bases.items():
+        SWEEP[name] = [*STRATEGIES[base], option]
+
+
+_measured_before("run.guard_tolerance=0", BEFORE_GUARD_TOLERANCE)
 #: run only when asked for: nbv_pg whose candidates also hold the spots next to every frontier that
 #: nearest frontier drives to (planner.frontier_candidates, nbv.candidates.approach_points)
 SWEEP["nbv_pg_approach"] = [*STRATEGIES["nbv_pg"], "planner.frontier_candidates=true"]
@@ -186,12 +195,7 @@ for _base, _name in SPIRAL.items():
 #: base as it then was, nbv_pg_notrack or frontier_notrack (the base without it; the runs of the four
 #: bases made before are kept under these names)
 NOTRACK = {s: f"{s}_notrack" for s in ("nbv", "nbv_pg", "frontier", "nbv_no_overlap")}
-for _name in ("nbv_pg_zeta", "nbv_pg_commit"):
-    STRATEGIES[_name] = [*STRATEGIES[_name], "run.guard_on_track=false"]
-for _name in SWEEP:
-    SWEEP[_name] = [*SWEEP[_name], "run.guard_on_track=false"]
-for _base, _name in NOTRACK.items():
-    SWEEP[_name] = [*STRATEGIES[_base], "run.guard_on_track=false"]
+_measured_before("run.guard_on_track=false", NOTRACK)
 #: run only when asked for: the spiral bound with the guard on the tracking scans (today's default): does
 #: the guard take away the contacts the spiral added?
 SPIRAL_GUARD = {s: f"{s}_spiralguard" for s in ("nbv_pg", "frontier")}
