@@ -312,14 +312,9 @@ class _Session:
         """The polylines of the last sensing operation (one 360-degree scan, or the four of
         ``quarters``), in the map frame by their current estimates: the walls the robot sees now."""
         poses = self.mapper.poses
-        lines = [
-            shapely.linestrings(transform_points(poses[j], p.vertices))
-            if len(p.vertices) > 1
-            else shapely.points(transform_points(poses[j], p.vertices)[0])
-            for j in self.last_views
-            for p in self.mapper.keyframes[j].local.polylines
-        ]
-        return shapely.GeometryCollection(lines)
+        return shapely.GeometryCollection(
+            [g for j in self.last_views for g in _walls(self.mapper.keyframes[j].local.polylines, poses[j])]
+        )
 
     def _guard_rest(self, scan: Scan, pieces: list[np.ndarray], clearance: float | None):
         """``[run] guard_on_track``: the leg guard again on a tracking scan taken on the way. The rest of
@@ -334,14 +329,7 @@ class _Session:
         if not polylines:
             return None
         est = robot_pose_in_map(self.mapper, self.robot)
-        walls = shapely.GeometryCollection(
-            [
-                shapely.linestrings(transform_points(est, p.vertices))
-                if len(p.vertices) > 1
-                else shapely.points(transform_points(est, p.vertices)[0])
-                for p in polylines
-            ]
-        )
+        walls = shapely.GeometryCollection(_walls(polylines, est))
         rest = np.vstack((est[:2], [p[-1] for p in pieces]))
         near = self.cfg.run.guard_near_start_m or None
         kept = confirmed_leg(rest, walls, guard_radius(self.cfg, clearance), near_start=near)
@@ -350,9 +338,14 @@ class _Session:
         self.guard_track_cuts += 1
         if path_length(kept) < 1e-3:
             return []
+        return self._straight_pieces(kept)
+
+    def _straight_pieces(self, path: np.ndarray) -> list[np.ndarray]:
+        """``path`` cut at every vertex and every ``[run] track_every_m`` metres (a tracking scan after
+        each piece)."""
         return [
             p
-            for seg in split_path(kept, np.inf, at_vertices=True)
+            for seg in split_path(path, np.inf, at_vertices=True)
             for p in split_path(seg, self.cfg.run.track_every_m)
         ]
 
@@ -421,12 +414,7 @@ class _Session:
                     self.bumps.append(bump)
                 return Moved(False, False, 0.0, cut=True)
             path_map = kept[1:]
-        # straight pieces: cut at every vertex of the path and every track_every_m metres
-        pieces = [
-            p
-            for seg in split_path(np.vstack((start, path_map)), np.inf, at_vertices=True)
-            for p in split_path(seg, self.cfg.run.track_every_m)
-        ]
+        pieces = self._straight_pieces(np.vstack((start, path_map)))
         distance = 0.0
         collided = reached_end = False
         k = 0
@@ -651,6 +639,16 @@ def guard_bump(wall: np.ndarray, region: shapely.Geometry, unmapped_only: bool) 
     if depth <= GUARD_BUMP_MIN_DEPTH_M:
         return None
     return np.array([wall[0], wall[1], min(BUMP_RADIUS_M, depth + 0.02)])
+
+
+def _walls(polylines, pose) -> list[shapely.Geometry]:
+    """``polylines`` (sensor frame) placed at ``pose`` in the map frame: lines, a lone point as a point."""
+    return [
+        shapely.linestrings(transform_points(pose, p.vertices))
+        if len(p.vertices) > 1
+        else shapely.points(transform_points(pose, p.vertices)[0])
+        for p in polylines
+    ]
 
 
 def guard_radius(cfg: Config, clearance: float | None = None) -> float:
