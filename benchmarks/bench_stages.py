@@ -358,12 +358,20 @@ RECOMMENDATIONS = [
     "* `merge` (hybridmap/mapper.py `_merge`, hybridmap/global_map.py) re-united all k local regions "
     "whenever a pose moved by more than `rebuild_tol` (k^0.81 per step, O(k^2) a run).  Now the rebuild "
     "unites cached partial unions of blocks of 16 consecutive keyframes, re-uniting only the blocks whose "
-    "poses moved (k^0.61 per step in this run); the final union and labelling of the blocks remain O(k).",
+    "poses moved (k^0.61 per step in this run); the final union and labelling of the blocks remain O(k).  "
+    "Profiled in session 28 (ipa_office_e, 150 views, cProfile): of merge's 24 s, the collinear fusion "
+    "took 13 s, a Python loop over the 40 200 runs of same-label edges and their splits; it is now one "
+    "one-sided Douglas-Peucker over all rings at once, a level of the recursion at a time "
+    "(`hybridmap.collinear_fusion`): 2.0 s on a busier machine, the same vertices kept (a hypothesis test "
+    "against the recursion; benchmark runs re-made identical).  The labelling (`label_boundary`, points "
+    "every 5 cm of the boundary against an STRtree of the solid edges, 11-14 s) is now merge's larger part.",
     "* `align` (hybridmap/mapper.py `_map_segments_near`) builds LineStrings for all solid edges of the "
     "global map and tests `dwithin` on each of them at every step (O(n)); an STRtree would make it "
-    "O(log n + output), but the linear scan takes about 4 ms for 8000 edges (session 15), so ALIGN's "
-    "0.5 s at the largest maps is spent elsewhere (presumably its segment matching where the walls near "
-    "the prior are many short polygon pieces, ipa_office_e; not profiled).",
+    "O(log n + output), but the linear scan takes about 4 ms for 8000 edges (session 15).  Profiled in "
+    "session 28 (ipa_office_e, 150 views): ALIGN took 15 s of the run's 148 s, the lookup of the map's "
+    "segments 0.8 s of it, the segment matcher's scoring and refits 10.4 s (`score_poses`, `refit_poses`) "
+    "and ICP 2.0 s: its time follows the number of map segments within r_max + 1 m of the prior, many "
+    "short polygon pieces on this map, not a search over the whole map.",
     "* `snapshot` (hybridmap/explore.py `snapshot_of`) is O(n log n) in the MapSnapshot construction and "
     "grows about linearly: acceptable.",
     "",

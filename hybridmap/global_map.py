@@ -21,12 +21,13 @@ import shapely
 
 from drivers.se2 import transform_points
 
+from .collinear_fusion import OUTWARD_TOL, fuse_collinear, signed_area
 from .safe_region import LocalSafeRegion, ring_edges
 
 GRID = 1e-6  # m: precision grid of the union (far below the sensor's resolution)
-OUTWARD_TOL = 1e-4  # m: how far collinear fusion may move the boundary out of the union
 
 __all__ = [
+    "OUTWARD_TOL",
     "GlobalMap",
     "edges_along",
     "edges_behind",
@@ -249,70 +250,6 @@ def _all_samples(edges: np.ndarray, passes) -> np.ndarray:
     return out
 
 
-def _fuse_collinear(
-    ring: np.ndarray, solid: np.ndarray, tol: float, tol_out: float = OUTWARD_TOL
-) -> tuple[np.ndarray, np.ndarray]:
-    """Fuse consecutive same-label edges that are collinear within ``tol`` (Section 5.4).
-
-    The ring is cut where the label changes and every run of same-label edges is simplified by a
-    one-sided Douglas-Peucker: a chord replaces a sub-chain only when no dropped vertex lies more than
-    ``tol`` inside the region or more than ``tol_out`` outside it. Fusion thus never pushes the boundary
-    out of the safe region by more than ``tol_out`` (a plain tolerance would let the union's bumps where
-    views of one wall disagree be smoothed outward). Run ends are kept, so labels stay where they were and
-    no vertex moves.
-    """
-    n = len(ring)
-    if n <= 3:
-        return ring, solid
-    change = np.flatnonzero(solid != np.roll(solid, 1))
-    if change.size == 0:  # one label all round: cut the ring in two runs
-        change = np.array([0, n // 2])
-    ends = np.append(change[1:], change[0] + n)
-    orient = 1.0 if _signed_area(ring) > 0 else -1.0  # the region is on the left of a ccw ring
-    keep = np.zeros(n, dtype=bool)
-    for s, e in zip(change, ends, strict=True):
-        idx = np.arange(s, e + 1) % n
-        kept = _one_sided_dp(ring[idx], tol, tol_out, orient)
-        keep[idx[kept]] = True
-    if keep.sum() < 3:
-        return ring, solid
-    return ring[keep], solid[keep]
-
-
-def _one_sided_dp(pts: np.ndarray, tol: float, tol_out: float, orient: float) -> np.ndarray:
-    """Indices kept by the one-sided Douglas-Peucker of ``_fuse_collinear`` (end points always kept).
-
-    ``orient`` is +1 when the region lies on the left of the chain, -1 when it lies on the right.
-    """
-    keep = [0, len(pts) - 1]
-    stack = [(0, len(pts) - 1)]
-    while stack:
-        i, j = stack.pop()
-        if j - i < 2:
-            continue
-        a, b = pts[i], pts[j]
-        ab = b - a
-        L = float(np.hypot(*ab))
-        q = pts[i + 1 : j] - a
-        if L < 1e-12:
-            d = np.hypot(*q.T)
-            inside = outside = d
-        else:
-            # signed distance, positive on the region's side of the chord: there the boundary bulges
-            # into the region, so the chord passes outside it and dropping the vertex grows the region
-            d = orient * (ab[0] * q[:, 1] - ab[1] * q[:, 0]) / L
-            inside, outside = -d, d
-        # "inside": how far the chord cuts into the region; "outside": how far it passes out of it
-        bad = np.maximum(inside - tol, outside - tol_out)
-        k = int(np.argmax(bad))
-        if bad[k] > 0:
-            m = i + 1 + k
-            keep.append(m)
-            stack.append((i, m))
-            stack.append((m, j))
-    return np.unique(keep)
-
-
 def merge_local_models(
     items: Sequence[tuple[np.ndarray, LocalSafeRegion]],
     resolution: float = 0.01,
@@ -363,18 +300,19 @@ def merge_local_models(
     rings = [r for grp in groups for r in grp]
     tree = shapely.STRtree(shapely.linestrings(solid_all)) if len(solid_all) else None
     labels = label_boundary(rings, solid_all, tol=resolution if label_tol is None else label_tol, tree=tree)
+    fusions = fuse_collinear(rings, labels, resolution)
     rings_f: list[np.ndarray] = []
     labels_f: list[np.ndarray] = []
     polys_f = []
     k = 0
     for grp in groups:
         exact = list(zip(grp, labels[k : k + len(grp)], strict=True))
+        # fusing runs independently can make a ring touch itself at a spike: keep such a ring as it was
+        fused = [
+            (fr, fl) if shapely.LinearRing(fr).is_simple else (r, lab)
+            for (r, lab), (fr, fl) in zip(exact, fusions[k : k + len(grp)], strict=True)
+        ]
         k += len(grp)
-        fused = []
-        for r, lab in exact:
-            fr, fl = _fuse_collinear(r, lab, resolution)
-            # fusing runs independently can make a ring touch itself at a spike: keep such a ring as it was
-            fused.append((fr, fl) if shapely.LinearRing(fr).is_simple else (r, lab))
         poly = shapely.Polygon(fused[0][0], [f[0] for f in fused[1:]])
         if not poly.is_valid:  # a fused hole crossing or leaving its fused exterior: keep the exact rings
             fused = exact
@@ -399,8 +337,8 @@ def _polygonal(geom):
 
 def _polygon_from_rings(rings: Sequence[np.ndarray]):
     """Rebuild a (Multi)Polygon from ccw exteriors and cw holes."""
-    ext = [r for r in rings if _signed_area(r) > 0]
-    holes = [r for r in rings if _signed_area(r) <= 0]
+    ext = [r for r in rings if signed_area(r) > 0]
+    holes = [r for r in rings if signed_area(r) <= 0]
     polys = []
     for e in ext:
         pe = shapely.Polygon(e)
@@ -411,8 +349,3 @@ def _polygon_from_rings(rings: Sequence[np.ndarray]):
     if len(polys) == 1:
         return polys[0]
     return shapely.MultiPolygon(polys)
-
-
-def _signed_area(r: np.ndarray) -> float:
-    x, y = r[:, 0], r[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))

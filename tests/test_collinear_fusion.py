@@ -1,0 +1,136 @@
+"""Collinear fusion (Section 5.4, hybridmap.collinear_fusion): the vectorised one-sided Douglas-Peucker,
+all rings at once, keeps exactly the vertices that the recursion chain by chain keeps, and never moves the
+boundary out of the region by more than its outward tolerance."""
+
+from __future__ import annotations
+
+import numpy as np
+import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from hybridmap.collinear_fusion import OUTWARD_TOL, fuse_collinear, signed_area
+
+
+def _dp_chain(pts: np.ndarray, tol: float, tol_out: float, orient: float) -> np.ndarray:
+    """The recursion on one chain, as the fusion was written before it was vectorised (the oracle)."""
+    keep = [0, len(pts) - 1]
+    stack = [(0, len(pts) - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j - i < 2:
+            continue
+        a, ab = pts[i], pts[j] - pts[i]
+        length = float(np.hypot(*ab))
+        q = pts[i + 1 : j] - a
+        if length < 1e-12:
+            inside = outside = np.hypot(*q.T)
+        else:
+            d = orient * (ab[0] * q[:, 1] - ab[1] * q[:, 0]) / length
+            inside, outside = -d, d
+        bad = np.maximum(inside - tol, outside - tol_out)
+        k = int(np.argmax(bad))
+        if bad[k] > 0:
+            stack += [(i, i + 1 + k), (i + 1 + k, j)]
+            keep.append(i + 1 + k)
+    return np.unique(keep)
+
+
+def _fuse_one(ring: np.ndarray, solid: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    n = len(ring)
+    if n <= 3:
+        return ring, solid
+    change = np.flatnonzero(solid != np.roll(solid, 1))
+    if change.size == 0:
+        change = np.array([0, n // 2])
+    orient = 1.0 if signed_area(ring) > 0 else -1.0
+    keep = np.zeros(n, dtype=bool)
+    for s, e in zip(change, np.append(change[1:], change[0] + n), strict=True):
+        idx = np.arange(s, e + 1) % n
+        keep[idx[_dp_chain(ring[idx], tol, OUTWARD_TOL, orient)]] = True
+    return (ring, solid) if keep.sum() < 3 else (ring[keep], solid[keep])
+
+
+@st.composite
+def noisy_rings(draw, repeats: bool = True):
+    """Star-shaped rings with many nearly collinear vertices along straight sides, some on a coarse
+    grid, some with repeated vertices, either orientation, and random labels in runs."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    sides = draw(st.integers(3, 9))
+    corners = np.sort(rng.uniform(0, 2 * np.pi, sides))
+    radius = rng.uniform(1.0, 6.0, sides)
+    corner_xy = np.c_[radius * np.cos(corners), radius * np.sin(corners)]
+    pts = []
+    for a, b in zip(corner_xy, np.roll(corner_xy, -1, axis=0), strict=True):
+        t = np.sort(rng.uniform(0, 1, draw(st.integers(0, 30))))
+        side = (
+            a + t[:, None] * (b - a) + rng.normal(0, draw(st.sampled_from([0.0, 0.002, 0.02])), (t.size, 2))
+        )
+        pts += [a, *side]
+    ring = np.array(pts)
+    if draw(st.booleans()):  # on a coarse grid: ties between equally far vertices (argmax takes the first)
+        ring = np.round(ring / 0.25) * 0.25
+        ring = ring[np.any(ring != np.roll(ring, 1, axis=0), axis=1)]
+    if repeats and draw(st.booleans()):  # repeated vertices: chords of zero length
+        dup = rng.choice(len(ring), size=min(3, len(ring)), replace=False)
+        ring = np.insert(ring, dup, ring[dup], axis=0)
+    if draw(st.booleans()):
+        ring = ring[::-1]  # clockwise: a hole's ring
+    run = rng.integers(1, 12, size=len(ring))
+    solid = np.repeat(rng.random(len(run)) < 0.6, run)[: len(ring)]
+    if solid.size < len(ring):
+        solid = np.r_[solid, np.ones(len(ring) - solid.size, bool)]
+    return ring, solid
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(noisy_rings(), min_size=1, max_size=5), st.sampled_from([0.001, 0.01, 0.05]))
+def test_all_rings_at_once_keep_what_the_chain_by_chain_recursion_keeps(rings, tol):
+    fused = fuse_collinear([r for r, _ in rings], [s for _, s in rings], tol)
+    for (ring, solid), (fr, fl) in zip(rings, fused, strict=True):
+        er, el = _fuse_one(ring, solid, tol)
+        np.testing.assert_array_equal(fr, er)
+        np.testing.assert_array_equal(fl, el)
+
+
+@settings(max_examples=80, deadline=None)
+@given(noisy_rings(repeats=False))
+def test_fusion_keeps_vertices_labels_and_run_ends_and_stays_inside(ring_solid):
+    ring, solid = ring_solid
+    ((fr, fl),) = fuse_collinear([ring], [solid], 0.01)
+    # every kept vertex is one of the ring's, in order, with its own label: no vertex moves
+    pos, j = [], 0
+    for v in fr:
+        while not (ring[j] == v).all():
+            j += 1
+        pos.append(j)
+        j += 1
+    np.testing.assert_array_equal(fl, solid[pos])
+    # label changes are run ends, and run ends are kept
+    change = np.flatnonzero(solid != np.roll(solid, 1))
+    assert set(change) <= set(pos) or len(fr) == len(ring)
+    exact, simple = shapely.Polygon(ring), shapely.Polygon(fr)
+    if exact.is_valid and simple.is_valid:
+        assert simple.difference(exact).area <= OUTWARD_TOL * exact.length + 1e-9
+
+
+def test_a_straight_noiseless_wall_fuses_to_its_corners():
+    side = np.linspace(0, 4, 41)[:-1]
+    ring = np.r_[
+        np.c_[side, 0 * side],
+        np.c_[4 + 0 * side, side],
+        np.c_[4 - side, 4 + 0 * side],
+        np.c_[0 * side, 4 - side],
+    ]
+    ((fr, fl),) = fuse_collinear([ring], [np.ones(len(ring), bool)], 0.001)
+    # a run end is kept where the one label all round is cut in two (vertex 0 and n // 2)
+    assert {tuple(p) for p in fr} == {(0.0, 0.0), (4.0, 0.0), (4.0, 4.0), (0.0, 4.0)}
+    assert fl.all()
+
+
+def test_rings_of_three_and_empty_input_come_back_unchanged():
+    tri = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    lab = np.array([True, False, True])
+    ((fr, fl),) = fuse_collinear([tri], [lab], 0.01)
+    assert fr is tri and fl is lab
+    assert fuse_collinear([], [], 0.01) == []
