@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from bench_modules import load_benchmark
 
@@ -50,7 +51,7 @@ def test_machine_id_is_a_stable_short_fingerprint(bench, monkeypatch):
     )
     assert out.stdout.strip() == a
     # and it changes with the numeric libraries' versions, which decide the floating point as the CPU does
-    monkeypatch.setattr(bench.np, "__version__", "0.0.0-not-this-one")
+    monkeypatch.setattr(np, "__version__", "0.0.0-not-this-one")
     assert bench.machine_id() != a
 
 
