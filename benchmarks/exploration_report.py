@@ -177,8 +177,8 @@ def report(
             "## Variants",
             "",
             "Each variant differs from `nbv_pg` or `frontier` by the options its definition in "
-            "`benchmarks/bench_exploration.py` (`STRATEGIES`, `SWEEP`) names; *Opt-in variants, run by run* "
-            "below sets each against its base on the same starts.",
+            "`benchmarks/exploration_strategies.py` (`STRATEGIES`, `SWEEP`) names; *Opt-in variants, run by "
+            "run* below sets each against its base on the same starts.",
             "",
             *_strategy_table(rows, variants),
         ]

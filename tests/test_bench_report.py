@@ -1,6 +1,7 @@
-"""The exploration benchmark's report (benchmarks/bench_exploration.py): runs are paired only when made on
-the same machine, and the same runs made on two machines are compared.  Rows are written by hand here:
-the report's arithmetic, not an exploration, is under test."""
+"""The exploration benchmark's report (benchmarks/exploration_report.py and the modules beside it, loaded
+through benchmarks/bench_exploration.py): runs are paired only when made on the same machine, and the same
+runs made on two machines are compared.  Rows are written by hand here: the report's arithmetic, not an
+exploration, is under test."""
 
 from __future__ import annotations
 
