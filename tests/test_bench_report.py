@@ -1,6 +1,7 @@
-"""The exploration benchmark's report (benchmarks/bench_exploration.py): runs are paired only when made on
-the same machine, and the same runs made on two machines are compared.  Rows are written by hand here:
-the report's arithmetic, not an exploration, is under test."""
+"""The exploration benchmark's report (benchmarks/exploration_report.py and the modules beside it, loaded
+through benchmarks/bench_exploration.py): runs are paired only when made on the same machine, and the same
+runs made on two machines are compared.  Rows are written by hand here: the report's arithmetic, not an
+exploration, is under test."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from bench_modules import load_benchmark
 
@@ -50,7 +52,7 @@ def test_machine_id_is_a_stable_short_fingerprint(bench, monkeypatch):
     )
     assert out.stdout.strip() == a
     # and it changes with the numeric libraries' versions, which decide the floating point as the CPU does
-    monkeypatch.setattr(bench.np, "__version__", "0.0.0-not-this-one")
+    monkeypatch.setattr(np, "__version__", "0.0.0-not-this-one")
     assert bench.machine_id() != a
 
 
