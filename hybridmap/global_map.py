@@ -183,19 +183,34 @@ def edges_along(
     edges: np.ndarray, segments: np.ndarray, tol: float, tree: shapely.STRtree | None = None
 ) -> np.ndarray:
     """``(k,)`` True for each of ``edges`` (k, 2, 2) whose points, sampled at most ``LABEL_SAMPLE``
-    apart (end points included), all lie within ``tol`` of some of ``segments`` (n, 2, 2).
+    apart (end points included), all lie within ``tol`` of some of ``segments`` (n, 2, 2); an edge whose
+    ends lie within ``tol`` of the same segment is not sampled (it lies within ``tol`` of it all along).
     ``tree``: an STRtree of ``segments`` as linestrings, if one was built already."""
     if len(segments) == 0:
         return np.zeros(len(np.asarray(edges).reshape(-1, 2, 2)), dtype=bool)
     if tree is None:
         tree = shapely.STRtree(shapely.linestrings(segments))
+    edges = np.asarray(edges, dtype=float).reshape(-1, 2, 2)
+    out = np.zeros(len(edges), dtype=bool)
+    if len(edges) == 0:
+        return out
+    # the distance to one segment is convex along an edge: an edge whose two ends lie within tol of the
+    # same segment lies within tol of it all along (most edges of a wall: no sampling)
+    point, seg = tree.query(shapely.points(edges.reshape(-1, 2)), predicate="dwithin", distance=tol)
+    end_pass = np.zeros(2 * len(edges), dtype=bool)
+    end_pass[point] = True
+    key = (point // 2) * len(segments) + seg
+    held = np.intersect1d(key[point % 2 == 0], key[point % 2 == 1]) // len(segments)
+    out[held] = True
+    rest = np.flatnonzero(end_pass.reshape(-1, 2).all(axis=1) & ~out)
 
     def near(pts: np.ndarray) -> np.ndarray:
         hit = np.zeros(len(pts), dtype=bool)
         hit[tree.query(shapely.points(pts), predicate="dwithin", distance=tol)[0]] = True
         return hit
 
-    return _all_samples(edges, near)
+    out[rest] = _all_samples(edges[rest], near)
+    return out
 
 
 #: m: a point this far in front of a wall (on its free side) still counts as behind it (the wall's face)

@@ -52,7 +52,7 @@ def _fuse_one(ring: np.ndarray, solid: np.ndarray, tol: float) -> tuple[np.ndarr
 
 
 @st.composite
-def noisy_rings(draw, repeats: bool = True):
+def noisy_rings(draw, degenerate: bool = True):
     """Star-shaped rings with many nearly collinear vertices along straight sides, some on a coarse
     grid, some with repeated vertices, either orientation, and random labels in runs."""
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
@@ -68,10 +68,12 @@ def noisy_rings(draw, repeats: bool = True):
         )
         pts += [a, *side]
     ring = np.array(pts)
-    if draw(st.booleans()):  # on a coarse grid: ties between equally far vertices (argmax takes the first)
+    if degenerate and draw(
+        st.booleans()
+    ):  # on a coarse grid: ties between equally far vertices (argmax takes the first)
         ring = np.round(ring / 0.25) * 0.25
         ring = ring[np.any(ring != np.roll(ring, 1, axis=0), axis=1)]
-    if repeats and draw(st.booleans()):  # repeated vertices: chords of zero length
+    if degenerate and draw(st.booleans()):  # repeated vertices: chords of zero length
         dup = rng.choice(len(ring), size=min(3, len(ring)), replace=False)
         ring = np.insert(ring, dup, ring[dup], axis=0)
     if draw(st.booleans()):
@@ -94,7 +96,7 @@ def test_all_rings_at_once_keep_what_the_chain_by_chain_recursion_keeps(rings, t
 
 
 @settings(max_examples=80, deadline=None)
-@given(noisy_rings(repeats=False))
+@given(noisy_rings(degenerate=False))  # distinct vertices: each kept one is found in the ring
 def test_fusion_keeps_vertices_labels_and_run_ends_and_stays_inside(ring_solid):
     ring, solid = ring_solid
     ((fr, fl),) = fuse_collinear([ring], [solid], 0.01)

@@ -7,12 +7,22 @@ from __future__ import annotations
 import numpy as np
 import shapely
 import shapely.affinity
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drivers.laser import LaserModel
 from drivers.se2 import compose, transform_points
 from drivers.world import World
 from drivers.world_files import bundled_world
-from hybridmap.global_map import OUTWARD_TOL, GlobalMap, free_chains, merge_local_models, rings_of
+from hybridmap.global_map import (
+    OUTWARD_TOL,
+    GlobalMap,
+    _all_samples,
+    edges_along,
+    free_chains,
+    merge_local_models,
+    rings_of,
+)
 from hybridmap.local_model import LocalModelParams, build_local_model
 from hybridmap.safe_region import LocalSafeRegion, ring_edges
 
@@ -218,3 +228,28 @@ def test_a_long_wall_seen_in_overlapping_pieces_stays_solid_when_the_model_is_ex
         top = walls[(walls[:, :, 1] > 0.9).all(axis=1)]
         assert np.hypot(*np.diff(top, axis=1)[:, 0].T).sum() > 13.0  # the whole 13 m wall
         assert m.longest_free_curve() < 1.1  # only the corridor's two ends stay free
+
+
+@settings(max_examples=120, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([0.002, 0.01, 0.02]))
+def test_edge_labels_are_those_of_points_sampled_along_every_edge(seed, tol):
+    """An edge whose ends lie within tol of one segment is labelled without sampling (the distance to a
+    segment is convex along the edge); the labels are those of testing every sample point."""
+    rng = np.random.default_rng(seed)
+    segments = rng.uniform(-3, 3, (int(rng.integers(1, 30)), 2, 2))
+    # edges along pieces of the segments, pieces spanning two of them, and stray edges, with noise ~ tol
+    pick = rng.integers(0, len(segments), 40)
+    t = np.sort(rng.uniform(-0.1, 1.1, (40, 2)), axis=1)
+    a, d = segments[pick, 0], segments[pick, 1] - segments[pick, 0]
+    along = np.stack([a + t[:, :1] * d, a + t[:, 1:] * d], axis=1)
+    spans = np.stack([segments[pick, 1], segments[np.roll(pick, 1), 0]], axis=1)
+    edges = np.concatenate([along, spans, rng.uniform(-3, 3, (10, 2, 2))])
+    edges = edges + rng.normal(0, tol, edges.shape)
+    tree = shapely.STRtree(shapely.linestrings(segments))
+
+    def near(pts):
+        hit = np.zeros(len(pts), dtype=bool)
+        hit[tree.query(shapely.points(pts), predicate="dwithin", distance=tol)[0]] = True
+        return hit
+
+    np.testing.assert_array_equal(edges_along(edges, segments, tol), _all_samples(edges, near))
