@@ -110,7 +110,8 @@ class CarmenReader(StreamingReader):
             the one before, by at most 0.90 s). Records are held in a heap until the newest timestamp is
             ``reorder_window`` seconds (default 2 s) beyond them, so the output is sorted while only that
             many seconds of scans are in memory; a scan more than the window older than the newest one
-            read raises LogError. ``None``: file order, unsorted.
+            read, or with the ``ipc_timestamp`` of an earlier scan (a line logged twice?), is a malformed
+            line (``on_error``). ``None``: file order, unsorted and unchecked.
         laser_offset: front-laser mounting offset (m along the robot's x, or a pose (x, y, theta)),
             overriding the log's ``PARAM robot_frontlaser_offset``.
         max_warnings: how many skipped lines are warned about one by one (then one summary at the end).
@@ -160,7 +161,7 @@ class CarmenReader(StreamingReader):
         self.max_warnings = int(max_warnings)
         self._offset_option = laser_offset
         self._offset = self._offset_pose(laser_offset if laser_offset is not None else 0.0)
-        self._buffer: ReorderBuffer[LogRecord] = ReorderBuffer(reorder_window)
+        self._buffer: ReorderBuffer[LogRecord] = ReorderBuffer(reorder_window, unique=True)
         self.reorder_window = reorder_window
         self.records = 0
         self.counts: Counter[str] = Counter()

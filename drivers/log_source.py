@@ -5,7 +5,8 @@ bags in :mod:`drivers.rosbag`, the live link in :mod:`drivers.tcp_link`) yields 
 :class:`~drivers.scan.Scan` in the sensor frame, the odometry pose of the SENSOR at the scan time, and
 the log's own timestamp. Readers stream (a file is never held in memory at once) and yield records
 sorted by timestamp, using the bounded :class:`ReorderBuffer` for logs whose messages are slightly out of
-order. Bad input raises :class:`LogError`, which names the file and the line.
+order; a scan later than that window allows, or with the timestamp of another, is bad input. Bad input
+raises :class:`LogError`, which names the file and the line.
 """
 
 from __future__ import annotations
@@ -158,25 +159,40 @@ class ReorderBuffer(Generic[T]):
     Items are kept in a heap; an item is released once the newest key seen is at least ``window`` beyond
     it, so the output is sorted (ties keep their input order) while memory stays bounded by the number
     of items spanning ``window``. An item whose key is more than ``window`` older than the newest key
-    seen cannot be placed any more: :meth:`push` raises :class:`LogError`. ``window=None`` passes items
-    through unsorted.
+    seen cannot be placed any more: :meth:`push` raises :class:`LogError`. With ``unique=True`` so does
+    an item whose key equals one pushed before (the log readers: two scans of one sensor never share a
+    timestamp, and ``trajectory.tum`` must increase); the error names where the first came from.
+    ``window=None`` passes items through unsorted and unchecked.
     """
 
-    def __init__(self, window: float | None) -> None:
+    def __init__(self, window: float | None, *, unique: bool = False) -> None:
         if window is not None and not (np.isfinite(window) and window >= 0):
             raise ValueError(f"reorder window must be >= 0 seconds or None, got {window}")
         self.window = window
+        self.unique = unique
         self.newest = -np.inf
         self.reordered = 0  # items that arrived with a key smaller than the one before them
         self._last_in = -np.inf
         self._heap: list[tuple[float, int, T]] = []
         self._seq = itertools.count()
+        # unique keys: where each held item came from, and the last released key (the only released one a
+        # placeable key can equal: released keys are <= newest - window <= any placeable key)
+        self._where: dict[float, str] = {}
+        self._last_out: tuple[float, str] | None = None
 
     def __len__(self) -> int:
         return len(self._heap)
 
-    def push(self, key: float, item: T, path: str | Path | None = None, line: int | None = None) -> list[T]:
-        """Add an item; return the items that are now certain to be next, in order."""
+    def push(
+        self,
+        key: float,
+        item: T,
+        path: str | Path | None = None,
+        line: int | None = None,
+        where: str | None = None,
+    ) -> list[T]:
+        """Add an item; return the items that are now certain to be next, in order. ``where`` (default
+        ``"line N"``) names the item in the error of a later item repeating its key."""
         if key < self._last_in:
             self.reordered += 1
         self._last_in = key
@@ -190,18 +206,37 @@ class ReorderBuffer(Generic[T]):
                 path,
                 line,
             )
+        if self.unique:
+            self._refuse_repeat(key, path, line)
+            self._where[key] = where or ("an earlier message" if line is None else f"line {line}")
         self.newest = max(self.newest, key)
         heapq.heappush(self._heap, (key, next(self._seq), item))
-        out = []
-        limit = self.newest - self.window
-        while self._heap and self._heap[0][0] <= limit:
-            out.append(heapq.heappop(self._heap)[2])
-        return out
+        return self._release(self.newest - self.window)
 
     def flush(self) -> list[T]:
         """Release everything still held, in order (at the end of the stream)."""
-        out = [heapq.heappop(self._heap)[2] for _ in range(len(self._heap))]
+        return self._release(np.inf)
+
+    def _release(self, limit: float) -> list[T]:
+        out = []
+        while self._heap and self._heap[0][0] <= limit:
+            key, _, item = heapq.heappop(self._heap)
+            if self.unique:
+                self._last_out = (key, self._where.pop(key))
+            out.append(item)
         return out
+
+    def _refuse_repeat(self, key: float, path: str | Path | None, line: int | None) -> None:
+        first = self._where.get(key)
+        if first is None and self._last_out is not None and self._last_out[0] == key:
+            first = self._last_out[1]
+        if first is not None:
+            raise LogError(
+                f"message at t={key:.6f} has the timestamp of {first} (a message logged twice?): the "
+                "timestamps of a scan stream must differ",
+                path,
+                line,
+            )
 
 
 def as_record(item: Any) -> LogRecord:

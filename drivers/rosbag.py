@@ -19,8 +19,10 @@ not read).
 A message that cannot be used raises :class:`~drivers.log_source.LogError` naming the bag, the topic and
 the message index: non-finite angles, unusable ``range_min`` / ``range_max``, ranges whose count disagrees
 with ``angle_min`` / ``angle_max`` / ``angle_increment`` by more than one beam, beams spanning more than a
-turn, a header stamp that is not a time (``nanosec >= 1e9``), a non-finite odometry position or
-quaternion. So does a bag in which no scan has odometry (an empty odometry topic).
+turn, a header stamp that is not a time (``nanosec >= 1e9``), a scan stamped like another scan or later
+than the reorder window allows, a non-finite odometry position or quaternion, two odometry messages with
+one stamp and different poses. So does a bag in which no scan has odometry (an empty odometry topic).
+Odometry is sorted by header stamp as a whole (it is read first), so its bag order does not matter.
 """
 
 from __future__ import annotations
@@ -112,7 +114,9 @@ class RosbagReader(StreamingReader):
         laser_offset: sensor pose (x, y, theta) in the odometry child frame (``base_link``).
         too_close: what ``-inf`` becomes: ``"range_min"``, ``"no_return"`` or ``"error"``.
         reorder_window: header stamps may run slightly out of bag order; records are sorted through a
-            bounded buffer of this many seconds (see :class:`~drivers.log_source.ReorderBuffer`).
+            bounded buffer of this many seconds (see :class:`~drivers.log_source.ReorderBuffer`); a scan
+            later than that, or stamped like another scan, raises LogError. ``None``: bag order,
+            unchecked.
 
     Odometry (3 numbers a message) is read in a first pass and kept; scans are streamed in a second.
     Counters: ``records``, ``nan_readings``, ``too_close_readings``, ``out_of_range``, ``no_odometry``,
@@ -150,7 +154,7 @@ class RosbagReader(StreamingReader):
         self.laser_offset = np.asarray(laser_offset, dtype=float).reshape(3)
         self.too_close = too_close
         self.missing_odom = missing_odom
-        self._buffer: ReorderBuffer[LogRecord] = ReorderBuffer(reorder_window)
+        self._buffer: ReorderBuffer[LogRecord] = ReorderBuffer(reorder_window, unique=True)
         self.records = 0
         self.nan_readings = 0
         self.too_close_readings = 0
@@ -207,7 +211,7 @@ class RosbagReader(StreamingReader):
                 if rec is None:
                     continue
                 try:
-                    ready = self._buffer.push(rec.timestamp, rec, self.path)
+                    ready = self._buffer.push(rec.timestamp, rec, self.path, where=where)
                 except LogError as err:
                     raise LogError(f"{where}: {err.what}", self.path) from None
                 for r in ready:
@@ -246,12 +250,26 @@ class RosbagReader(StreamingReader):
             try:
                 if not (math.isfinite(x) and math.isfinite(y)):
                     raise ValueError(f"non-finite position ({x}, {y})")
-                rows.append((t, x, y, yaw_of(p.orientation)))
+                rows.append((t, x, y, yaw_of(p.orientation), k))
             except ValueError as err:
                 raise LogError(f"{where} (t={text}): {err}", self.path) from None
-        a = np.array(rows, dtype=float).reshape(-1, 4)
+        a = np.array(rows, dtype=float).reshape(-1, 5)
         a = a[np.argsort(a[:, 0], kind="stable")]
-        self.odom_times, self.odom_poses = a[:, 0].copy(), a[:, 1:].copy()
+        self._refuse_conflicting_odometry(a)
+        self.odom_times, self.odom_poses = a[:, 0].copy(), a[:, 1:4].copy()
+
+    def _refuse_conflicting_odometry(self, a: np.ndarray) -> None:
+        """LogError for two odometry messages (rows t, x, y, yaw, index sorted by t) with one stamp and
+        different poses: which one holds at that time is unknown (an exact repeat is harmless)."""
+        same = (np.diff(a[:, 0]) == 0) & (np.diff(a[:, 1:4], axis=0) != 0).any(axis=1)
+        if same.any():
+            i = int(np.flatnonzero(same)[0])
+            (j, k), t = sorted((int(a[i, 4]), int(a[i + 1, 4]))), a[i, 0]
+            raise LogError(
+                f"messages {j} and {k} on {self.odom_topic} have the same stamp t={t:.6f} but different "
+                f"poses {np.round(a[i, 1:4], 6).tolist()} and {np.round(a[i + 1, 1:4], 6).tolist()}",
+                self.path,
+            )
 
     def pose_at(self, t: float) -> np.ndarray | None:
         """Odometry (x, y, theta) of the child frame at time ``t``, or None when none is close enough."""

@@ -56,6 +56,7 @@ SCAN_FIXED = struct.Struct("<Qd3ddddIH")  # seq, t, x, y, theta, angle_min, incr
 MAX_PAYLOAD = 64 << 20
 MAX_HEARTBEAT = 3600.0  # s; a HELLO announcing a longer (or no finite positive) heartbeat is refused
 PROTOCOL = "hybridmap-scan-link"
+CLOCK_JUMP = 1.0  # s; a SCAN stamped this much before the last delivered one hints at a restart
 
 
 class LinkError(ConnectionError):
@@ -222,6 +223,9 @@ class ScanServer:
         queue_size: frames queued per client before the oldest is dropped (``dropped``).
         heartbeat: seconds of silence after which a HEARTBEAT frame is sent.
         send_timeout: a client that accepts no data for this long is disconnected.
+
+    A client drops a record stamped no later than the one it got before (``ScanClient.stale``): a source's
+    records must carry increasing timestamps (a ``(scan, pose)`` pair carries the scan's).
 
     ``start()`` runs :meth:`serve_forever` in a thread; ``stop()`` ends it. Counters: ``produced``,
     ``dropped``, ``connections``, ``finished``, ``error`` (an exception the source raised).
@@ -481,9 +485,16 @@ class ScanClient:
 
     ``get(timeout)`` returns the oldest queued record, or None after ``timeout`` seconds (``0``: do not
     wait; ``None``: until a record, the END of the stream or :meth:`close`). Iterating yields records until
-    the stream has ended and the queue is empty (see :meth:`records` for an idle timeout). Counters:
-    ``received``, ``dropped``, ``duplicates``, ``gaps``, ``reconnects``, ``connected``, ``finished``,
-    ``last_seq``, ``hello`` (the server's HELLO), ``error`` (the last connection problem).
+    the stream has ended and the queue is empty (see :meth:`records` for an idle timeout).
+
+    Records come out with increasing timestamps: a SCAN stamped no later than the last one delivered (a
+    repeated frame, a clock that jumped back, a restarted sensor) is dropped, as tf2 drops old and
+    repeated data, and counted in ``stale``; the first of a run of them is logged as a warning naming the
+    server, the frame, both SCANs and both stamps (and the run's length when it ends).
+
+    Counters: ``received``, ``dropped``, ``duplicates``, ``gaps``, ``stale``, ``reconnects``,
+    ``connected``, ``finished``, ``last_seq``, ``hello`` (the server's HELLO), ``error`` (the last
+    connection problem).
     """
 
     def __init__(
@@ -514,6 +525,9 @@ class ScanClient:
         self._closed = threading.Event()
         self._sock: socket.socket | None = None
         self.received = self.dropped = self.duplicates = self.gaps = self.reconnects = 0
+        self.stale = 0
+        self._newest: tuple[int, float] | None = None  # (seq, timestamp) of the last record delivered
+        self._stale_run: list[int] = []  # first seq, last seq, count of the current run of stale SCANs
         self.connected = False
         self.finished = False
         self.fatal: ProtocolMismatch | None = None
@@ -672,6 +686,24 @@ class ScanClient:
         if self.last_seq >= 0 and seq > self.last_seq + 1:
             self.gaps += seq - self.last_seq - 1
         self.last_seq = seq
+        newest = self._newest
+        if newest is not None and not rec.timestamp > newest[1]:
+            self._drop_stale(seq, rec.timestamp, newest)
+            return
+        if newest is not None and self._stale_run:
+            first, last, n = self._stale_run
+            self._stale_run = []
+            if n > 1:
+                log.warning(
+                    "%s: %d SCANs (%d to %d) dropped, stamped no later than SCAN %d; SCAN %d is later",
+                    self.source,
+                    n,
+                    first,
+                    last,
+                    newest[0],
+                    seq,
+                )
+        self._newest = (seq, rec.timestamp)
         with self._cond:
             if len(self._queue) >= self.maxlen:
                 self._queue.popleft()
@@ -679,6 +711,33 @@ class ScanClient:
             self._queue.append(rec)
             self.received += 1
             self._cond.notify()
+
+    def _drop_stale(self, seq: int, t: float, newest: tuple[int, float]) -> None:
+        """Drop SCAN ``seq`` stamped ``t``, no later than ``newest`` (seq, stamp), the last record delivered;
+        warn at the first of a run of them."""
+        self.stale += 1
+        if self._stale_run:
+            self._stale_run[1:] = [seq, self._stale_run[2] + 1]
+            return
+        self._stale_run = [seq, seq, 1]
+        back = newest[1] - t
+        if back == 0:
+            how = "the same stamp: a repeated frame?"
+        elif back > CLOCK_JUMP:
+            how = f"{back:.6f} s earlier: a restarted sensor or a clock reset?"
+        else:
+            how = f"{back:.6f} s earlier"
+        log.warning(
+            "%s frame %d: SCAN %d stamped t=%.6f is not later than t=%.6f of SCAN %d, the last delivered "
+            "(%s): dropped, and so is each next SCAN until one is stamped after it (counted in 'stale')",
+            self.source,
+            self._frame,
+            seq,
+            t,
+            newest[1],
+            newest[0],
+            how,
+        )
 
 
 # -- command line ---------------------------------------------------------------------------------------

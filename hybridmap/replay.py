@@ -65,7 +65,12 @@ def replay_tcp(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
         result = replay_records(
             cfg, client.records(idle_timeout=c.idle_timeout_s), f"tcp://{c.host}:{c.port}", on_step, t_start
         )
-        result.report["tcp"] = {"received": client.received, "dropped": client.dropped, "gaps": client.gaps}
+        result.report["tcp"] = {
+            "received": client.received,
+            "dropped": client.dropped,
+            "gaps": client.gaps,
+            "stale": client.stale,  # SCANs stamped no later than the last one delivered: not mapped
+        }
         return result
     except ConfigError as err:
         if client.received or client.error is None:

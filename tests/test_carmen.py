@@ -256,6 +256,53 @@ def test_robotlaser1(tmp_path):
         list(CarmenReader(p2))
 
 
+def test_repeated_timestamp_names_both_lines(tmp_path):
+    """Two FLASER messages with one ipc_timestamp were both delivered: trajectory.tum got two lines with
+    one time. A malformed line now: LogError naming both lines, or skipped with a warning."""
+    lines = HEAD.read_text().splitlines()
+    k5, k6 = [i for i, ln in enumerate(lines) if ln.startswith("FLASER")][5:7]
+    f = lines[k6].split()
+    f[-3] = lines[k5].split()[-3]
+    lines[k6] = " ".join(f)
+    p = tmp_path / "twice.clf"
+    p.write_text("\n".join(lines) + "\n")
+    with pytest.raises(
+        LogError,
+        match=rf"twice\.clf:{k6 + 1}: message at t={f[-3]} has the timestamp of line {k5 + 1} \(a message "
+        r"logged twice\?\)",
+    ) as info:
+        list(CarmenReader(p))
+    assert info.value.line == k6 + 1
+    reader = CarmenReader(p, on_error="skip")
+    with pytest.warns(LogWarning, match=rf"twice\.clf:{k6 + 1}: .* \(line skipped\)"):
+        recs = list(reader)
+    assert reader.skipped_lines == [k6 + 1] and len(recs) == 198
+    assert np.all(np.diff([r.timestamp for r in recs]) > 0)
+    # a line scanned again later than the window: the too-late error, as before
+    with pytest.raises(LogError, match=r"t\.clf:4: .*reorder window of 2\.0 s"):
+        list(CarmenReader(write_log(tmp_path, flaser([1.0]), flaser([1.0], t="103.0"), flaser([1.0]))))
+
+
+def test_reorder_buffer_unique_keys():
+    """``unique=True``: a key equal to one held, or to the last released (the only released key a placeable
+    key can equal), is refused naming the first; without it ties are kept in input order."""
+    buf: ReorderBuffer[str] = ReorderBuffer(1.0, unique=True)
+    assert buf.push(9.0, "a", "x.clf", 1) == []
+    assert buf.push(9.5, "b", "x.clf", 2) == []
+    with pytest.raises(LogError, match=r"^x\.clf:3: message at t=9\.500000 has the timestamp of line 2 "):
+        buf.push(9.5, "c", "x.clf", 3)
+    assert buf.push(10.0, "d", "x.clf", 4) == ["a"]  # 9.0 released: 9.0 is 10.0 - window
+    with pytest.raises(LogError, match=r"message at t=9\.000000 has the timestamp of line 1 "):
+        buf.push(9.0, "e", "x.clf", 5)
+    with pytest.raises(LogError, match=r"has the timestamp of message 7 on /scan "):
+        b2: ReorderBuffer[str] = ReorderBuffer(0.0, unique=True)
+        b2.push(1.0, "a", where="message 7 on /scan")
+        b2.push(1.0, "b")
+    assert buf.flush() == ["b", "d"]
+    ties: ReorderBuffer[str] = ReorderBuffer(1.0)
+    assert [*ties.push(5.0, "a"), *ties.push(5.0, "b"), *ties.flush()] == ["a", "b"]
+
+
 def test_unknown_messages_counted(tmp_path):
     p = write_log(
         tmp_path,

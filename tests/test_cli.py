@@ -137,6 +137,22 @@ def test_malformed_log_is_one_clear_line(tmp_path, capsys, edit, needle):
     assert report["status"] == "failed" and f"bad.clf:{k + 1}" in report["error"]
 
 
+def test_repeated_log_timestamp_is_one_clear_line(tmp_path, capsys):
+    """Two FLASER lines with one ipc_timestamp were both mapped and written to trajectory.tum."""
+    lines = LOG_HEAD.read_text(encoding="utf-8").splitlines()
+    j, k = [i for i, ln in enumerate(lines) if ln.startswith("FLASER")][5:7]
+    f = lines[k].split()
+    f[-3] = lines[j].split()[-3]
+    lines[k] = " ".join(f)
+    log = tmp_path / "twice.clf"
+    log.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    cfg = _write(tmp_path, f"[run]\nmode = 'log'\n[log]\npath = '{log.name}'\n")
+    code = main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert f"{log}:{k + 1}: message at t={f[-3]} has the timestamp of line {j + 1}" in err[0]
+
+
 def test_a_binary_file_named_like_a_log_is_not_read_as_an_empty_log(tmp_path, capsys):
     log = tmp_path / "x.clf"
     log.write_bytes(b"# header\n" + bytes(range(256)) * 4)

@@ -395,3 +395,64 @@ def test_no_scan_with_odometry_is_an_error(tmp_path):
         LogError, match=r"none of the 1 scans .* \(/odom: 3 messages from t=0\.000 to 0\.200\)"
     ):
         list(RosbagReader(tmp_path / "far.bag"))
+
+
+# -- messages a driver got wrong -----------------------------------------------------------------------
+
+
+def test_repeated_scan_stamp_names_both_messages(tmp_path):
+    """A scan stamped like another one was delivered twice: trajectory.tum got two lines with one time.
+    Refused naming both messages, whether the first is still held for sorting or already released."""
+    w = odometry_bag(tmp_path / "q.bag")
+    for stamp in (1_000_000_000, 1_100_000_000, 1_100_000_000):
+        w.scan(stamp, [1.0, 2.0])
+    w.close()
+    expected = r"q\.bag: message 2 on /scan: message at t=1\.100000 has the timestamp of message 1 on /scan "
+    for window in (2.0, 0.0):
+        with pytest.raises(LogError, match=expected):
+            list(RosbagReader(tmp_path / "q.bag", reorder_window=window))
+
+
+def test_odometry_with_one_stamp_and_two_poses(tmp_path):
+    """Two odometry messages with one stamp and different poses: the pose at that time switched between
+    them (interpolation from either side). Refused; an exact repeat is harmless and read."""
+    w = odometry_bag(tmp_path / "o.bag", n=11)  # messages 0..10, standing still at the origin
+    w.odom(500_000_000, (0.3, 0.0, 0.0))  # t = 0.5 s as message 5: message 6 in bag order
+    w.scan(500_000_000, [1.0, 2.0])
+    w.close()
+    with pytest.raises(
+        LogError,
+        match=r"o\.bag: messages 5 and 6 on /odom have the same stamp t=0\.500000 but different poses "
+        r"\[0\.0, 0\.0, 0\.0\] and \[0\.3, 0\.0, 0\.0\]",
+    ):
+        list(RosbagReader(tmp_path / "o.bag"))
+    w = odometry_bag(tmp_path / "same.bag", n=11)
+    w.odom(500_000_000, (0.0, 0.0, 0.0))
+    w.scan(500_000_000, [1.0, 2.0])
+    w.close()
+    (rec,) = list(RosbagReader(tmp_path / "same.bag"))
+    np.testing.assert_array_equal(rec.odom_pose, [0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize(
+    ("write", "what"),
+    [
+        (lambda w: w.scan(2_000_000_000, [1.0] * 5), "/scan: message at t=2.000000 has the timestamp of"),
+    ],
+    ids=["repeated-stamp"],
+)
+def test_bad_bag_is_one_line_from_the_cli(tmp_path, capsys, write, what):
+    """Each of these errors ends `hybridmap run` with one line naming the bag and exit status 2."""
+    from hybridmap.cli import main
+
+    w = odometry_bag(tmp_path / "b.bag")
+    for k in range(5):
+        w.scan(1_000_000_000 + 250_000_000 * k, [1.0] * 5)
+    write(w)
+    w.close()
+    config = Path(__file__).resolve().parents[1] / "configs" / "intel_log.toml"
+    args = ["run", str(config), "--out", str(tmp_path / "out"), "--quiet", "--set"]
+    code = main([*args, f'log.path="{tmp_path / "b.bag"}"'])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"hybridmap: error: {tmp_path / 'b.bag'}") and what in err[0]

@@ -354,6 +354,7 @@ def test_hybridmap_run_maps_from_a_live_link(servers, tmp_path):
     assert report["log"] == f"tcp://127.0.0.1:{server.port}" and report["status"] == "ok"
     records = list(CarmenReader(HEAD))
     assert report["tcp"]["received"] == len(records) and report["tcp"]["dropped"] == 0
+    assert report["tcp"]["stale"] == 0  # the excerpt's 8 out-of-order places were sorted by the reader
     t, _ = read_tum(out / "trajectory.tum")
     assert len(t) == report["scans"] == len(records)
     assert report["keyframes"] >= 2
@@ -412,9 +413,17 @@ def hello_frame(**fields) -> bytes:
     return encode_frame(HELLO, json.dumps(hello).encode())
 
 
-def scan_frame(seq: int, ranges=(1.0, 2.0, np.inf), stamp: bytes = b"", inc: float = 0.25) -> bytes:
+def scan_frame(
+    seq: int,
+    ranges=(1.0, 2.0, np.inf),
+    stamp: bytes = b"",
+    inc: float = 0.25,
+    t: float | None = None,
+) -> bytes:
+    """A SCAN frame, stamped ``10 + seq`` s unless ``t`` is given."""
     r = np.asarray(ranges, "<f4")
-    fixed = SCAN_FIXED.pack(seq, 10.0 + seq, 0.0, 0.0, 0.0, -0.5, inc, 5.0, r.size, len(stamp))
+    t = 10.0 + seq if t is None else t
+    fixed = SCAN_FIXED.pack(seq, t, 0.0, 0.0, 0.0, -0.5, inc, 5.0, r.size, len(stamp))
     return encode_frame(SCAN, fixed + stamp + r.tobytes())
 
 
@@ -468,6 +477,37 @@ def test_bad_frame_logged_naming_peer_and_frame(caplog):
         assert isinstance(client.error, LinkError) and re.match(expected, str(client.error))
         assert any(re.match(expected + r".*; reconnecting$", r.getMessage()) for r in caplog.records)
         assert client.received == 1 and client.get(timeout=0).scan.n == 3 and client.get(timeout=0) is None
+
+
+def test_stale_stamps_are_dropped_with_one_warning_per_run(caplog):
+    """A SCAN stamped no later than the last one delivered (trajectory.tum went backwards) is dropped as tf2
+    drops old data: counted in ``stale``, a warning naming the server, the frame, both SCANs and stamps at
+    the first of a run, one at its end; a jump back by more than a second hints at a restart."""
+    stamps = [10.0, 11.0, 11.0, 10.5, 5.0, 12.0, 1.0, 13.0]  # SCAN 2 repeats 1; 3, 4 earlier; 6 a reset
+    blob = hello_frame() + b"".join(scan_frame(k, t=t) for k, t in enumerate(stamps))
+    with (
+        caplog.at_level("WARNING", logger="drivers.tcp_link"),
+        FakeServer(blob) as server,
+        ScanClient(HOST, server.port, backoff=(5.0, 5.0)) as client,
+    ):
+        assert wait_until(lambda: client.last_seq == 7, 5), client.error
+        got = [client.get(timeout=0) for _ in range(4)]
+        assert client.get(timeout=0) is None
+    assert [r.timestamp for r in got] == [10.0, 11.0, 12.0, 13.0]
+    assert client.stale == 4 and client.received == 4 and client.duplicates == client.gaps == 0
+    src = rf"tcp://127\.0\.0\.1:{server.port}"
+    expected = [
+        rf"{src} frame 4: SCAN 2 stamped t=11\.000000 is not later than t=11\.000000 of SCAN 1, the last "
+        r"delivered \(the same stamp: a repeated frame\?\): dropped, and so is each next SCAN until one is "
+        r"stamped after it \(counted in 'stale'\)$",
+        rf"{src}: 3 SCANs \(2 to 4\) dropped, stamped no later than SCAN 1; SCAN 5 is later$",
+        rf"{src} frame 8: SCAN 6 stamped t=1\.000000 is not later than t=12\.000000 of SCAN 5, the last "
+        r"delivered \(11\.000000 s earlier: a restarted sensor or a clock reset\?\): dropped",
+    ]
+    warnings = [r.getMessage() for r in caplog.records if r.name == "drivers.tcp_link"]
+    assert len(warnings) == 3, warnings
+    for pattern, message in zip(expected, warnings, strict=True):
+        assert re.match(pattern, message), message
 
 
 def test_client_port_validated():
