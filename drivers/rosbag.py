@@ -20,9 +20,11 @@ A message that cannot be used raises :class:`~drivers.log_source.LogError` namin
 the message index: non-finite angles, unusable ``range_min`` / ``range_max``, ranges whose count disagrees
 with ``angle_min`` / ``angle_max`` / ``angle_increment`` by more than one beam, beams spanning more than a
 turn, a header stamp that is not a time (``nanosec >= 1e9``), a scan stamped like another scan or later
-than the reorder window allows, a non-finite odometry position or quaternion, two odometry messages with
-one stamp and different poses. So does a bag in which no scan has odometry (an empty odometry topic).
-Odometry is sorted by header stamp as a whole (it is read first), so its bag order does not matter.
+than the reorder window allows, a non-finite odometry position, an odometry quaternion that is not a
+rotation (tf2's rule: ``| |q|^2 - 1 | < 0.01``, normalised within it; zero and non-finite ones refused),
+two odometry messages with one stamp and different poses. So does a bag in which no scan has odometry
+(an empty odometry topic). Odometry is sorted by header stamp as a whole (it is read first), so its bag
+order does not matter.
 """
 
 from __future__ import annotations
@@ -45,6 +47,9 @@ SCAN_TYPE = "sensor_msgs/msg/LaserScan"
 ODOM_TYPE = "nav_msgs/msg/Odometry"
 
 _DECIMAL = re.compile(r"\d+(\.\d{1,9})?")
+# tf2's QUATERNION_NORMALIZATION_TOLERANCE (buffer_core.cpp, "10e-3"): a transform whose quaternion has
+# | |q|^2 - 1 | not below it is refused; within it, a quaternion is normalised
+QUATERNION_TOLERANCE = 10e-3
 
 OdomMode = Literal["interpolate", "nearest"]
 TooClose = Literal["range_min", "no_return", "error"]
@@ -83,13 +88,21 @@ def stamp_ns(timestamp: float, text: str = "") -> int:
 
 
 def yaw_of(q: Any) -> float:
-    """Yaw (rad) of a quaternion with fields x, y, z, w (normalised first)."""
+    """Yaw (rad) of a quaternion with fields x, y, z, w, normalised first. ValueError, as tf2 refuses it
+    (``TF_DENORMALIZED_QUATERNION``), unless ``| |q|^2 - 1 | < QUATERNION_TOLERANCE``; a non-finite or zero
+    one (an orientation never set) likewise."""
     x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
     if not all(math.isfinite(v) for v in (x, y, z, w)):
         raise ValueError(f"non-finite quaternion ({x}, {y}, {z}, {w})")
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
-    if not norm > 0:
-        raise ValueError("zero quaternion")
+    n2 = x * x + y * y + z * z + w * w
+    if n2 == 0:
+        raise ValueError("zero quaternion (0, 0, 0, 0): the orientation was never set")
+    if not abs(n2 - 1.0) < QUATERNION_TOLERANCE:
+        raise ValueError(
+            f"quaternion ({x}, {y}, {z}, {w}) is not a rotation: |q|^2 = {n2:.6g}, tf2 accepts "
+            f"| |q|^2 - 1 | < {QUATERNION_TOLERANCE:g} only"
+        )
+    norm = math.sqrt(n2)
     x, y, z, w = x / norm, y / norm, z / norm, w / norm
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 

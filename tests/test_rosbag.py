@@ -89,9 +89,10 @@ class BagWriter:
         )
         self.w.write(self.sc, stamp_ns if bag_ns is None else bag_ns, self._ser(msg, SCAN_TYPE))
 
-    def odom(self, stamp_ns: int, pose, stamp=None) -> None:
+    def odom(self, stamp_ns: int, pose, stamp=None, quat=None) -> None:
         T = self.store.types
         x, y, th = pose
+        qx, qy, qz, qw = (0.0, 0.0, math.sin(th / 2), math.cos(th / 2)) if quat is None else quat
         v3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
         msg = T[ODOM_TYPE](
             header=self._header(stamp_ns, "odom", stamp),
@@ -99,9 +100,7 @@ class BagWriter:
             pose=T["geometry_msgs/msg/PoseWithCovariance"](
                 pose=T["geometry_msgs/msg/Pose"](
                     position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
-                    orientation=T["geometry_msgs/msg/Quaternion"](
-                        x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2)
-                    ),
+                    orientation=T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
                 ),
                 covariance=np.zeros(36),
             ),
@@ -434,12 +433,54 @@ def test_odometry_with_one_stamp_and_two_poses(tmp_path):
     np.testing.assert_array_equal(rec.odom_pose, [0.0, 0.0, 0.0])
 
 
+def scaled(th: float, n2: float) -> tuple[float, float, float, float]:
+    """The quaternion of yaw ``th`` scaled to squared norm ``n2``."""
+    k = math.sqrt(n2)
+    return (0.0, 0.0, k * math.sin(th / 2), k * math.cos(th / 2))
+
+
+@pytest.mark.parametrize(
+    ("quat", "what"),
+    [
+        (scaled(0.4, 1.011), r"quaternion \(0\.0, 0\.0, 0\.19.*\) is not a rotation: \|q\|\^2 = 1\.011, tf2"),
+        (
+            scaled(0.4, 0.985),
+            r"quaternion .* not a rotation: \|q\|\^2 = 0\.985, tf2 accepts \| \|q\|\^2 - 1 \| < 0\.01 only",
+        ),
+        (scaled(0.4, 4.0), r"quaternion .* is not a rotation: \|q\|\^2 = 4,"),
+        ((0.0, 0.0, 0.0, 0.0), r"zero quaternion \(0, 0, 0, 0\): the orientation was never set"),
+    ],
+    ids=["1.011", "0.985", "doubled", "zero"],
+)
+def test_quaternion_beyond_tf2_tolerance_names_the_message(tmp_path, quat, what):
+    """tf2 refuses a quaternion with | |q|^2 - 1 | >= 0.01 (TF_DENORMALIZED_QUATERNION); it was normalised
+    silently, whatever its norm."""
+    w = BagWriter(tmp_path / "n.bag", 1)
+    w.odom(900_000_000, (0.0, 0.0, 0.0))
+    w.odom(1_000_000_000, (0.0, 0.0, 0.0), quat=quat)
+    w.scan(1_000_000_000, [1.0, 2.0])
+    w.close()
+    with pytest.raises(LogError, match=r"n\.bag: message 1 on /odom \(t=1\.000000000\): " + what):
+        next(RosbagReader(tmp_path / "n.bag"))
+
+
+def test_quaternion_within_tf2_tolerance_is_normalised(tmp_path):
+    w = BagWriter(tmp_path / "ok.bag", 1)
+    w.odom(900_000_000, (0.0, 0.0, 0.4), quat=scaled(0.4, 0.991))
+    w.odom(1_000_000_000, (0.0, 0.0, 0.4), quat=scaled(0.4, 1.009))
+    w.scan(950_000_000, [1.0, 2.0])
+    w.close()
+    (rec,) = list(RosbagReader(tmp_path / "ok.bag"))
+    assert rec.odom_pose[2] == pytest.approx(0.4, abs=1e-12)
+
+
 @pytest.mark.parametrize(
     ("write", "what"),
     [
+        (lambda w: w.odom(1_000_000_000, (0.0, 0.0, 0.0), quat=(0.0,) * 4), "/odom (t=1.000000000): zero qu"),
         (lambda w: w.scan(2_000_000_000, [1.0] * 5), "/scan: message at t=2.000000 has the timestamp of"),
     ],
-    ids=["repeated-stamp"],
+    ids=["zero-quaternion", "repeated-stamp"],
 )
 def test_bad_bag_is_one_line_from_the_cli(tmp_path, capsys, write, what):
     """Each of these errors ends `hybridmap run` with one line naming the bag and exit status 2."""
