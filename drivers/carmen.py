@@ -33,7 +33,7 @@ from typing import IO, Literal
 import numpy as np
 
 from drivers.log_source import LogError, LogRecord, LogWarning, ReorderBuffer, StreamingReader
-from drivers.scan import Scan, ScanError
+from drivers.scan import MAX_ANGLE, Scan, ScanError
 from drivers.se2 import compose
 
 __all__ = ["CarmenOdometry", "CarmenReader", "read_carmen_odometry"]
@@ -148,6 +148,10 @@ class CarmenReader(StreamingReader):
             raise ValueError(f"max_valid_range must be > 0 or None, got {max_valid_range}")
         if angle_increment is not None and not angle_increment > 0:
             raise ValueError(f"angle_increment must be > 0, got {angle_increment}")
+        if angle_min is not None and not abs(angle_min) <= MAX_ANGLE:
+            raise ValueError(
+                f"angle_min must be within a turn of 0 (|angle_min| <= 2 pi + 0.01), got {angle_min}"
+            )
         self.path = Path(path)
         if not self.path.is_file():
             raise LogError("no such file", self.path)
@@ -290,6 +294,13 @@ class CarmenReader(StreamingReader):
         tail = _floats(f, 10 + n + m, 22 + n + m, self.path, lineno)  # 2 poses, 5 values, ipc_timestamp
         _floats(f, len(f) - 1, len(f), self.path, lineno)  # logger_timestamp
         start, _fov, res, max_range = cfg
+        if not abs(start) <= MAX_ANGLE:
+            raise LogError(
+                f"ROBOTLASER1 start_angle is {start:g}, not an angle within a turn of 0 (|start_angle| <= "
+                "2 pi + 0.01 rad)",
+                self.path,
+                lineno,
+            )
         if not (math.isfinite(res) and res > 0):
             raise LogError(f"ROBOTLASER1 angular_resolution is {res}, must be > 0", self.path, lineno)
         if not (math.isfinite(max_range) and max_range > 0):

@@ -17,14 +17,15 @@ and composed with ``laser_offset`` (the sensor pose in the odometry child frame,
 not read).
 
 A message that cannot be used raises :class:`~drivers.log_source.LogError` naming the bag, the topic and
-the message index: non-finite angles, unusable ``range_min`` / ``range_max``, ranges whose count disagrees
-with ``angle_min`` / ``angle_max`` / ``angle_increment`` by more than one beam, beams spanning more than a
-turn, a header stamp that is not a time (``nanosec >= 1e9``), a scan stamped like another scan or later
-than the reorder window allows, a non-finite odometry position, an odometry quaternion that is not a
-rotation (tf2's rule: ``| |q|^2 - 1 | < 0.01``, normalised within it; zero and non-finite ones refused),
-two odometry messages with one stamp and different poses. So does a bag in which no scan has odometry
-(an empty odometry topic). Odometry is sorted by header stamp as a whole (it is read first), so its bag
-order does not matter.
+the message index: non-finite angles or ones beyond a turn (``|angle_min|``, ``|angle_max| <= 2 pi`` +
+0.01 rad), unusable ``range_min`` / ``range_max``, ranges whose count disagrees with ``angle_min`` /
+``angle_max`` / ``angle_increment`` by more than one beam, beams spanning more than a turn, a header stamp
+that is not a time (``nanosec >= 1e9``), a scan stamped like another scan or later than the reorder
+window allows, a non-finite odometry position, an odometry quaternion that is not a rotation (tf2's
+rule: ``| |q|^2 - 1 | < 0.01``, normalised within it; zero and non-finite ones refused), two odometry
+messages with one stamp and different poses. So does a bag in which no scan has odometry (an empty
+odometry topic). Odometry is sorted by header stamp as a whole (it is read first), so its bag order does
+not matter.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from typing import Any, Literal
 import numpy as np
 
 from drivers.log_source import LogError, LogRecord, ReorderBuffer, StreamingReader
-from drivers.scan import Scan, ScanError
+from drivers.scan import MAX_ANGLE, Scan, ScanError
 from drivers.se2 import compose, wrap_angle
 
 __all__ = ["ODOM_TYPE", "SCAN_TYPE", "RosbagReader", "write_rosbag"]
@@ -105,6 +106,15 @@ def yaw_of(q: Any) -> float:
     norm = math.sqrt(n2)
     x, y, z, w = x / norm, y / norm, z / norm, w / norm
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def _check_angle(a: float, name: str, source: str) -> None:
+    """LogError unless ``a`` is within a turn of 0 (ROS scanners: [-pi, pi] or [0, 2 pi])."""
+    if not abs(a) <= MAX_ANGLE:
+        raise LogError(
+            f"{source}: {name} {a:g} rad is not a beam angle (|{name}| <= 2 pi + 0.01 rad; ROS scanners "
+            "report [-pi, pi] or [0, 2 pi])"
+        )
 
 
 def _one_line(err: BaseException) -> str:
@@ -331,6 +341,7 @@ class RosbagReader(StreamingReader):
         if not (math.isfinite(inc) and inc != 0) or not math.isfinite(a0):
             raise LogError(f"{source}: angle_min {a0} / angle_increment {inc} unusable")
         a1 = float(msg.angle_max)
+        _check_angle(a0, "angle_min", source)
         beams = (a1 - a0) / inc + 1  # what angle_min, angle_max and angle_increment describe
         if not abs(beams - r.size) <= 1.5:  # drivers are often off by one beam
             raise LogError(
@@ -358,12 +369,15 @@ class RosbagReader(StreamingReader):
                 raise LogError(f"{source}: -inf reading but range_min is 0; choose too_close='no_return'")
             else:
                 r[close] = np.inf
-        if inc < 0:  # clockwise scanner: reverse so that angles increase
+        if inc < 0:  # clockwise scanner: reverse so that angles increase (angle_max's beam comes first)
+            _check_angle(a1, "angle_max", source)
             a0, inc, r = a0 + inc * (r.size - 1), -inc, r[::-1].copy()
         try:
-            return Scan(r, a0, inc, rmax, t, source=source)
+            scan = Scan(r, a0, inc, rmax, t, source=source)
         except ScanError as err:
             raise LogError(str(err)) from None
+        _check_angle(a1, "angle_max", source)  # after the span check, which says more
+        return scan
 
 
 def write_rosbag(

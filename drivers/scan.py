@@ -9,13 +9,20 @@ the input with an error naming the source.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
+# |angle_min| beyond a turn either way is no beam angle (ROS drivers report [-pi, pi] or [0, 2 pi]): an
+# unset field or garbage, whose wrapped direction means nothing (float32 steps are ~1e11 rad at 1e18). The
+# 0.01 rad of slack covers float32 rounding of 2 pi and angles summed beam by beam in float32.
+MAX_ANGLE = 2 * math.pi + 0.01
+
 
 class ScanError(ValueError):
-    """A scan that cannot be used (empty, NaN ranges, inconsistent sizes, beams spanning more than a turn)."""
+    """A scan that cannot be used (empty, NaN ranges, inconsistent sizes, beams spanning more than a turn,
+    an ``angle_min`` beyond a turn)."""
 
 
 @dataclass(frozen=True)
@@ -56,6 +63,11 @@ class Scan:
             )
         if not np.isfinite(self.angle_min):
             raise ScanError(f"angle_min must be finite{where}, got {self.angle_min}")
+        if not abs(self.angle_min) <= MAX_ANGLE:
+            raise ScanError(
+                f"angle_min must be within a turn of 0 (|angle_min| <= 2 pi + 0.01 rad){where}, got "
+                f"{self.angle_min:g}"
+            )
         if not np.isfinite(self.timestamp):
             raise ScanError(f"timestamp must be finite{where}, got {self.timestamp}")
         if not (np.isfinite(self.range_max) and self.range_max > 0):

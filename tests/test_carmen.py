@@ -303,6 +303,17 @@ def test_reorder_buffer_unique_keys():
     assert [*ties.push(5.0, "a"), *ties.push(5.0, "b"), *ties.flush()] == ["a", "b"]
 
 
+def test_absurd_angles_refused(tmp_path):
+    """angle_min 1e18 was read (float precision leaves no direction in it); within a turn either way is."""
+    p = write_log(tmp_path, robotlaser([1.0, 2.0]).replace("ROBOTLASER1 0 -1.5 ", "ROBOTLASER1 0 1e18 "))
+    with pytest.raises(LogError, match=r"t\.clf:2: ROBOTLASER1 start_angle is 1e\+18, not an angle within"):
+        list(CarmenReader(p))
+    p = write_log(tmp_path, robotlaser([1.0, 2.0]).replace("ROBOTLASER1 0 -1.5 ", "ROBOTLASER1 0 -6.28 "))
+    assert next(CarmenReader(p)).scan.angle_min == -6.28
+    with pytest.raises(ValueError, match=r"angle_min must be within a turn of 0"):
+        CarmenReader(p, angle_min=7.0)
+
+
 def test_unknown_messages_counted(tmp_path):
     p = write_log(
         tmp_path,
@@ -337,6 +348,15 @@ def test_odometry_errors(tmp_path):
 def test_scan_refuses_non_finite_angle_and_stamp():
     with pytest.raises(ScanError, match=r"angle_min must be finite \(a\.clf:7\), got nan"):
         Scan(np.ones(4), np.nan, 0.5, 5.0, 3.0, source="a.clf:7")
+    with pytest.raises(
+        ScanError,
+        match=r"angle_min must be within a turn of 0 \(\|angle_min\| <= 2 pi \+ 0\.01 rad\) \(a\.clf:7\), "
+        r"got 1e\+18",
+    ):
+        Scan(np.ones(4), 1e18, 0.5, 5.0, 3.0, source="a.clf:7")
+    assert (
+        Scan(np.ones(4), float(np.float32(-2 * np.pi)), 0.5, 5.0).angle_min < -2 * np.pi
+    )  # float32 rounding
     with pytest.raises(ScanError, match=r"timestamp must be finite \(a\.clf:7\), got inf"):
         Scan(np.ones(4), 0.0, 0.5, 5.0, np.inf, source="a.clf:7")
     with pytest.raises(ScanError, match=r"NaN range at beam 0 \(a\.clf:7\)"):

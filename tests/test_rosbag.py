@@ -475,12 +475,46 @@ def test_quaternion_within_tf2_tolerance_is_normalised(tmp_path):
 
 
 @pytest.mark.parametrize(
+    ("angles", "what"),
+    [
+        ((1e18, 0.5), r"message 0 on /scan: angle_min 1e\+18 rad is not a beam angle"),
+        ((-7.0, 0.5), r"message 0 on /scan: angle_min -7 rad is not a beam angle"),
+        ((6.0, 0.5), r"message 0 on /scan: angle_max 8 rad is not a beam angle \(\|angle_max\| <= 2 pi"),
+        ((-6.0, -0.5), r"message 0 on /scan: angle_max -8 rad is not a beam angle"),
+    ],
+    ids=["angle_min-1e18", "angle_min-7", "angle_max-8", "clockwise-angle_max--8"],
+)
+def test_scan_angles_beyond_a_turn_name_the_message(tmp_path, angles, what):
+    """angle_min 1e18 was accepted: float32 has no direction left in it (steps of 7e10 rad)."""
+    a0, inc = angles
+    w = odometry_bag(tmp_path / "a.bag")
+    w.scan(1_000_000_000, [1.0] * 5, angle_min=a0, inc=inc)
+    w.close()
+    with pytest.raises(LogError, match=r"a\.bag:" + what):
+        next(RosbagReader(tmp_path / "a.bag"))
+
+
+def test_scan_angles_within_a_turn_are_read(tmp_path):
+    """[0, 2 pi] with angle_max one beam too far at float32(2 pi), just above 2 pi; clockwise from pi."""
+    n = 360
+    inc = float(np.float32(2 * np.pi / n))
+    w = odometry_bag(tmp_path / "ok.bag")
+    w.scan(1_000_000_000, [2.0] * n, angle_min=0.0, inc=inc, angle_max=float(np.float32(2 * np.pi)))
+    w.scan(1_100_000_000, [2.0] * n, angle_min=np.pi, inc=-inc)
+    w.close()
+    a, b = RosbagReader(tmp_path / "ok.bag")
+    assert a.scan.angle_min == 0.0 and a.scan.n == n
+    assert b.scan.angle_min == pytest.approx(np.float32(np.pi) - (n - 1) * inc) and b.scan.n == n
+
+
+@pytest.mark.parametrize(
     ("write", "what"),
     [
         (lambda w: w.odom(1_000_000_000, (0.0, 0.0, 0.0), quat=(0.0,) * 4), "/odom (t=1.000000000): zero qu"),
+        (lambda w: w.scan(1_100_000_000, [1.0] * 5, angle_min=1e18), "/scan: angle_min 1e+18 rad"),
         (lambda w: w.scan(2_000_000_000, [1.0] * 5), "/scan: message at t=2.000000 has the timestamp of"),
     ],
-    ids=["zero-quaternion", "repeated-stamp"],
+    ids=["zero-quaternion", "angle_min", "repeated-stamp"],
 )
 def test_bad_bag_is_one_line_from_the_cli(tmp_path, capsys, write, what):
     """Each of these errors ends `hybridmap run` with one line naming the bag and exit status 2."""

@@ -419,11 +419,12 @@ def scan_frame(
     stamp: bytes = b"",
     inc: float = 0.25,
     t: float | None = None,
+    a0: float = -0.5,
 ) -> bytes:
     """A SCAN frame, stamped ``10 + seq`` s unless ``t`` is given."""
     r = np.asarray(ranges, "<f4")
     t = 10.0 + seq if t is None else t
-    fixed = SCAN_FIXED.pack(seq, t, 0.0, 0.0, 0.0, -0.5, inc, 5.0, r.size, len(stamp))
+    fixed = SCAN_FIXED.pack(seq, t, 0.0, 0.0, 0.0, a0, inc, 5.0, r.size, len(stamp))
     return encode_frame(SCAN, fixed + stamp + r.tobytes())
 
 
@@ -477,6 +478,13 @@ def test_bad_frame_logged_naming_peer_and_frame(caplog):
         assert isinstance(client.error, LinkError) and re.match(expected, str(client.error))
         assert any(re.match(expected + r".*; reconnecting$", r.getMessage()) for r in caplog.records)
         assert client.received == 1 and client.get(timeout=0).scan.n == 3 and client.get(timeout=0) is None
+
+
+def test_scan_angle_min_beyond_a_turn_is_refused():
+    """angle_min 1e18 was delivered (float precision leaves no direction in it)."""
+    with pytest.raises(LinkError, match=r"SCAN 3: angle_min must be within a turn of 0 .*got 1e\+18"):
+        decode_scan(scan_frame(3, a0=1e18)[16:], "tcp://h:1")
+    assert decode_scan(scan_frame(3, a0=-2 * np.pi)[16:])[1].scan.angle_min == -2 * np.pi
 
 
 def test_stale_stamps_are_dropped_with_one_warning_per_run(caplog):
@@ -542,6 +550,10 @@ def test_hybridmap_run_against_bad_servers(tmp_path, capsys):
         f"holds no scan in 1 s (last connection error: tcp://127.0.0.1:{server.port} frame 2 (no SCAN yet): "
         "SCAN 0: timestamp text 'not a time' is not a number equal to its timestamp 10.0)"
     )
+    with FakeServer(hello_frame() + scan_frame(0, a0=1e18)) as server:
+        code, line = run(server.port)
+    assert code == 2
+    assert f"tcp://127.0.0.1:{server.port} frame 2 (no SCAN yet): SCAN 0: angle_min must be within" in line
 
 
 def test_only_a_record_number_resumes_a_stream():
