@@ -17,10 +17,15 @@ and composed with ``laser_offset`` (the sensor pose in the odometry child frame,
 not read).
 
 A message that cannot be used raises :class:`~drivers.log_source.LogError` naming the bag, the topic and
-the message index: non-finite angles, unusable ``range_min`` / ``range_max``, ranges whose count disagrees
-with ``angle_min`` / ``angle_max`` / ``angle_increment`` by more than one beam, beams spanning more than a
-turn, a header stamp that is not a time (``nanosec >= 1e9``), a non-finite odometry position or
-quaternion. So does a bag in which no scan has odometry (an empty odometry topic).
+the message index: non-finite angles or ones beyond a turn (``|angle_min|``, ``|angle_max| <= 2 pi`` +
+0.01 rad), unusable ``range_min`` / ``range_max``, ranges whose count disagrees with ``angle_min`` /
+``angle_max`` / ``angle_increment`` by more than one beam, beams spanning more than a turn, a header stamp
+that is not a time (``nanosec >= 1e9``), a scan stamped like another scan or later than the reorder
+window allows, a non-finite odometry position, an odometry quaternion that is not a rotation (tf2's
+rule: ``| |q|^2 - 1 | < 0.01``, normalised within it; zero and non-finite ones refused), two odometry
+messages with one stamp and different poses. So does a bag in which no scan has odometry (an empty
+odometry topic). Odometry is sorted by header stamp as a whole (it is read first), so its bag order does
+not matter.
 """
 
 from __future__ import annotations
@@ -34,7 +39,7 @@ from typing import Any, Literal
 import numpy as np
 
 from drivers.log_source import LogError, LogRecord, ReorderBuffer, StreamingReader
-from drivers.scan import Scan, ScanError
+from drivers.scan import MAX_ANGLE, Scan, ScanError
 from drivers.se2 import compose, wrap_angle
 
 __all__ = ["ODOM_TYPE", "SCAN_TYPE", "RosbagReader", "write_rosbag"]
@@ -43,6 +48,9 @@ SCAN_TYPE = "sensor_msgs/msg/LaserScan"
 ODOM_TYPE = "nav_msgs/msg/Odometry"
 
 _DECIMAL = re.compile(r"\d+(\.\d{1,9})?")
+# tf2's QUATERNION_NORMALIZATION_TOLERANCE (buffer_core.cpp, "10e-3"): a transform whose quaternion has
+# | |q|^2 - 1 | not below it is refused; within it, a quaternion is normalised
+QUATERNION_TOLERANCE = 10e-3
 
 OdomMode = Literal["interpolate", "nearest"]
 TooClose = Literal["range_min", "no_return", "error"]
@@ -81,15 +89,32 @@ def stamp_ns(timestamp: float, text: str = "") -> int:
 
 
 def yaw_of(q: Any) -> float:
-    """Yaw (rad) of a quaternion with fields x, y, z, w (normalised first)."""
+    """Yaw (rad) of a quaternion with fields x, y, z, w, normalised first. ValueError, as tf2 refuses it
+    (``TF_DENORMALIZED_QUATERNION``), unless ``| |q|^2 - 1 | < QUATERNION_TOLERANCE``; a non-finite or zero
+    one (an orientation never set) likewise."""
     x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
     if not all(math.isfinite(v) for v in (x, y, z, w)):
         raise ValueError(f"non-finite quaternion ({x}, {y}, {z}, {w})")
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
-    if not norm > 0:
-        raise ValueError("zero quaternion")
+    n2 = x * x + y * y + z * z + w * w
+    if n2 == 0:
+        raise ValueError("zero quaternion (0, 0, 0, 0): the orientation was never set")
+    if not abs(n2 - 1.0) < QUATERNION_TOLERANCE:
+        raise ValueError(
+            f"quaternion ({x}, {y}, {z}, {w}) is not a rotation: |q|^2 = {n2:.6g}, tf2 accepts "
+            f"| |q|^2 - 1 | < {QUATERNION_TOLERANCE:g} only"
+        )
+    norm = math.sqrt(n2)
     x, y, z, w = x / norm, y / norm, z / norm, w / norm
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def _check_angle(a: float, name: str, source: str) -> None:
+    """LogError unless ``a`` is within a turn of 0 (ROS scanners: [-pi, pi] or [0, 2 pi])."""
+    if not abs(a) <= MAX_ANGLE:
+        raise LogError(
+            f"{source}: {name} {a:g} rad is not a beam angle (|{name}| <= 2 pi + 0.01 rad; ROS scanners "
+            "report [-pi, pi] or [0, 2 pi])"
+        )
 
 
 def _one_line(err: BaseException) -> str:
@@ -112,7 +137,9 @@ class RosbagReader(StreamingReader):
         laser_offset: sensor pose (x, y, theta) in the odometry child frame (``base_link``).
         too_close: what ``-inf`` becomes: ``"range_min"``, ``"no_return"`` or ``"error"``.
         reorder_window: header stamps may run slightly out of bag order; records are sorted through a
-            bounded buffer of this many seconds (see :class:`~drivers.log_source.ReorderBuffer`).
+            bounded buffer of this many seconds (see :class:`~drivers.log_source.ReorderBuffer`); a scan
+            later than that, or stamped like another scan, raises LogError. ``None``: bag order,
+            unchecked.
 
     Odometry (3 numbers a message) is read in a first pass and kept; scans are streamed in a second.
     Counters: ``records``, ``nan_readings``, ``too_close_readings``, ``out_of_range``, ``no_odometry``,
@@ -150,7 +177,7 @@ class RosbagReader(StreamingReader):
         self.laser_offset = np.asarray(laser_offset, dtype=float).reshape(3)
         self.too_close = too_close
         self.missing_odom = missing_odom
-        self._buffer: ReorderBuffer[LogRecord] = ReorderBuffer(reorder_window)
+        self._buffer: ReorderBuffer[LogRecord] = ReorderBuffer(reorder_window, unique=True)
         self.records = 0
         self.nan_readings = 0
         self.too_close_readings = 0
@@ -207,7 +234,7 @@ class RosbagReader(StreamingReader):
                 if rec is None:
                     continue
                 try:
-                    ready = self._buffer.push(rec.timestamp, rec, self.path)
+                    ready = self._buffer.push(rec.timestamp, rec, self.path, where=where)
                 except LogError as err:
                     raise LogError(f"{where}: {err.what}", self.path) from None
                 for r in ready:
@@ -246,12 +273,26 @@ class RosbagReader(StreamingReader):
             try:
                 if not (math.isfinite(x) and math.isfinite(y)):
                     raise ValueError(f"non-finite position ({x}, {y})")
-                rows.append((t, x, y, yaw_of(p.orientation)))
+                rows.append((t, x, y, yaw_of(p.orientation), k))
             except ValueError as err:
                 raise LogError(f"{where} (t={text}): {err}", self.path) from None
-        a = np.array(rows, dtype=float).reshape(-1, 4)
+        a = np.array(rows, dtype=float).reshape(-1, 5)
         a = a[np.argsort(a[:, 0], kind="stable")]
-        self.odom_times, self.odom_poses = a[:, 0].copy(), a[:, 1:].copy()
+        self._refuse_conflicting_odometry(a)
+        self.odom_times, self.odom_poses = a[:, 0].copy(), a[:, 1:4].copy()
+
+    def _refuse_conflicting_odometry(self, a: np.ndarray) -> None:
+        """LogError for two odometry messages (rows t, x, y, yaw, index sorted by t) with one stamp and
+        different poses: which one holds at that time is unknown (an exact repeat is harmless)."""
+        same = (np.diff(a[:, 0]) == 0) & (np.diff(a[:, 1:4], axis=0) != 0).any(axis=1)
+        if same.any():
+            i = int(np.flatnonzero(same)[0])
+            (j, k), t = sorted((int(a[i, 4]), int(a[i + 1, 4]))), a[i, 0]
+            raise LogError(
+                f"messages {j} and {k} on {self.odom_topic} have the same stamp t={t:.6f} but different "
+                f"poses {np.round(a[i, 1:4], 6).tolist()} and {np.round(a[i + 1, 1:4], 6).tolist()}",
+                self.path,
+            )
 
     def pose_at(self, t: float) -> np.ndarray | None:
         """Odometry (x, y, theta) of the child frame at time ``t``, or None when none is close enough."""
@@ -300,6 +341,7 @@ class RosbagReader(StreamingReader):
         if not (math.isfinite(inc) and inc != 0) or not math.isfinite(a0):
             raise LogError(f"{source}: angle_min {a0} / angle_increment {inc} unusable")
         a1 = float(msg.angle_max)
+        _check_angle(a0, "angle_min", source)
         beams = (a1 - a0) / inc + 1  # what angle_min, angle_max and angle_increment describe
         if not abs(beams - r.size) <= 1.5:  # drivers are often off by one beam
             raise LogError(
@@ -327,12 +369,15 @@ class RosbagReader(StreamingReader):
                 raise LogError(f"{source}: -inf reading but range_min is 0; choose too_close='no_return'")
             else:
                 r[close] = np.inf
-        if inc < 0:  # clockwise scanner: reverse so that angles increase
+        if inc < 0:  # clockwise scanner: reverse so that angles increase (angle_max's beam comes first)
+            _check_angle(a1, "angle_max", source)
             a0, inc, r = a0 + inc * (r.size - 1), -inc, r[::-1].copy()
         try:
-            return Scan(r, a0, inc, rmax, t, source=source)
+            scan = Scan(r, a0, inc, rmax, t, source=source)
         except ScanError as err:
             raise LogError(str(err)) from None
+        _check_angle(a1, "angle_max", source)  # after the span check, which says more
+        return scan
 
 
 def write_rosbag(

@@ -89,9 +89,10 @@ class BagWriter:
         )
         self.w.write(self.sc, stamp_ns if bag_ns is None else bag_ns, self._ser(msg, SCAN_TYPE))
 
-    def odom(self, stamp_ns: int, pose, stamp=None) -> None:
+    def odom(self, stamp_ns: int, pose, stamp=None, quat=None) -> None:
         T = self.store.types
         x, y, th = pose
+        qx, qy, qz, qw = (0.0, 0.0, math.sin(th / 2), math.cos(th / 2)) if quat is None else quat
         v3 = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
         msg = T[ODOM_TYPE](
             header=self._header(stamp_ns, "odom", stamp),
@@ -99,9 +100,7 @@ class BagWriter:
             pose=T["geometry_msgs/msg/PoseWithCovariance"](
                 pose=T["geometry_msgs/msg/Pose"](
                     position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
-                    orientation=T["geometry_msgs/msg/Quaternion"](
-                        x=0.0, y=0.0, z=math.sin(th / 2), w=math.cos(th / 2)
-                    ),
+                    orientation=T["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
                 ),
                 covariance=np.zeros(36),
             ),
@@ -395,3 +394,140 @@ def test_no_scan_with_odometry_is_an_error(tmp_path):
         LogError, match=r"none of the 1 scans .* \(/odom: 3 messages from t=0\.000 to 0\.200\)"
     ):
         list(RosbagReader(tmp_path / "far.bag"))
+
+
+# -- messages a driver got wrong -----------------------------------------------------------------------
+
+
+def test_repeated_scan_stamp_names_both_messages(tmp_path):
+    """A scan stamped like another one was delivered twice: trajectory.tum got two lines with one time.
+    Refused naming both messages, whether the first is still held for sorting or already released."""
+    w = odometry_bag(tmp_path / "q.bag")
+    for stamp in (1_000_000_000, 1_100_000_000, 1_100_000_000):
+        w.scan(stamp, [1.0, 2.0])
+    w.close()
+    expected = r"q\.bag: message 2 on /scan: message at t=1\.100000 has the timestamp of message 1 on /scan "
+    for window in (2.0, 0.0):
+        with pytest.raises(LogError, match=expected):
+            list(RosbagReader(tmp_path / "q.bag", reorder_window=window))
+
+
+def test_odometry_with_one_stamp_and_two_poses(tmp_path):
+    """Two odometry messages with one stamp and different poses: the pose at that time switched between
+    them (interpolation from either side). Refused; an exact repeat is harmless and read."""
+    w = odometry_bag(tmp_path / "o.bag", n=11)  # messages 0..10, standing still at the origin
+    w.odom(500_000_000, (0.3, 0.0, 0.0))  # t = 0.5 s as message 5: message 6 in bag order
+    w.scan(500_000_000, [1.0, 2.0])
+    w.close()
+    with pytest.raises(
+        LogError,
+        match=r"o\.bag: messages 5 and 6 on /odom have the same stamp t=0\.500000 but different poses "
+        r"\[0\.0, 0\.0, 0\.0\] and \[0\.3, 0\.0, 0\.0\]",
+    ):
+        list(RosbagReader(tmp_path / "o.bag"))
+    w = odometry_bag(tmp_path / "same.bag", n=11)
+    w.odom(500_000_000, (0.0, 0.0, 0.0))
+    w.scan(500_000_000, [1.0, 2.0])
+    w.close()
+    (rec,) = list(RosbagReader(tmp_path / "same.bag"))
+    np.testing.assert_array_equal(rec.odom_pose, [0.0, 0.0, 0.0])
+
+
+def scaled(th: float, n2: float) -> tuple[float, float, float, float]:
+    """The quaternion of yaw ``th`` scaled to squared norm ``n2``."""
+    k = math.sqrt(n2)
+    return (0.0, 0.0, k * math.sin(th / 2), k * math.cos(th / 2))
+
+
+@pytest.mark.parametrize(
+    ("quat", "what"),
+    [
+        (scaled(0.4, 1.011), r"quaternion \(0\.0, 0\.0, 0\.19.*\) is not a rotation: \|q\|\^2 = 1\.011, tf2"),
+        (
+            scaled(0.4, 0.985),
+            r"quaternion .* not a rotation: \|q\|\^2 = 0\.985, tf2 accepts \| \|q\|\^2 - 1 \| < 0\.01 only",
+        ),
+        (scaled(0.4, 4.0), r"quaternion .* is not a rotation: \|q\|\^2 = 4,"),
+        ((0.0, 0.0, 0.0, 0.0), r"zero quaternion \(0, 0, 0, 0\): the orientation was never set"),
+    ],
+    ids=["1.011", "0.985", "doubled", "zero"],
+)
+def test_quaternion_beyond_tf2_tolerance_names_the_message(tmp_path, quat, what):
+    """tf2 refuses a quaternion with | |q|^2 - 1 | >= 0.01 (TF_DENORMALIZED_QUATERNION); it was normalised
+    silently, whatever its norm."""
+    w = BagWriter(tmp_path / "n.bag", 1)
+    w.odom(900_000_000, (0.0, 0.0, 0.0))
+    w.odom(1_000_000_000, (0.0, 0.0, 0.0), quat=quat)
+    w.scan(1_000_000_000, [1.0, 2.0])
+    w.close()
+    with pytest.raises(LogError, match=r"n\.bag: message 1 on /odom \(t=1\.000000000\): " + what):
+        next(RosbagReader(tmp_path / "n.bag"))
+
+
+def test_quaternion_within_tf2_tolerance_is_normalised(tmp_path):
+    w = BagWriter(tmp_path / "ok.bag", 1)
+    w.odom(900_000_000, (0.0, 0.0, 0.4), quat=scaled(0.4, 0.991))
+    w.odom(1_000_000_000, (0.0, 0.0, 0.4), quat=scaled(0.4, 1.009))
+    w.scan(950_000_000, [1.0, 2.0])
+    w.close()
+    (rec,) = list(RosbagReader(tmp_path / "ok.bag"))
+    assert rec.odom_pose[2] == pytest.approx(0.4, abs=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("angles", "what"),
+    [
+        ((1e18, 0.5), r"message 0 on /scan: angle_min 1e\+18 rad is not a beam angle"),
+        ((-7.0, 0.5), r"message 0 on /scan: angle_min -7 rad is not a beam angle"),
+        ((6.0, 0.5), r"message 0 on /scan: angle_max 8 rad is not a beam angle \(\|angle_max\| <= 2 pi"),
+        ((-6.0, -0.5), r"message 0 on /scan: angle_max -8 rad is not a beam angle"),
+    ],
+    ids=["angle_min-1e18", "angle_min-7", "angle_max-8", "clockwise-angle_max--8"],
+)
+def test_scan_angles_beyond_a_turn_name_the_message(tmp_path, angles, what):
+    """angle_min 1e18 was accepted: float32 has no direction left in it (steps of 7e10 rad)."""
+    a0, inc = angles
+    w = odometry_bag(tmp_path / "a.bag")
+    w.scan(1_000_000_000, [1.0] * 5, angle_min=a0, inc=inc)
+    w.close()
+    with pytest.raises(LogError, match=r"a\.bag:" + what):
+        next(RosbagReader(tmp_path / "a.bag"))
+
+
+def test_scan_angles_within_a_turn_are_read(tmp_path):
+    """[0, 2 pi] with angle_max one beam too far at float32(2 pi), just above 2 pi; clockwise from pi."""
+    n = 360
+    inc = float(np.float32(2 * np.pi / n))
+    w = odometry_bag(tmp_path / "ok.bag")
+    w.scan(1_000_000_000, [2.0] * n, angle_min=0.0, inc=inc, angle_max=float(np.float32(2 * np.pi)))
+    w.scan(1_100_000_000, [2.0] * n, angle_min=np.pi, inc=-inc)
+    w.close()
+    a, b = RosbagReader(tmp_path / "ok.bag")
+    assert a.scan.angle_min == 0.0 and a.scan.n == n
+    assert b.scan.angle_min == pytest.approx(np.float32(np.pi) - (n - 1) * inc) and b.scan.n == n
+
+
+@pytest.mark.parametrize(
+    ("write", "what"),
+    [
+        (lambda w: w.odom(1_000_000_000, (0.0, 0.0, 0.0), quat=(0.0,) * 4), "/odom (t=1.000000000): zero qu"),
+        (lambda w: w.scan(1_100_000_000, [1.0] * 5, angle_min=1e18), "/scan: angle_min 1e+18 rad"),
+        (lambda w: w.scan(2_000_000_000, [1.0] * 5), "/scan: message at t=2.000000 has the timestamp of"),
+    ],
+    ids=["zero-quaternion", "angle_min", "repeated-stamp"],
+)
+def test_bad_bag_is_one_line_from_the_cli(tmp_path, capsys, write, what):
+    """Each of these errors ends `hybridmap run` with one line naming the bag and exit status 2."""
+    from hybridmap.cli import main
+
+    w = odometry_bag(tmp_path / "b.bag")
+    for k in range(5):
+        w.scan(1_000_000_000 + 250_000_000 * k, [1.0] * 5)
+    write(w)
+    w.close()
+    config = Path(__file__).resolve().parents[1] / "configs" / "intel_log.toml"
+    args = ["run", str(config), "--out", str(tmp_path / "out"), "--quiet", "--set"]
+    code = main([*args, f'log.path="{tmp_path / "b.bag"}"'])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"hybridmap: error: {tmp_path / 'b.bag'}") and what in err[0]
