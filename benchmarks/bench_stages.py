@@ -363,8 +363,10 @@ RECOMMENDATIONS = [
     "took 13 s, a Python loop over the 40 200 runs of same-label edges and their splits; it is now one "
     "one-sided Douglas-Peucker over all rings at once, a level of the recursion at a time "
     "(`hybridmap.collinear_fusion`): 2.0 s on a busier machine, the same vertices kept (a hypothesis test "
-    "against the recursion; benchmark runs re-made identical).  The labelling (`label_boundary`, points "
-    "every 5 cm of the boundary against an STRtree of the solid edges, 11-14 s) is now merge's larger part.",
+    "against the recursion; benchmark runs re-made identical).  The labelling (`label_boundary`: points "
+    "every 5 cm of the boundary against an STRtree of the solid edges, 11 s) no longer samples an edge "
+    "whose two ends lie within tol of one solid segment (the distance to a segment is convex along the "
+    "edge): 5.4 s.  Merge in that run: 24.9 s -> 9.8 s, the whole run 148 s -> 128 s.",
     "* `align` (hybridmap/mapper.py `_map_segments_near`) builds LineStrings for all solid edges of the "
     "global map and tests `dwithin` on each of them at every step (O(n)); an STRtree would make it "
     "O(log n + output), but the linear scan takes about 4 ms for 8000 edges (session 15).  Profiled in "
