@@ -358,7 +358,8 @@ RECOMMENDATIONS = [
     "* `merge` (hybridmap/mapper.py `_merge`, hybridmap/global_map.py) re-united all k local regions "
     "whenever a pose moved by more than `rebuild_tol` (k^0.81 per step, O(k^2) a run).  Now the rebuild "
     "unites cached partial unions of blocks of 16 consecutive keyframes, re-uniting only the blocks whose "
-    "poses moved (k^0.61 per step in this run); the final union and labelling of the blocks remain O(k).  "
+    "poses moved (k^0.61 per step in the run after it); the final union and labelling of the blocks "
+    "remain O(k).  "
     "Profiled in session 28 (ipa_office_e, 150 views, cProfile): of merge's 24 s, the collinear fusion "
     "took 13 s, a Python loop over the 40 200 runs of same-label edges and their splits; it is now one "
     "one-sided Douglas-Peucker over all rings at once, a level of the recursion at a time "
@@ -497,7 +498,7 @@ def report(
         b, _, r2 = fits[s]
         lines.append(
             f"| {s} | {b:.2f} | {r2:.2f} | {bk:.2f} | {1e3 * np.median(y[ran]):.1f} | "
-            f"{1e3 * np.median(y[ran & big]) if (ran & big).any() else float('nan'):.1f} |"
+            f"{f'{1e3 * np.median(y[ran & big]):.1f}' if (ran & big).any() else '- (did not run)'} |"
         )
     # the gain against the paper's bound O(n log n + n k_f) for the exact ray sweep, per candidate
     g = column(rows, "nbv_gain")
