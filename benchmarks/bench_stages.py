@@ -12,7 +12,8 @@ keyframes, road-map nodes) and the time each stage took for that operation:
   nearest keyframes), ``graph`` (pose-graph update), ``loop_closure`` (search and verification), ``merge``
   (5.4), ``track`` (pose tracking on the way): deltas of ``Mapper.timings.seconds`` between sensing
   operations;
-* ``snapshot``: the planner's view of the map (``hybridmap.explore.snapshot_of``);
+* ``snapshot``: the planner's view of the map (``hybridmap.planner_view.snapshot_of``, timed as the
+  loop calls it, ``hybridmap.explore.snapshot_of``);
 * ``walled``: the free edges behind seen walls that are no frontier (``GlobalMap.walled_free_edges``,
   part of the decision since session 14);
 * ``nbv``: the planning decision (all ``plan`` calls of the step), split into ``nbv_roadmap`` (shrunk
@@ -375,8 +376,8 @@ RECOMMENDATIONS = [
     "segments 0.8 s of it, the segment matcher's scoring and refits 10.4 s (`score_poses`, `refit_poses`) "
     "and ICP 2.0 s: its time follows the number of map segments within r_max + 1 m of the prior, many "
     "short polygon pieces on this map, not a search over the whole map.",
-    "* `snapshot` (hybridmap/explore.py `snapshot_of`) is O(n log n) in the MapSnapshot construction and "
-    "grows about linearly: acceptable.",
+    "* `snapshot` (hybridmap/planner_view.py `snapshot_of`) is O(n log n) in the MapSnapshot construction "
+    "and grows about linearly: acceptable.",
     "",
 ]
 

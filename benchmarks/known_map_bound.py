@@ -112,7 +112,7 @@ def _polygon_cells(poly: shapely.Geometry, origin: Array, shape: tuple[int, int]
 def load_plan(world_path: str, seed: int) -> Plan:
     """The plan, its start for ``seed`` (as ``bench_exploration``'s runs) and its candidate views."""
     from drivers.world import boundary_segments
-    from hybridmap.explore import _start_pose, laser_of, load_config_world, local_model_params
+    from hybridmap.from_config import laser_of, load_config_world, local_model_params, start_pose
     from hybridmap.local_model import build_local_model
     from hybridmap.run_report import reachable_free_space
     from nbv.paths import free_space
@@ -120,7 +120,7 @@ def load_plan(world_path: str, seed: int) -> Plan:
 
     cfg = bench.run_config(world_path, "nbv_pg", seed, 300)
     world = load_config_world(cfg)
-    start = _start_pose(cfg, world)
+    start = start_pose(cfg, world)
     radius = cfg.robot.planning_radius
     reach = reachable_free_space(world, start[:2], radius)
     x0, y0, x1, y1 = reach.bounds

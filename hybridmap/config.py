@@ -74,7 +74,7 @@ class RunConfig:
     # scan only, the default before, docs/benchmarks.md's _notrack)
     guard_on_track: bool = True
     # when no candidate is reachable by the planner's disc (robot radius plus safety margin), it is asked
-    # once more with a smaller one before the run ends (hybridmap.explore.retry_radius: the bare radius
+    # once more with a smaller one before the run ends (hybridmap.replanning.retry_radius: the bare radius
     # for a robot standing in a door the margin closes, half the margin otherwise); false: stop there
     retry_without_margin: bool = True
     time_budget_s: float = 900.0

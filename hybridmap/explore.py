@@ -9,47 +9,93 @@
 It also stops on the limit of sensing operations, on the time budget and when the planner has nothing
 left (no reachable candidate with enough overlap: e.g. a robot that starts in a closed room). Goals the
 robot fails to reach are blacklisted for the rest of the run.
+
+The run's objects are built from the config in ``from_config``, the planner's view of the map is
+``planner_view.snapshot_of``, the legs and their guard are in ``legs``, and goal commitment and the retry
+with a smaller disc in ``replanning``; this module keeps the loop (and re-exports those names).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
 
 import nbv
-from drivers.laser import LaserModel
 from drivers.odometry import OdometryModel
 from drivers.robot import SimulatedRobot
 from drivers.scan import Scan
 from drivers.se2 import compose, inverse, transform_points, wrap_angle
 from drivers.world import World
-from drivers.world_files import bundled_world, bundled_world_names, load_world
 
-from .config import Config, ConfigError
-from .global_map import GlobalMap, label_boundary, rings_of
-from .legs import confirmed_leg, leg_is_whole_path, leg_length_in_view, path_length, split_path, truncate_path
-from .local_model import LocalModelParams
+from .config import Config
+from .from_config import (
+    build_mapper,
+    build_mapper_for,
+    laser_of,
+    load_config_world,
+    local_model_params,
+    planner_config,
+    start_pose,
+)
+from .global_map import GlobalMap
+from .legs import (
+    confirmed_leg,
+    guard_bump,
+    guard_radius,
+    leg_is_whole_path,
+    leg_length_in_view,
+    path_length,
+    split_path,
+    truncate_path,
+    walls_in_map,
+)
 from .map_layers import MapLayers
-from .mapper import Mapper, MapperSettings
-from .occupancy import OccupancyParams
+from .mapper import Mapper
+from .planner_view import BUMP_RADIUS_M, snapshot_of
 from .polylines import extract_polylines
+from .replanning import COMMIT_MIN_GAIN_SHARE, Commitment, retry_radius
 from .run_report import run_report
-from .safe_region import ring_edges
 
 MAX_REPLANS = 5  # goals at the robot's own position rejected per sensing operation before giving in
 BACK_OFF_M = 0.15  # m driven back after a collision
-BUMP_RADIUS_M = 0.1  # a contact point is kept out of the planner's free space by this much
 COMPLETE = "complete: no free curve longer than the threshold"  # the termination of Section 4.4
 UNPRODUCTIVE_M2 = 0.25  # m2: a goal whose sensing operation grew the safe region less is blacklisted
 MAX_COLLISIONS_IN_A_ROW = 5  # consecutive moves ending on contact before the run stops as stuck
 LEG_SLACK_M = 0.25  # m: a path at most this much longer than [run] max_leg_m is driven in one leg
 TRACK_AFTER_TURN = np.deg2rad(10.0)  # pose tracking: a turn larger than this is measured before driving
 
-__all__ = ["ExplorationResult", "ExplorationStep", "explore", "load_config_world", "snapshot_of"]
+#: a leg the guard cuts shorter than this (m) is not driven: the goal is given up instead
+MIN_GUARDED_LEG_M = 0.05
+
+# the loop's names, and those re-exported from where they moved (from_config, planner_view, legs,
+# replanning), since other code imports them from here. The loop calls load_config_world and snapshot_of
+# through this module's globals: patching them here (benchmarks/bench_stages.py) still reaches it.
+__all__ = [
+    "BACK_OFF_M",
+    "BUMP_RADIUS_M",
+    "COMMIT_MIN_GAIN_SHARE",
+    "UNPRODUCTIVE_M2",
+    "Commitment",
+    "ExplorationResult",
+    "ExplorationStep",
+    "build_mapper",
+    "build_mapper_for",
+    "drive_route",
+    "explore",
+    "guard_bump",
+    "guard_radius",
+    "laser_of",
+    "load_config_world",
+    "local_model_params",
+    "planner_config",
+    "retry_radius",
+    "robot_pose_in_map",
+    "snapshot_of",
+]
 
 
 @dataclass
@@ -79,174 +125,6 @@ class ExplorationResult:
     mapper: Mapper | None = None
 
 
-def load_config_world(cfg: Config) -> World:
-    """The world named by ``[world] path``: a bundled world's name or a file (relative to the config)."""
-    name = cfg.world.path
-    if name in bundled_world_names():
-        return bundled_world(name)
-    p = cfg.resolve(name)
-    if not p.exists():
-        raise ConfigError(
-            f"{cfg.source}: [world] path: no such file '{p}' and no bundled world of that name "
-            f"(bundled: {', '.join(bundled_world_names())})"
-        )
-    if not p.is_file():
-        raise ConfigError(f"{cfg.source}: [world] path: '{p}' is a folder, not a world file")
-    return load_world(p)
-
-
-def _start_pose(cfg: Config, world: World) -> np.ndarray:
-    s = cfg.world.start
-    if s == "auto":
-        return world.auto_start_pose(cfg.run.seed, min_clearance=max(0.5, 2 * cfg.robot.radius))
-    pose = np.array([s[0], s[1], np.deg2rad(s[2])], dtype=float)
-    if not bool(world.contains(pose[:2])) or float(np.min(world.clearance(pose[:2]))) < cfg.robot.radius:
-        raise ConfigError(
-            f"{cfg.source}: [world] start: {s} is not a free pose for a robot of radius {cfg.robot.radius}"
-        )
-    return pose
-
-
-def snapshot_of(
-    model: GlobalMap,
-    small_clearance: float = 0.05,
-    robot_disc: tuple[np.ndarray, float] | None = None,
-    bumps: Sequence[np.ndarray] = (),
-    exhausted: np.ndarray | None = None,
-) -> nbv.MapSnapshot:
-    """The planner's view of the map: the safe region with its solid and free edges. Small obstacles
-    (Section 5.5) are cut out as holes with solid boundaries, so that no path runs through a chair leg;
-    the cut region's boundary is labelled again (solid where it lies on a wall or on a cut).
-
-    ``robot_disc = (xy, radius)`` adds the disc the robot stands on, whose boundary is free where it is not
-    a wall: the robot's own footprint is obstacle-free even when the safe region of Theorem 3.1 collapses
-    at the sensor (a shrinking spiral across a wide beam gap reaches it), which would leave the robot
-    outside the shrunk region with nowhere to go.
-
-    ``bumps``: points (map frame) where the robot touched an obstacle; each is cut out like a small
-    obstacle, a disc of ``BUMP_RADIUS_M`` (the bumper's obstacle layer), or of its third value when it
-    has one (:func:`guard_bump`).
-
-    ``exhausted``: ``(e, 2, 2)`` frontier segments marked exhausted (``[run] exhaust_frontiers``, and the
-    walled free edges of ``[planner] walled_frontier_reach``)."""
-    region, solid, free = model.region, model.solid_edges(), model.free_edges()
-    if robot_disc is not None:
-        xy, r = robot_disc
-        grown = shapely.union(region, shapely.Point(xy[0], xy[1]).buffer(r, 16), grid_size=1e-6)
-        if isinstance(grown, shapely.Polygon | shapely.MultiPolygon) and grown.is_valid:
-            region, (solid, free) = grown, _relabelled(grown, solid)
-    if model.small_obstacles or len(bumps):
-        blobs = shapely.union_all(
-            [shapely.MultiPoint(a).buffer(small_clearance, 8) for a in model.small_obstacles]
-            + [shapely.Point(b[0], b[1]).buffer(b[2] if len(b) > 2 else BUMP_RADIUS_M, 8) for b in bumps]
-        )
-        cut = region.difference(blobs, grid_size=1e-6)
-        if isinstance(cut, shapely.Polygon | shapely.MultiPolygon) and not cut.is_empty and cut.is_valid:
-            blob_edges = np.concatenate([ring_edges(r) for r in rings_of(blobs)])
-            walls = np.concatenate((solid, blob_edges)) if len(solid) else blob_edges
-            region, (solid, free) = cut, _relabelled(cut, walls)
-    return nbv.MapSnapshot(region, solid, free, tol=2e-3, exhausted=exhausted)
-
-
-def _relabelled(region, walls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(solid, free) edges of ``region``'s rings: solid where an edge lies on ``walls`` (2 mm)."""
-    rings = rings_of(region)
-    if len(walls):
-        labels = label_boundary(rings, walls, tol=2e-3)
-    else:
-        labels = [np.zeros(len(q), bool) for q in rings]
-    edges = [ring_edges(q) for q in rings]
-    solid = np.concatenate([e[lab] for e, lab in zip(edges, labels, strict=True)])
-    return solid, np.concatenate([e[~lab] for e, lab in zip(edges, labels, strict=True)])
-
-
-def planner_config(cfg: Config) -> nbv.PlannerConfig:
-    """The planner parameters of a config's [planner] section (and the run's seed)."""
-    p = cfg.planner
-    return nbv.PlannerConfig(
-        sigma=p.sigma,
-        rho=p.rho,
-        lam=p.lam,
-        min_gain=p.min_gain,
-        min_overlap=p.min_overlap,
-        min_cross_overlap=p.min_cross_overlap,
-        min_overlap_angle=float(np.deg2rad(p.min_overlap_angle_deg)),
-        relax_overlap=p.relax_overlap,
-        blind_view=p.blind_view,
-        useful_gain=p.useful_gain,
-        wall_continuation=p.wall_continuation,
-        score_form=p.score_form,
-        tour=p.tour,
-        lookahead=p.lookahead,
-        corner_clearance=p.corner_clearance,
-        frontier_candidates=p.frontier_candidates,
-        free_edge_threshold=p.free_edge_threshold,
-        n_rays=p.n_rays,
-        max_candidates=p.max_candidates,
-        seed=cfg.run.seed,
-    )
-
-
-def build_mapper(cfg: Config, laser: LaserModel) -> Mapper:
-    """The mapper for a simulated laser."""
-    return build_mapper_for(cfg, laser.sensor_model(), laser.noise_bound())
-
-
-def laser_of(cfg: Config) -> LaserModel:
-    """The simulated laser of the config's ``[sensor]``."""
-    s = cfg.sensor
-    return LaserModel(
-        r_max=s.r_max,
-        tau=np.deg2rad(s.tau_deg),
-        fov=np.deg2rad(s.fov_deg),
-        n_beams=s.n_beams,
-        range_sigma=s.range_sigma,
-    )
-
-
-def local_model_params(cfg: Config, noise_bound: float) -> LocalModelParams:
-    """The config's ``[mapping]`` parameters of one scan's local model (5.1, 5.2, 5.5) for a sensor with
-    the given noise bound (m)."""
-    return LocalModelParams(
-        eps=max(cfg.mapping.eps, noise_bound),
-        noise_bound=noise_bound,
-        small_obstacle_size=cfg.mapping.small_obstacle_size,
-        small_obstacle_jump=cfg.mapping.small_obstacle_jump,
-        max_point_gap=cfg.mapping.max_point_gap,
-        spiral_bounds_extension=cfg.mapping.spiral_bounds_extension,
-    )
-
-
-def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -> Mapper:
-    """The mapper of the config for a sensor with the given noise bound (simulated or real)."""
-    local = local_model_params(cfg, noise_bound)
-    settings = MapperSettings(
-        align=cfg.slam.align,
-        pose_graph=cfg.slam.pose_graph,
-        loop_closures=cfg.slam.loop_closures and cfg.slam.pose_graph,
-        loop_search_radius=cfg.slam.loop_search_radius,
-        loop_exclude_recent=cfg.slam.loop_exclude_recent,
-        loop_window=cfg.slam.loop_window,
-        align_window=cfg.slam.align_window,
-        scan_links=cfg.slam.scan_links,
-        align_factor=cfg.slam.align_factor,
-        align_factor_inflation=cfg.slam.align_factor_inflation,
-        relink_from_odometry=cfg.slam.relink_from_odometry,
-        align_gate_sigma=cfg.slam.align_gate_sigma,
-        signed_normals=cfg.slam.signed_normals,
-        reanchor=cfg.slam.reanchor,
-        resolution=cfg.mapping.resolution,
-    )
-    odo = cfg.odometry
-    return Mapper(
-        sensor,
-        local,
-        settings,
-        OdometryModel(odo.alpha1, odo.alpha2, odo.alpha3, odo.alpha4),
-        OccupancyParams(resolution=cfg.occupancy.resolution, l_free=-0.7),
-    )
-
-
 class _Session:
     """The state shared by the NBV exploration and the scripted route: world, robot, mapper, records."""
 
@@ -255,7 +133,7 @@ class _Session:
         self.cfg = cfg
         self.on_step = on_step
         self.world = load_config_world(cfg)
-        self.start = _start_pose(cfg, self.world)
+        self.start = start_pose(cfg, self.world)
         self.laser = laser_of(cfg)
         odo = cfg.odometry
         self.robot = SimulatedRobot(
@@ -311,9 +189,9 @@ class _Session:
     def latest_walls(self) -> shapely.Geometry:
         """The polylines of the last sensing operation (one 360-degree scan, or the four of
         ``quarters``), in the map frame by their current estimates: the walls the robot sees now."""
-        poses = self.mapper.poses
+        poses, keyframes = self.mapper.poses, self.mapper.keyframes
         return shapely.GeometryCollection(
-            [g for j in self.last_views for g in _walls(self.mapper.keyframes[j].local.polylines, poses[j])]
+            [g for j in self.last_views for g in walls_in_map(keyframes[j].local.polylines, poses[j])]
         )
 
     def _guard_rest(self, scan: Scan, pieces: list[np.ndarray], clearance: float | None):
@@ -329,7 +207,7 @@ class _Session:
         if not polylines:
             return None
         est = robot_pose_in_map(self.mapper, self.robot)
-        walls = shapely.GeometryCollection(_walls(polylines, est))
+        walls = shapely.GeometryCollection(walls_in_map(polylines, est))
         rest = np.vstack((est[:2], [p[-1] for p in pieces]))
         near = self.cfg.run.guard_near_start_m or None
         kept = confirmed_leg(rest, walls, guard_radius(self.cfg, clearance), near_start=near)
@@ -621,118 +499,9 @@ def explore(
     return run.result()
 
 
-#: a wall the guard stopped at is "not in the map" only when it lies deeper than this inside the safe region
-GUARD_BUMP_MIN_DEPTH_M = 0.01
-
-
-def guard_bump(wall: np.ndarray, region: shapely.Geometry, unmapped_only: bool) -> np.ndarray | None:
-    """The bump left where the leg guard stopped the robot at once, on the point ``wall`` of the walls it
-    sees: ``wall`` itself (a disc of ``BUMP_RADIUS_M``), or with ``unmapped_only`` (``[run]
-    guard_bump_unmapped_only``) ``(x, y, radius)`` with a radius just covering how deep the point lies inside
-    the map's safe ``region``, and None where the map already holds that wall (a door jamb the robot sees
-    where the map has it: a 0.1 m disc on each jamb cut a 0.55 m door shut for the planner's 0.5 m disc,
-    4650545388fd nbv_pg s4, which then spent 22 of its 30 sensing operations in one room)."""
-    if not unmapped_only:
-        return np.asarray(wall, dtype=float)
-    pt = shapely.Point(wall[0], wall[1])
-    depth = float(shapely.distance(pt, region.boundary)) if region.contains(pt) else 0.0
-    if depth <= GUARD_BUMP_MIN_DEPTH_M:
-        return None
-    return np.array([wall[0], wall[1], min(BUMP_RADIUS_M, depth + 0.02)])
-
-
-def _walls(polylines, pose) -> list[shapely.Geometry]:
-    """``polylines`` (sensor frame) placed at ``pose`` in the map frame: lines, a lone point as a point."""
-    return [
-        shapely.linestrings(transform_points(pose, p.vertices))
-        if len(p.vertices) > 1
-        else shapely.points(transform_points(pose, p.vertices)[0])
-        for p in polylines
-    ]
-
-
-def guard_radius(cfg: Config, clearance: float | None = None) -> float:
-    """The disc the leg guard keeps clear of the walls the robot sees: the planner's (``clearance``, by
-    default the planning radius) less ``[run] guard_tolerance``, never below the bare robot radius."""
-    disc = cfg.robot.planning_radius if clearance is None else clearance
-    return max(cfg.robot.radius, disc - cfg.run.guard_tolerance)
-
-
-def retry_radius(cfg: Config, result: nbv.PlanResult | None, after_retry: bool = False) -> float | None:
-    """The radius to ask the planner again with when it found no reachable candidate (``[run]
-    retry_without_margin``), or None. A robot standing outside the region its planning disc (radius plus
-    safety margin) may occupy, in a spot tighter than the margin (a door it drove into with the margin),
-    gets the bare robot radius, to get out; a robot in the open, or one that a retry led into that spot
-    (``after_retry``: no ratchet into ever tighter places), gets half the margin, which opens a door the
-    conservative safe region draws a little narrower than it is but not one barely wider than the robot
-    (measured: a 0.46 m door and a 0.40 m robot, driven through with the bare radius, gave a contact)."""
-    if result is None or not cfg.run.retry_without_margin or cfg.robot.safety_margin <= 0:
-        return None
-    half = cfg.robot.radius + 0.5 * cfg.robot.safety_margin
-    snapped = result.start is not None and result.start.snapped
-    if result.stop_reason == nbv.StopReason.ROBOT_OUTSIDE or (
-        result.stop_reason == nbv.StopReason.NO_CANDIDATE and snapped
-    ):
-        return half if after_retry else cfg.robot.radius
-    if result.stop_reason == nbv.StopReason.NO_CANDIDATE:
-        return half
-    return None
-
-
-#: a leg the guard cuts shorter than this (m) is not driven: the goal is given up instead
-MIN_GUARDED_LEG_M = 0.05
-
-#: a committed goal is dropped once its gain has fallen below this share of the gain it was chosen for
-COMMIT_MIN_GAIN_SHARE = 0.5
-
-
-@dataclass(frozen=True)
-class Commitment:
-    """A goal chosen at one sensing operation whose path is driven in legs (``[run] max_leg_m``): at
-    the sensing operations between the legs it is kept rather than planned anew (``[run]
-    commit_to_goal``), as long as it is still a valid goal of the new map (inside the shrunk region,
-    reachable, not blacklisted, the overlap it needs) and keeps ``COMMIT_MIN_GAIN_SHARE`` of its gain.
-    Re-deciding at every leg sends the robot back and forth: a far goal (A = 40 m2, L = 35 m) loses to
-    any sliver of frontier the leg's view left behind (A = 0.3 m2, L = 2 m), since exp(-lambda L)
-    weighs 35 m at 1e-8, and after the sliver the far goal wins again (measured on 7d66e6a53e8a)."""
-
-    goal: tuple[float, float]
-    min_gain: float  # COMMIT_MIN_GAIN_SHARE of the gain it was chosen for
-    require_overlap: bool
-
-    @classmethod
-    def of(cls, result: nbv.PlanResult) -> Commitment | None:
-        best = result.candidates[0] if result.candidates else None
-        if best is None or not np.isfinite(best.A):
-            return None
-        share = float(best.A) * COMMIT_MIN_GAIN_SHARE
-        return cls(tuple(map(float, result.goal)), share, result.strategy == "nbv")
-
-    def keep(self, snap, pose, radius: float, sensor, planner, blacklist) -> nbv.PlanResult | None:
-        """The committed goal's new path as a plan result, or None when it no longer qualifies."""
-        if np.hypot(*(np.asarray(self.goal) - np.asarray(pose[:2]))) <= radius:
-            return None  # reached: the sensing operation there was its purpose
-        try:
-            check = nbv.validate_goal(
-                snap,
-                pose,
-                self.goal,
-                radius,
-                sensor=sensor,
-                config=planner.config,
-                blacklist=blacklist,
-                require_overlap=self.require_overlap,
-            )
-        except nbv.GoalRefused:
-            return None
-        gain = check.A
-        if gain is None or gain < self.min_gain:
-            return None
-        best = nbv.Candidate(self.goal, gain, check.zeta or 0.0, check.L, float("nan"))
-        return nbv.PlanResult(self.goal, check.path, [best], None, planner.name, notes=["committed goal"])
-
-
-def drive_route(cfg: Config, on_step=None) -> ExplorationResult:
+def drive_route(
+    cfg: Config, on_step: Callable[[ExplorationStep, Mapper], None] | None = None
+) -> ExplorationResult:
     """Drive the ``[route]`` waypoints (world frame), sensing every ``sense_every`` metres (Figure 18)."""
     run = _Session(cfg, on_step)
     route = np.vstack((run.start[:2], np.asarray(cfg.route.waypoints, dtype=float)))  # from where it starts

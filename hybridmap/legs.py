@@ -12,18 +12,35 @@ so a leg is driven only as far as the robot's disc keeps clear of them; the rest
 sensing operation. That is the obstacle layer of ROS navigation's local costmap: it marks what the
 current scan sees and leaves unknown space to the global plan. (The latest local safe region itself is
 too strict a test: a path round a corner leaves it at the corner, where the robot cannot see behind;
-measured on the default run: 11 goals given up, 28 sensing operations instead of 15.)
+measured on the default run: 11 goals given up, 28 sensing operations instead of 15.) Here too: the
+guard's disc (:func:`guard_radius`), the walls it tests (:func:`walls_in_map`) and the bump it leaves
+where it stops the robot at once (:func:`guard_bump`); the legs are driven by ``hybridmap.explore``.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import shapely
 
-__all__ = ["confirmed_leg", "leg_is_whole_path", "path_length", "split_path", "truncate_path"]
+from drivers.se2 import transform_points
+
+from .config import Config
+from .planner_view import BUMP_RADIUS_M
+from .polylines import Polyline
+
+__all__ = [
+    "confirmed_leg",
+    "guard_bump",
+    "guard_radius",
+    "leg_is_whole_path",
+    "path_length",
+    "split_path",
+    "truncate_path",
+    "walls_in_map",
+]
 
 
 def split_path(path: np.ndarray, step: float, at_vertices: bool = False) -> list[np.ndarray]:
@@ -169,3 +186,40 @@ def _clear_part(leg: np.ndarray, walls: shapely.Geometry, keep: float) -> np.nda
     pts = shapely.get_coordinates(hits[i])
     t = float(np.min((pts - a[i]) @ d) / dd) if dd > 1e-24 else 0.0
     return leg[: i + 1] if t <= 0.0 else np.vstack((leg[: i + 1], a[i] + t * d))
+
+
+#: a wall the guard stopped at is "not in the map" only when it lies deeper than this inside the safe region
+GUARD_BUMP_MIN_DEPTH_M = 0.01
+
+
+def guard_bump(wall: np.ndarray, region: shapely.Geometry, unmapped_only: bool) -> np.ndarray | None:
+    """The bump left where the leg guard stopped the robot at once, on the point ``wall`` of the walls it
+    sees: ``wall`` itself (a disc of ``BUMP_RADIUS_M``), or with ``unmapped_only`` (``[run]
+    guard_bump_unmapped_only``) ``(x, y, radius)`` with a radius just covering how deep the point lies inside
+    the map's safe ``region``, and None where the map already holds that wall (a door jamb the robot sees
+    where the map has it: a 0.1 m disc on each jamb cut a 0.55 m door shut for the planner's 0.5 m disc,
+    4650545388fd nbv_pg s4, which then spent 22 of its 30 sensing operations in one room)."""
+    if not unmapped_only:
+        return np.asarray(wall, dtype=float)
+    pt = shapely.Point(wall[0], wall[1])
+    depth = float(shapely.distance(pt, region.boundary)) if region.contains(pt) else 0.0
+    if depth <= GUARD_BUMP_MIN_DEPTH_M:
+        return None
+    return np.array([wall[0], wall[1], min(BUMP_RADIUS_M, depth + 0.02)])
+
+
+def walls_in_map(polylines: Sequence[Polyline], pose: np.ndarray) -> list[shapely.Geometry]:
+    """``polylines`` (sensor frame) placed at ``pose`` in the map frame: lines, a lone point as a point."""
+    return [
+        shapely.linestrings(transform_points(pose, p.vertices))
+        if len(p.vertices) > 1
+        else shapely.points(transform_points(pose, p.vertices)[0])
+        for p in polylines
+    ]
+
+
+def guard_radius(cfg: Config, clearance: float | None = None) -> float:
+    """The disc the leg guard keeps clear of the walls the robot sees: the planner's (``clearance``, by
+    default the planning radius) less ``[run] guard_tolerance``, never below the bare robot radius."""
+    disc = cfg.robot.planning_radius if clearance is None else clearance
+    return max(cfg.robot.radius, disc - cfg.run.guard_tolerance)
