@@ -153,6 +153,11 @@ _measured_before("run.guard_on_track=false", NOTRACK)
 SPIRAL_GUARD = {s: f"{s}_spiralguard" for s in ("nbv_pg", "frontier")}
 for _base, _name in SPIRAL_GUARD.items():
     SWEEP[_name] = [*STRATEGIES[_base], "mapping.spiral_bounds_extension=true"]
+#: run only when asked for (session 28): a relocalisation (where ALIGN failed) too far from the
+#: tracker's prior is refused (slam.relocalise_gate_sigma, 4 combined standard deviations)
+RELOC_GATE = {s: f"{s}_relocgate" for s in ("nbv_pg", "frontier")}
+for _base, _name in RELOC_GATE.items():
+    SWEEP[_name] = [*STRATEGIES[_base], "slam.relocalise_gate_sigma=4"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
 ISSUE_STRATEGIES = {
@@ -176,6 +181,8 @@ def frontier_for(strategy: str) -> str:
         return SPIRAL["frontier"]
     if strategy in SPIRAL_GUARD.values():
         return SPIRAL_GUARD["frontier"]
+    if strategy in RELOC_GATE.values():
+        return RELOC_GATE["frontier"]
     return NOTRACK["frontier"] if "run.guard_on_track=false" in options else "frontier"
 
 
@@ -226,6 +233,7 @@ PAIRED.update({variant: NOTRACK[base] for variant, base in PAIRED_SINCE_GUARD_TO
 #: the variants measured since session 27, against today's bases
 PAIRED_SINCE_S27 = {name: NOTRACK[base] for base, name in SPIRAL.items()}
 PAIRED_SINCE_S27.update({name: base for base, name in SPIRAL_GUARD.items()})
+PAIRED_SINCE_S27.update({name: base for base, name in RELOC_GATE.items()})
 PAIRED.update(PAIRED_SINCE_S27)
 #: and the guard on the tracking scans itself: the bases without it against the bases
 PAIRED.update({old: base for base, old in NOTRACK.items()})
@@ -333,6 +341,12 @@ VARIANT_NOTES = {
     "_spiralguard": (
         "the same spiral bound with the guard on the tracking scans (today's default), against today's "
         "bases and `frontier_spiralguard`"
+    ),
+    "_relocgate": (
+        "`slam.relocalise_gate_sigma` 4 (where ALIGN failed, a relocalisation whose correction lies more "
+        "than 4 combined standard deviations from the pose tracker's prior is refused: 4abce96d9d6f "
+        "frontier s2 had one move a good prior 16 cm sideways on 41 points, and its map ended 6.8 % "
+        "outside the free space; session 28, against today's bases and `frontier_relocgate`)"
     ),
     "_notrack": (
         "`[run] guard_on_track` false, the default before session 27 (the leg guard checked the path "

@@ -133,6 +133,7 @@ def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -
         align_factor_inflation=cfg.slam.align_factor_inflation,
         relink_from_odometry=cfg.slam.relink_from_odometry,
         align_gate_sigma=cfg.slam.align_gate_sigma,
+        relocalise_gate_sigma=cfg.slam.relocalise_gate_sigma,
         signed_normals=cfg.slam.signed_normals,
         reanchor=cfg.slam.reanchor,
         resolution=cfg.mapping.resolution,

@@ -114,6 +114,15 @@ class MapperSettings:
     # 0.22 -> 0.20 %, path to 95 % 0.99x, but contacts 0 -> 1 (4abce96d9d6f s2: the robot's estimate
     # 15 cm off there); frontier 17 -> 16, contacts 7 -> 7. Left off
     align_gate_sigma: float = 0.0
+    # pose graph: where ALIGN failed, the relocalisation (correlative search and ICP on the nearest
+    # keyframes' points, slam.scan_links) is refused when its correction lies more than this many
+    # standard deviations (Mahalanobis, the tracker's prior and the match's covariance combined) from
+    # the prior (0: off). Traced on 4abce96d9d6f frontier s2, keyframe 87: after a 156 deg turn in open
+    # space the prior was 1 cm / 0.8 deg right, the relocalisation matched 41 points and moved the pose
+    # 16 cm sideways (16.6 combined sigma); the scan link from there agreed, the heading ended 8.4 deg
+    # off and the map 6.8 % outside the free space. The tracker's prior grows with every step since the
+    # last alignment that held, so a prior that drifted still leaves room for a real correction
+    relocalise_gate_sigma: float = 0.0
     # scan links compare the directions of the points' normals, each facing its scan's sensor, not their
     # lines (slam.scan_links.ScanLinkParams.signed_normals): with lines, a scan in one room matched the
     # other face of the wall seen from the next (4abce96d9d6f nbv_pg s2: 6 links 24-33 cm off, each
@@ -156,6 +165,8 @@ class MapperSettings:
             raise ValueError(f"align_factor must be one of {kinds}, got {self.align_factor!r}")
         if not self.align_gate_sigma >= 0:
             raise ValueError(f"align_gate_sigma must be >= 0, got {self.align_gate_sigma}")
+        if not self.relocalise_gate_sigma >= 0:
+            raise ValueError(f"relocalise_gate_sigma must be >= 0, got {self.relocalise_gate_sigma}")
 
 
 @dataclass
@@ -238,6 +249,15 @@ def gate_heading(
     return gated, gated_cov, True
 
 
+def within_sigmas(correction, cov: np.ndarray, n_sigma: float) -> bool:
+    """Whether ``correction`` (x, y, theta; the heading wrapped) has a Mahalanobis distance of at most
+    ``n_sigma`` under ``cov`` (True when ``n_sigma`` is 0: no gate)."""
+    if n_sigma <= 0:
+        return True
+    d = np.array([correction[0], correction[1], float(wrap_angle(correction[2]))])
+    return float(d @ np.linalg.solve(cov, d)) <= n_sigma**2
+
+
 class Mapper:
     """Builds the hybrid map from a stream of (scan, odometry pose)."""
 
@@ -267,6 +287,7 @@ class Mapper:
         self.turns_measured = 0  # keyframes whose turn on the spot was measured (slam.turn_match)
         self.relinked = 0  # keyframes linked from the odometry's prediction (relink_from_odometry)
         self.align_gated = 0  # ALIGN heading factors that took the prediction's heading (align_gate_sigma)
+        self.relocalise_refused = 0  # relocalisations too far from the prior (relocalise_gate_sigma)
         # keyframes placed by the odometry alone: neither ALIGN, a scan link nor a turn measurement held
         # (their heading error stays in the map until a loop closure reaches back past them)
         self.odometry_only = 0
@@ -382,7 +403,9 @@ class Mapper:
             if not res.ok and self.linker is not None:  # relocalise on the earlier scans' points
                 with self.timings.stage("relocalise"):
                     reloc = self.linker.relocalise(self._poses, len(self._poses), prior, prior_cov)
-                if reloc.ok:
+                if reloc.ok and not self._relocalisation_agrees(reloc, prior, prior_cov):
+                    self.relocalise_refused += 1
+                elif reloc.ok:
                     res = replace(res, ok=True, pose=reloc.pose, covariance=reloc.covariance, reason="")
             kf.align_ok, kf.align_reason = bool(res.ok), res.reason
             if res.ok:
@@ -460,6 +483,13 @@ class Mapper:
         self._mark_tracked(scan)
         self._settle()
         return kf
+
+    def _relocalisation_agrees(self, reloc, prior, prior_cov: np.ndarray) -> bool:
+        """Whether a relocalisation's correction of ``prior`` lies within ``relocalise_gate_sigma``
+        combined standard deviations (Mahalanobis, both covariances in the body frame; always when 0)."""
+        return within_sigmas(
+            between(prior, reloc.pose), prior_cov + reloc.covariance, self.settings.relocalise_gate_sigma
+        )
 
     def _measure_turn(self, a: Scan, scan: Scan, delta: np.ndarray, delta_cov: np.ndarray):
         """The heading change between scan ``a`` and ``scan`` (odometry ``delta``, ``delta_cov``)

@@ -88,6 +88,7 @@ def run_report(
         "turns_measured": mapper.turns_measured,
         "track_turns_measured": mapper.track_turns_measured,
         "relinked_from_odometry": mapper.relinked,
+        "relocalisations_refused": mapper.relocalise_refused,
         "odometry_only_keyframes": mapper.odometry_only,
         "factor_counts": counts,
         "alignments_failed": int(sum(not k.align_ok for k in mapper.keyframes)),
