@@ -153,13 +153,12 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
     the base strategy with it; the bases without it are paired with the bases."""
     assert bench.PAIRED["nbv_pg_tour"] == "nbv_pg_gtol0" and bench.PAIRED["frontier_gate"] == "frontier_gtol0"
     assert bench.PAIRED["nbv_pg_gtol0"] == "nbv_pg" and bench.PAIRED["frontier_gtol0"] == "frontier"
+    today = {v: "mapping.spiral_bounds_extension=true" for v in bench.SPIRAL_GUARD.values()}
+    today.update({v: "slam.relocalise_gate_sigma=4" for v in bench.RELOC_GATE.values()})
     for variant, base in bench.PAIRED.items():
         options = bench.STRATEGIES_ALL[variant]
-        if variant in bench.SPIRAL_GUARD.values():  # with today's guard: against today's bases
-            assert base in bench.STRATEGIES and options == [
-                *bench.STRATEGIES[base],
-                "mapping.spiral_bounds_extension=true",
-            ]
+        if variant in today:  # measured with today's defaults: against today's bases, one option apart
+            assert base in bench.STRATEGIES and options == [*bench.STRATEGIES[base], today[variant]]
             continue
         if variant in bench.PAIRED_SINCE_GUARD_TOLERANCE or variant in bench.PAIRED_SINCE_S27:
             # measured without the guard on the tracking scans (sessions 24-27): against the bases then
