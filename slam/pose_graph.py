@@ -151,10 +151,8 @@ class PoseGraph:
         self._neighbours: list[list[int]] = []  # node -> nodes tied to it by active between-factors
         self._reached: set[int] = set()  # nodes linked to x0's prior (kept incrementally)
         self._estimate = gtsam.Values()
-        parameters = gtsam.ISAM2Params()
-        parameters.setRelinearizeThreshold(RELINEARIZE_THRESHOLD)
-        parameters.relinearizeSkip = 1
-        self._isam = gtsam.ISAM2(parameters)
+        self._isam = _new_isam()
+        self.resets = 0  # times iSAM2 failed on a connected graph and was rebuilt (see update())
 
     # ---------------------------------------------------------------- nodes and factors
     def __len__(self) -> int:
@@ -261,8 +259,31 @@ class PoseGraph:
                 if self._max_change(previous, self._estimate) < SETTLE_TOLERANCE:
                     break
         except RuntimeError as error:
-            raise _underconstrained(error, "iSAM2 update") from error
+            # every node is linked to the prior (checked above), so the system is determined: iSAM2's
+            # incremental factorisation failed numerically (measured: once in 155 benchmark runs, after
+            # a robust scan link 8 deg off the odometry). Solve the whole graph again and restart iSAM2
+            # from that solution; only if that fails too is the graph reported under-constrained.
+            try:
+                self._restart_isam()
+            except RuntimeError:
+                raise _underconstrained(error, "iSAM2 update") from error
+            self.resets += 1
         return self.estimate()
+
+    def _restart_isam(self) -> None:
+        """A new iSAM2 holding every active factor, linearised at the batch Levenberg-Marquardt solution
+        started from the last estimate (the new nodes at their initial guesses)."""
+        start = _array_to_values(self.estimate())
+        graph = self._graph(gaussian_loops=False)
+        solution = gtsam.LevenbergMarquardtOptimizer(graph, start, _lm_parameters()).optimize()
+        isam = _new_isam()
+        result = isam.update(graph, solution)
+        active = [r.index for r in self._records if self.is_active(r.index)]
+        self._isam = isam
+        self._isam_slot = dict(zip(active, result.getNewFactorsIndices(), strict=True))
+        self._pending = []
+        self._n_committed = len(self)
+        self._estimate = isam.calculateEstimate()
 
     def estimate(self) -> np.ndarray:
         """Current iSAM2 estimate (n, 3); nodes not yet given to ``update()`` are at their initial guess."""
@@ -427,6 +448,13 @@ class PoseGraph:
         shift = np.abs(b[:, :2] - a[:, :2]).max(initial=0.0)
         turn = np.abs(wrap_angle(b[:, 2] - a[:, 2])).max(initial=0.0)
         return float(max(shift, turn))
+
+
+def _new_isam() -> gtsam.ISAM2:
+    parameters = gtsam.ISAM2Params()
+    parameters.setRelinearizeThreshold(RELINEARIZE_THRESHOLD)
+    parameters.relinearizeSkip = 1
+    return gtsam.ISAM2(parameters)
 
 
 def _lm_parameters() -> gtsam.LevenbergMarquardtParams:

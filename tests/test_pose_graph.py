@@ -443,3 +443,62 @@ def test_verified_closure_feeds_the_graph():
     corrected = graph.update()
     assert np.hypot(*(corrected[LAP, :2] - run.truth[LAP, :2])) < 0.1
     assert _ate(corrected, run.truth) < 0.6 * _ate(estimate, run.truth)
+
+
+class _FailingOnce:
+    """An iSAM2 whose next update raises GTSAM's numerical failure (an indeterminant system), as one did
+    in a benchmark run on a connected graph (7d66e6a53e8a frontier_relocgate s1, node x297)."""
+
+    def __init__(self, isam):
+        self.isam, self.failed = isam, False
+
+    def update(self, *args):
+        if not self.failed:
+            self.failed = True
+            raise RuntimeError(
+                "Indeterminant linear system detected while working near variable 12 (Symbol: x12)."
+            )
+        return self.isam.update(*args)
+
+    def __getattr__(self, name):
+        return getattr(self.isam, name)
+
+
+def test_isam2_failing_on_a_connected_graph_is_restarted_from_the_batch_solution():
+    run = _square_run(SEEDS[0])
+    reference, _ = _incremental_graph(run)
+    graph = PoseGraph()
+    graph.add_node(run.truth[0])
+    estimate = graph.estimate()
+    for j, (delta, cov) in enumerate(run.odometry, start=1):
+        graph.add_node(compose(estimate[j - 1], delta))
+        graph.add_odometry(j - 1, j, delta, cov)
+        for i, _, measured in (c for c in run.good if c[1] == j):
+            graph.add_loop_closure(i, j, measured, LOOP_COV)
+        if j == LAP + 12:  # the second lap, closures already in: the update fails once
+            graph._isam = _FailingOnce(graph._isam)
+        estimate = graph.update()
+    assert graph.resets == 1 and reference.resets == 0
+    # and the graph goes on incrementally from there: the same solution as without the failure
+    final = graph.estimate()
+    assert np.abs(final[:, :2] - reference.estimate()[:, :2]).max() < 1e-3
+    assert np.abs(wrap_angle(final[:, 2] - reference.estimate()[:, 2])).max() < 1e-3
+    loops = [f.index for f in graph.factors if f.kind == FactorKind.LOOP]
+    graph.remove_factors(loops[:3])  # slots of the restarted iSAM2 are known: factors can be removed
+    graph.update()
+    assert graph.factor_counts()["loop"] == len(loops) - 3
+
+
+def test_isam2_failing_and_its_restart_failing_is_reported_naming_the_node(monkeypatch):
+    graph = PoseGraph()
+    graph.add_node(np.zeros(3))
+    graph.add_node(np.array([1.0, 0.0, 0.0]))
+    graph.add_odometry(0, 1, np.array([1.0, 0.0, 0.0]), np.diag([0.01, 0.01, 0.001]))
+    graph._isam = _FailingOnce(graph._isam)
+
+    def restart_fails():
+        raise RuntimeError("Indeterminant linear system (Symbol: x1).")
+
+    monkeypatch.setattr(graph, "_restart_isam", restart_fails)
+    with pytest.raises(UnderconstrainedGraphError, match="x12"):
+        graph.update()
