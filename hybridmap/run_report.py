@@ -91,6 +91,7 @@ def run_report(
         "relocalisations_refused": mapper.relocalise_refused,
         "odometry_only_keyframes": mapper.odometry_only,
         "factor_counts": counts,
+        "pose_graph_restarts": 0 if mapper.graph is None else mapper.graph.resets,
         "alignments_failed": int(sum(not k.align_ok for k in mapper.keyframes)),
         "coverage": float(covered / reach.area) if reach.area > 0 else 0.0,
         "coverage_of_component": float(covered_component / component.area) if component.area > 0 else 0.0,
