@@ -121,7 +121,11 @@ class MapperSettings:
     # space the prior was 1 cm / 0.8 deg right, the relocalisation matched 41 points and moved the pose
     # 16 cm sideways (16.6 combined sigma); the scan link from there agreed, the heading ended 8.4 deg
     # off and the map 6.8 % outside the free space. The tracker's prior grows with every step since the
-    # last alignment that held, so a prior that drifted still leaves room for a real correction
+    # last alignment that held, so a prior that drifted still leaves room for a real correction.
+    # Measured at 4 over 78 runs each (docs/benchmarks.md): nbv_pg path to 95 % 1.02x, runs over 0.5 %
+    # 23 -> 22, after the fit 10 -> 9; frontier 1.01x, reached 95 % 74 -> 76 (the three 4abce96d9d6f
+    # runs that had failed complete), but over 0.5 % 20 -> 22, and two 7d66e6a53e8a maps 31-36 % outside
+    # (a needed correction refused, the robot lost). Left off
     relocalise_gate_sigma: float = 0.0
     # scan links compare the directions of the points' normals, each facing its scan's sensor, not their
     # lines (slam.scan_links.ScanLinkParams.signed_normals): with lines, a scan in one room matched the

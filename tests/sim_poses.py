@@ -1,4 +1,4 @@
-"""Poses for tests on simulated scans: a free pose near another one in a world."""
+"""Poses for tests on simulated scans: a free pose near another one in a world, a random walk of them."""
 
 from __future__ import annotations
 
@@ -16,3 +16,12 @@ def free_pose_near(world: World, a: np.ndarray, rng: np.random.Generator, dist: 
         if bool(world.contains(b[:2])) and float(world.clearance(b[:2])) > 0.3:
             return b
     return a.copy()
+
+
+def random_walk(world: World, rng: np.random.Generator, steps: int, dist: float = 0.4) -> list[np.ndarray]:
+    """A start with 0.6 m clearance (``World.auto_start_pose``) and ``steps`` poses each
+    :func:`free_pose_near` the one before."""
+    poses = [world.auto_start_pose(rng, min_clearance=0.6)]
+    for _ in range(steps):
+        poses.append(free_pose_near(world, poses[-1], rng, dist))
+    return poses

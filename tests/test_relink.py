@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from sim_poses import free_pose_near
+from sim_poses import random_walk
 from turned_align import OFF, TurnedAlignMapper
 
 from drivers.laser import LaserModel
@@ -24,9 +24,7 @@ APARTMENT = bundled_world("apartment")
 
 def _run(seed: int, relink: bool) -> tuple[Mapper, np.ndarray]:
     rng = np.random.default_rng(seed)
-    truth = [APARTMENT.auto_start_pose(rng, min_clearance=0.6)]
-    for _ in range(5):
-        truth.append(free_pose_near(APARTMENT, truth[-1], rng, 0.4))
+    truth = random_walk(APARTMENT, rng, 5)
     settings = MapperSettings(scan_links=3, loop_closures=False, relink_from_odometry=relink)
     mapper = TurnedAlignMapper(LASER.sensor_model(), LocalModelParams(eps=0.03), settings)
     for p in truth:
@@ -57,9 +55,7 @@ def test_the_option_changes_nothing_where_align_is_right() -> None:
     """Without the turned ALIGN pose every keyframe is linked from ALIGN's pose: the same estimates."""
 
     rng = np.random.default_rng(4)
-    truth = [APARTMENT.auto_start_pose(rng, min_clearance=0.6)]
-    for _ in range(4):
-        truth.append(free_pose_near(APARTMENT, truth[-1], rng, 0.4))
+    truth = random_walk(APARTMENT, rng, 4)
     scans = [LASER.scan(APARTMENT, p, rng) for p in truth]
     out = []
     for relink in (False, True):

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sim_poses import free_pose_near
+from sim_poses import random_walk
 
 from drivers.laser import LaserModel
 from drivers.world_files import bundled_world
@@ -32,9 +32,7 @@ OFF = 3  # the keyframe whose ALIGN fails
 
 def _run(gate: float, shift: float, seed: int = 2) -> tuple[Mapper, np.ndarray]:
     rng = np.random.default_rng(seed)
-    truth = [APARTMENT.auto_start_pose(rng, min_clearance=0.6)]
-    for _ in range(5):
-        truth.append(free_pose_near(APARTMENT, truth[-1], rng, 0.4))
+    truth = random_walk(APARTMENT, rng, 5)
     settings = MapperSettings(scan_links=3, loop_closures=False, relocalise_gate_sigma=gate)
     mapper = Mapper(LASER.sensor_model(), LocalModelParams(eps=0.03), settings)
     align, relocalise = mapper._align, mapper.linker.relocalise
