@@ -117,25 +117,31 @@ def local_model_params(cfg: Config, noise_bound: float) -> LocalModelParams:
     )
 
 
+#: the [slam] options that ``MapperSettings`` takes as they are
+SLAM_AS_IS = (
+    "align",
+    "pose_graph",
+    "loop_search_radius",
+    "loop_exclude_recent",
+    "loop_window",
+    "align_window",
+    "scan_links",
+    "align_factor",
+    "align_factor_inflation",
+    "relink_from_odometry",
+    "align_gate_sigma",
+    "relocalise_gate_sigma",
+    "signed_normals",
+    "reanchor",
+)
+
+
 def build_mapper_for(cfg: Config, sensor: nbv.SensorModel, noise_bound: float) -> Mapper:
     """The mapper of the config for a sensor with the given noise bound (simulated or real)."""
     local = local_model_params(cfg, noise_bound)
     settings = MapperSettings(
-        align=cfg.slam.align,
-        pose_graph=cfg.slam.pose_graph,
+        **{name: getattr(cfg.slam, name) for name in SLAM_AS_IS},
         loop_closures=cfg.slam.loop_closures and cfg.slam.pose_graph,
-        loop_search_radius=cfg.slam.loop_search_radius,
-        loop_exclude_recent=cfg.slam.loop_exclude_recent,
-        loop_window=cfg.slam.loop_window,
-        align_window=cfg.slam.align_window,
-        scan_links=cfg.slam.scan_links,
-        align_factor=cfg.slam.align_factor,
-        align_factor_inflation=cfg.slam.align_factor_inflation,
-        relink_from_odometry=cfg.slam.relink_from_odometry,
-        align_gate_sigma=cfg.slam.align_gate_sigma,
-        relocalise_gate_sigma=cfg.slam.relocalise_gate_sigma,
-        signed_normals=cfg.slam.signed_normals,
-        reanchor=cfg.slam.reanchor,
         resolution=cfg.mapping.resolution,
     )
     odo = cfg.odometry
