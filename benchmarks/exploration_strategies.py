@@ -158,6 +158,11 @@ for _base, _name in SPIRAL_GUARD.items():
 RELOC_GATE = {s: f"{s}_relocgate" for s in ("nbv_pg", "frontier")}
 for _base, _name in RELOC_GATE.items():
     SWEEP[_name] = [*STRATEGIES[_base], "slam.relocalise_gate_sigma=4"]
+#: run only when asked for (session 28): a relocalisation whose position lies beyond 3 combined standard
+#: deviations of the tracker's prior keeps its heading only (slam.relocalise_position_gate_sigma)
+RELOC_XY = {s: f"{s}_relocxy" for s in ("nbv_pg", "frontier")}
+for _base, _name in RELOC_XY.items():
+    SWEEP[_name] = [*STRATEGIES[_base], "slam.relocalise_position_gate_sigma=3"]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
 ISSUE_STRATEGIES = {
@@ -183,6 +188,8 @@ def frontier_for(strategy: str) -> str:
         return SPIRAL_GUARD["frontier"]
     if strategy in RELOC_GATE.values():
         return RELOC_GATE["frontier"]
+    if strategy in RELOC_XY.values():
+        return RELOC_XY["frontier"]
     return NOTRACK["frontier"] if "run.guard_on_track=false" in options else "frontier"
 
 
@@ -234,6 +241,7 @@ PAIRED.update({variant: NOTRACK[base] for variant, base in PAIRED_SINCE_GUARD_TO
 PAIRED_SINCE_S27 = {name: NOTRACK[base] for base, name in SPIRAL.items()}
 PAIRED_SINCE_S27.update({name: base for base, name in SPIRAL_GUARD.items()})
 PAIRED_SINCE_S27.update({name: base for base, name in RELOC_GATE.items()})
+PAIRED_SINCE_S27.update({name: base for base, name in RELOC_XY.items()})
 PAIRED.update(PAIRED_SINCE_S27)
 #: and the guard on the tracking scans itself: the bases without it against the bases
 PAIRED.update({old: base for base, old in NOTRACK.items()})
@@ -347,6 +355,12 @@ VARIANT_NOTES = {
         "than 4 combined standard deviations from the pose tracker's prior is refused: 4abce96d9d6f "
         "frontier s2 had one move a good prior 16 cm sideways on 41 points, and its map ended 6.8 % "
         "outside the free space; session 28, against today's bases and `frontier_relocgate`)"
+    ),
+    "_relocxy": (
+        "`slam.relocalise_position_gate_sigma` 3 (where ALIGN failed, a relocalisation whose position lies"
+        " more than 3 combined standard deviations from the pose tracker's prior keeps its heading and "
+        "the prior's position: its heading is what it gets right, its position is where it is weak; "
+        "session 28, against today's bases and `frontier_relocxy`)"
     ),
     "_notrack": (
         "`[run] guard_on_track` false, the default before session 27 (the leg guard checked the path "

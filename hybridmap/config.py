@@ -223,6 +223,9 @@ class SlamConfig:
     # pose graph: a relocalisation (where ALIGN failed) whose correction lies more than this many
     # combined standard deviations from the tracker's prior is refused (MapperSettings; 0: off)
     relocalise_gate_sigma: float = 0.0
+    # pose graph: a relocalisation whose position lies more than this many combined standard deviations
+    # from the tracker's prior keeps its heading only (MapperSettings; 0: off)
+    relocalise_position_gate_sigma: float = 0.0
     # pose graph: scan links compare the directions of the normals, each facing its sensor, not their
     # lines (MapperSettings.signed_normals): a wall's face does not pair with its other face
     signed_normals: bool = False
@@ -336,6 +339,7 @@ _POSITIVE = {
 _NON_NEGATIVE = {
     ("slam", "align_gate_sigma"),
     ("slam", "relocalise_gate_sigma"),
+    ("slam", "relocalise_position_gate_sigma"),
     ("planner", "lam"),
     ("planner", "min_gain"),
     ("planner", "min_overlap"),

@@ -131,6 +131,7 @@ SLAM_AS_IS = (
     "relink_from_odometry",
     "align_gate_sigma",
     "relocalise_gate_sigma",
+    "relocalise_position_gate_sigma",
     "signed_normals",
     "reanchor",
 )

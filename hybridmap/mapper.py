@@ -127,6 +127,12 @@ class MapperSettings:
     # runs that had failed complete), but over 0.5 % 20 -> 22, and two 7d66e6a53e8a maps 31-36 % outside
     # (a needed correction refused, the robot lost). Left off
     relocalise_gate_sigma: float = 0.0
+    # pose graph: a relocalisation's position correction more than this many combined standard deviations
+    # (Mahalanobis in x, y) from the prior keeps the prior's position and variance, the relocalisation's
+    # heading (0: off). Its heading is what a relocalisation gets right (audited on 4abce96d9d6f and
+    # 7d66e6a53e8a frontier: 0.0-0.2 deg where the priors were 2-11 deg off), its position is where it
+    # is weak (5-60 cm off, on 24-100 points)
+    relocalise_position_gate_sigma: float = 0.0
     # scan links compare the directions of the points' normals, each facing its scan's sensor, not their
     # lines (slam.scan_links.ScanLinkParams.signed_normals): with lines, a scan in one room matched the
     # other face of the wall seen from the next (4abce96d9d6f nbv_pg s2: 6 links 24-33 cm off, each
@@ -171,6 +177,10 @@ class MapperSettings:
             raise ValueError(f"align_gate_sigma must be >= 0, got {self.align_gate_sigma}")
         if not self.relocalise_gate_sigma >= 0:
             raise ValueError(f"relocalise_gate_sigma must be >= 0, got {self.relocalise_gate_sigma}")
+        if not self.relocalise_position_gate_sigma >= 0:
+            raise ValueError(
+                f"relocalise_position_gate_sigma must be >= 0, got {self.relocalise_position_gate_sigma}"
+            )
 
 
 @dataclass
@@ -292,6 +302,7 @@ class Mapper:
         self.relinked = 0  # keyframes linked from the odometry's prediction (relink_from_odometry)
         self.align_gated = 0  # ALIGN heading factors that took the prediction's heading (align_gate_sigma)
         self.relocalise_refused = 0  # relocalisations too far from the prior (relocalise_gate_sigma)
+        self.relocalise_heading_only = 0  # relocalisations whose position gave way to the prior's
         # keyframes placed by the odometry alone: neither ALIGN, a scan link nor a turn measurement held
         # (their heading error stays in the map until a loop closure reaches back past them)
         self.odometry_only = 0
@@ -410,7 +421,8 @@ class Mapper:
                 if reloc.ok and not self._relocalisation_agrees(reloc, prior, prior_cov):
                     self.relocalise_refused += 1
                 elif reloc.ok:
-                    res = replace(res, ok=True, pose=reloc.pose, covariance=reloc.covariance, reason="")
+                    pose_r, cov_r = self._relocalised(reloc, prior, prior_cov)
+                    res = replace(res, ok=True, pose=pose_r, covariance=cov_r, reason="")
             kf.align_ok, kf.align_reason = bool(res.ok), res.reason
             if res.ok:
                 # ALIGN's covariance models the range noise of hundreds of points; the polyline fit and
@@ -494,6 +506,20 @@ class Mapper:
         return within_sigmas(
             between(prior, reloc.pose), prior_cov + reloc.covariance, self.settings.relocalise_gate_sigma
         )
+
+    def _relocalised(self, reloc, prior, prior_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A relocalisation's pose and covariance, or, when its position correction lies beyond
+        ``relocalise_position_gate_sigma`` (x, y), its heading with the prior's position and variance."""
+        n_sigma = self.settings.relocalise_position_gate_sigma
+        corr = between(prior, reloc.pose)
+        both = prior_cov + reloc.covariance
+        if n_sigma <= 0 or float(corr[:2] @ np.linalg.solve(both[:2, :2], corr[:2])) <= n_sigma**2:
+            return reloc.pose, reloc.covariance
+        self.relocalise_heading_only += 1
+        cov = np.zeros((3, 3))
+        cov[:2, :2] = prior_cov[:2, :2]
+        cov[2, 2] = reloc.covariance[2, 2]
+        return np.array([prior[0], prior[1], reloc.pose[2]]), cov
 
     def _measure_turn(self, a: Scan, scan: Scan, delta: np.ndarray, delta_cov: np.ndarray):
         """The heading change between scan ``a`` and ``scan`` (odometry ``delta``, ``delta_cov``)

@@ -89,6 +89,7 @@ def run_report(
         "track_turns_measured": mapper.track_turns_measured,
         "relinked_from_odometry": mapper.relinked,
         "relocalisations_refused": mapper.relocalise_refused,
+        "relocalisations_heading_only": mapper.relocalise_heading_only,
         "odometry_only_keyframes": mapper.odometry_only,
         "factor_counts": counts,
         "pose_graph_restarts": 0 if mapper.graph is None else mapper.graph.resets,

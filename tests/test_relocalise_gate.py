@@ -30,10 +30,12 @@ REPO = Path(__file__).resolve().parents[1]
 OFF = 3  # the keyframe whose ALIGN fails
 
 
-def _run(gate: float, shift: float, seed: int = 2) -> tuple[Mapper, np.ndarray]:
+def _run(gate: float, shift: float, seed: int = 2, xy_gate: float = 0.0) -> tuple[Mapper, np.ndarray]:
     rng = np.random.default_rng(seed)
     truth = random_walk(APARTMENT, rng, 5)
-    settings = MapperSettings(scan_links=3, loop_closures=False, relocalise_gate_sigma=gate)
+    settings = MapperSettings(
+        scan_links=3, loop_closures=False, relocalise_gate_sigma=gate, relocalise_position_gate_sigma=xy_gate
+    )
     mapper = Mapper(LASER.sensor_model(), LocalModelParams(eps=0.03), settings)
     align, relocalise = mapper._align, mapper.linker.relocalise
 
@@ -88,3 +90,13 @@ def test_mahalanobis_gate_on_the_traced_corrections() -> None:
 def test_a_negative_gate_is_refused_naming_the_field() -> None:
     with pytest.raises(ConfigError, match="relocalise_gate_sigma"):
         load_config(REPO / "configs" / "default.toml", ["slam.relocalise_gate_sigma=-1"])
+
+
+def test_a_relocalisation_far_in_position_keeps_its_heading_and_the_priors_position() -> None:
+    """``slam.relocalise_position_gate_sigma``: the shifted answer's heading (the truth's) is kept, its
+    position gives way to the prior's (exact odometry here: the truth's)."""
+    mapper, truth = _run(gate=0.0, shift=0.16, xy_gate=3.0)
+    assert mapper.relocalise_heading_only == 1 and mapper.keyframes[OFF].align_ok
+    assert np.hypot(*(mapper.poses[OFF, :2] - truth[OFF, :2])) < 0.02
+    near, _ = _run(gate=0.0, shift=0.0, xy_gate=3.0)
+    assert near.relocalise_heading_only == 0
