@@ -131,7 +131,10 @@ class MapperSettings:
     # (Mahalanobis in x, y) from the prior keeps the prior's position and variance, the relocalisation's
     # heading (0: off). Its heading is what a relocalisation gets right (audited on 4abce96d9d6f and
     # 7d66e6a53e8a frontier: 0.0-0.2 deg where the priors were 2-11 deg off), its position is where it
-    # is weak (5-60 cm off, on 24-100 points)
+    # is weak (5-60 cm off, on 24-100 points). Measured at 3 over 78 runs each (docs/benchmarks.md):
+    # nbv_pg path to 95 % 1.00x, runs over 0.5 % 23 -> 24, after the fit 10 -> 9; frontier 1.02x, reached
+    # 95 % 74 -> 75, over 0.5 % 20 -> 21, after the fit 15 -> 13 (4abce96d9d6f s2, s4, s5 complete with
+    # 0.6-3.1 % outside instead of 5.9-8.9 %, but s3 8.4 % instead of 3.1 %). Left off
     relocalise_position_gate_sigma: float = 0.0
     # scan links compare the directions of the points' normals, each facing its scan's sensor, not their
     # lines (slam.scan_links.ScanLinkParams.signed_normals): with lines, a scan in one room matched the
