@@ -80,6 +80,8 @@ from exploration_strategies import (
     STRATEGIES,
     STRATEGIES_ALL,
     SWEEP,
+    TODAY_FAMILIES,
+    TODAY_OPTION,
     frontier_for,
 )
 from exploration_tables import (
@@ -106,6 +108,8 @@ __all__ = [
     "STRATEGIES",
     "STRATEGIES_ALL",
     "SWEEP",
+    "TODAY_FAMILIES",
+    "TODAY_OPTION",
     "_aligned_cells",
     "_aligned_verdict",
     "_bound",

@@ -148,21 +148,32 @@ for _base, _name in SPIRAL.items():
 #: bases made before are kept under these names)
 NOTRACK = {s: f"{s}_notrack" for s in ("nbv", "nbv_pg", "frontier", "nbv_no_overlap")}
 _measured_before("run.guard_on_track=false", NOTRACK)
+#: opt-in variants measured with today's defaults, one option apart from nbv_pg and frontier: each family
+#: (base -> variant) is paired with today's bases and compared with its own frontier variant
+TODAY_FAMILIES: list[dict[str, str]] = []
+#: variant -> the one option it adds to its base
+TODAY_OPTION: dict[str, str] = {}
+
+
+def _today_family(suffix: str, option: str) -> dict[str, str]:
+    """``nbv_pg_<suffix>`` and ``frontier_<suffix>``: today's bases with ``option`` (SWEEP entries)."""
+    family = {s: f"{s}_{suffix}" for s in ("nbv_pg", "frontier")}
+    for base, name in family.items():
+        SWEEP[name] = [*STRATEGIES[base], option]
+        TODAY_OPTION[name] = option
+    TODAY_FAMILIES.append(family)
+    return family
+
+
 #: run only when asked for: the spiral bound with the guard on the tracking scans (today's default): does
 #: the guard take away the contacts the spiral added?
-SPIRAL_GUARD = {s: f"{s}_spiralguard" for s in ("nbv_pg", "frontier")}
-for _base, _name in SPIRAL_GUARD.items():
-    SWEEP[_name] = [*STRATEGIES[_base], "mapping.spiral_bounds_extension=true"]
+SPIRAL_GUARD = _today_family("spiralguard", "mapping.spiral_bounds_extension=true")
 #: run only when asked for (session 28): a relocalisation (where ALIGN failed) too far from the
 #: tracker's prior is refused (slam.relocalise_gate_sigma, 4 combined standard deviations)
-RELOC_GATE = {s: f"{s}_relocgate" for s in ("nbv_pg", "frontier")}
-for _base, _name in RELOC_GATE.items():
-    SWEEP[_name] = [*STRATEGIES[_base], "slam.relocalise_gate_sigma=4"]
+RELOC_GATE = _today_family("relocgate", "slam.relocalise_gate_sigma=4")
 #: run only when asked for (session 28): a relocalisation whose position lies beyond 3 combined standard
 #: deviations of the tracker's prior keeps its heading only (slam.relocalise_position_gate_sigma)
-RELOC_XY = {s: f"{s}_relocxy" for s in ("nbv_pg", "frontier")}
-for _base, _name in RELOC_XY.items():
-    SWEEP[_name] = [*STRATEGIES[_base], "slam.relocalise_position_gate_sigma=3"]
+RELOC_XY = _today_family("relocxy", "slam.relocalise_position_gate_sigma=3")
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
 ISSUE_STRATEGIES = {
@@ -184,12 +195,9 @@ def frontier_for(strategy: str) -> str:
         return BEFORE_GUARD_TOLERANCE["frontier"]
     if strategy in SPIRAL.values():
         return SPIRAL["frontier"]
-    if strategy in SPIRAL_GUARD.values():
-        return SPIRAL_GUARD["frontier"]
-    if strategy in RELOC_GATE.values():
-        return RELOC_GATE["frontier"]
-    if strategy in RELOC_XY.values():
-        return RELOC_XY["frontier"]
+    for family in TODAY_FAMILIES:
+        if strategy in family.values():
+            return family["frontier"]
     return NOTRACK["frontier"] if "run.guard_on_track=false" in options else "frontier"
 
 
@@ -239,9 +247,8 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
 PAIRED.update({variant: NOTRACK[base] for variant, base in PAIRED_SINCE_GUARD_TOLERANCE.items()})
 #: the variants measured since session 27, against today's bases
 PAIRED_SINCE_S27 = {name: NOTRACK[base] for base, name in SPIRAL.items()}
-PAIRED_SINCE_S27.update({name: base for base, name in SPIRAL_GUARD.items()})
-PAIRED_SINCE_S27.update({name: base for base, name in RELOC_GATE.items()})
-PAIRED_SINCE_S27.update({name: base for base, name in RELOC_XY.items()})
+for _family in TODAY_FAMILIES:
+    PAIRED_SINCE_S27.update({name: base for base, name in _family.items()})
 PAIRED.update(PAIRED_SINCE_S27)
 #: and the guard on the tracking scans itself: the bases without it against the bases
 PAIRED.update({old: base for base, old in NOTRACK.items()})
