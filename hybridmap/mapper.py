@@ -267,11 +267,13 @@ def gate_heading(
 
 
 def within_sigmas(correction, cov: np.ndarray, n_sigma: float) -> bool:
-    """Whether ``correction`` (x, y, theta; the heading wrapped) has a Mahalanobis distance of at most
-    ``n_sigma`` under ``cov`` (True when ``n_sigma`` is 0: no gate)."""
+    """Whether ``correction`` (x, y, theta with the heading wrapped; or x, y alone) has a Mahalanobis
+    distance of at most ``n_sigma`` under ``cov`` (True when ``n_sigma`` is 0: no gate)."""
     if n_sigma <= 0:
         return True
-    d = np.array([correction[0], correction[1], float(wrap_angle(correction[2]))])
+    d = np.array(correction, dtype=float)
+    if d.size == 3:
+        d[2] = float(wrap_angle(d[2]))
     return float(d @ np.linalg.solve(cov, d)) <= n_sigma**2
 
 
@@ -513,10 +515,9 @@ class Mapper:
     def _relocalised(self, reloc, prior, prior_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """A relocalisation's pose and covariance, or, when its position correction lies beyond
         ``relocalise_position_gate_sigma`` (x, y), its heading with the prior's position and variance."""
-        n_sigma = self.settings.relocalise_position_gate_sigma
-        corr = between(prior, reloc.pose)
-        both = prior_cov + reloc.covariance
-        if n_sigma <= 0 or float(corr[:2] @ np.linalg.solve(both[:2, :2], corr[:2])) <= n_sigma**2:
+        corr = between(prior, reloc.pose)[:2]
+        both = (prior_cov + reloc.covariance)[:2, :2]
+        if within_sigmas(corr, both, self.settings.relocalise_position_gate_sigma):
             return reloc.pose, reloc.covariance
         self.relocalise_heading_only += 1
         cov = np.zeros((3, 3))
