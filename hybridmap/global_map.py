@@ -209,7 +209,7 @@ def edges_along(
         hit[tree.query(shapely.points(pts), predicate="dwithin", distance=tol)[0]] = True
         return hit
 
-    out[rest] = _all_samples(edges[rest], near)
+    out[rest] = _all_samples(edges[rest], near, ends_pass=True)
     return out
 
 
@@ -245,15 +245,19 @@ def edges_behind(
     return _all_samples(edges, behind)
 
 
-def _all_samples(edges: np.ndarray, passes) -> np.ndarray:
+def _all_samples(edges: np.ndarray, passes, ends_pass: bool = False) -> np.ndarray:
     """``(k,)`` True for each of ``edges`` (k, 2, 2) all of whose points, sampled at most ``LABEL_SAMPLE``
     apart (end points included), pass ``passes`` (``(p, 2)`` points -> ``(p,)`` bool, vectorised). The
-    end points are tested first; only the edges whose both ends pass are sampled."""
+    end points are tested first (``ends_pass``: the caller has, and both ends of every edge passed); only
+    the edges whose both ends pass are sampled."""
     edges = np.asarray(edges, dtype=float).reshape(-1, 2, 2)
     out = np.zeros(len(edges), dtype=bool)
     if len(edges) == 0:
         return out
-    both = np.flatnonzero(passes(edges.reshape(-1, 2)).reshape(-1, 2).all(axis=1))
+    if ends_pass:
+        both = np.arange(len(edges))
+    else:
+        both = np.flatnonzero(passes(edges.reshape(-1, 2)).reshape(-1, 2).all(axis=1))
     if both.size == 0:
         return out
     a, b = edges[both, 0], edges[both, 1]
