@@ -174,6 +174,14 @@ RELOC_GATE = _today_family("relocgate", "slam.relocalise_gate_sigma=4")
 #: run only when asked for (session 28): a relocalisation whose position lies beyond 3 combined standard
 #: deviations of the tracker's prior keeps its heading only (slam.relocalise_position_gate_sigma)
 RELOC_XY = _today_family("relocxy", "slam.relocalise_position_gate_sigma=3")
+#: run only when asked for (session 29): the gain's rays stop where the view's own safe region would end,
+#: at Theorem 3.1's spirals from the walls the map predicts it would see (planner.spiral_gain,
+#: nbv.spiral_gain). Nearest frontier does not rank by the gain: no frontier variant, paired with today's
+#: nbv and nbv_pg
+SPIRAL_GAIN = {s: f"{s}_spiralgain" for s in ("nbv", "nbv_pg")}
+SPIRAL_GAIN_OPTION = "planner.spiral_gain=true"
+for _base, _name in SPIRAL_GAIN.items():
+    SWEEP[_name] = [*STRATEGIES[_base], SPIRAL_GAIN_OPTION]
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
 ISSUE_STRATEGIES = {
@@ -247,7 +255,7 @@ PAIRED_SINCE_GUARD_TOLERANCE = {
 PAIRED.update({variant: NOTRACK[base] for variant, base in PAIRED_SINCE_GUARD_TOLERANCE.items()})
 #: the variants measured since session 27, against today's bases
 PAIRED_SINCE_S27 = {name: NOTRACK[base] for base, name in SPIRAL.items()}
-for _family in TODAY_FAMILIES:
+for _family in [*TODAY_FAMILIES, SPIRAL_GAIN]:
     PAIRED_SINCE_S27.update({name: base for base, name in _family.items()})
 PAIRED.update(PAIRED_SINCE_S27)
 #: and the guard on the tracking scans itself: the bases without it against the bases
@@ -368,6 +376,13 @@ VARIANT_NOTES = {
         " more than 3 combined standard deviations from the pose tracker's prior keeps its heading and "
         "the prior's position: its heading is what it gets right, its position is where it is weak; "
         "session 28, against today's bases and `frontier_relocxy`)"
+    ),
+    "_spiralgain": (
+        "`planner.spiral_gain` (the gain's rays into unexplored space stop where the view's own safe "
+        "region would end, at the spirals of Theorem 3.1 from the walls the map predicts it would see, "
+        "`nbv.spiral_gain`, not at r_max; with the Figure 13 sensor, tau 50 deg, it took `configs/"
+        "fig13.toml` from 3 of 6 seeds to 6 of 6 reaching 95 %; session 29, against today's `nbv` and "
+        "`nbv_pg`, and `frontier`)"
     ),
     "_notrack": (
         "`[run] guard_on_track` false, the default before session 27 (the leg guard checked the path "

@@ -86,6 +86,6 @@ class OracleNBVPlanner(NBVPlanner):
         self.r_max = r_max
         self.name = "nbv"  # the exploration loop treats it as the paper's NBV (overlap and all)
 
-    def gain(self, snapshot: MapSnapshot, pts: Array, hits: RayHits, rows: Array) -> Array:
+    def gain(self, snapshot: MapSnapshot, pts: Array, hits: RayHits, rows: Array, sensor=None) -> Array:
         raster = snapshot.cached("oracle_raster", lambda: Raster(snapshot.region))
         return true_gain(self.world, raster, pts[rows], self.config.n_rays, self.r_max)

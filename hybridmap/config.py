@@ -165,6 +165,9 @@ class PlannerConfig:
     # of the building; nbv.PlannerConfig.wall_continuation). 0 (the default): the paper's gain; 0.5 made
     # no difference to the path to 95 % over 42 runs and doubled the decision time (docs/benchmarks.md)
     wall_continuation: float = 0.0
+    # the gain's rays stop where the view's own safe region would end (the spirals of Theorem 3.1 from
+    # the walls the map says it would see, nbv.spiral_gain), not at r_max; false: the paper's gain
+    spiral_gain: bool = False
     # "exp": the score of eq. 1, A exp(-lam L); "rate": unexplored area per metre, A / (L + 1 m) (not in
     # the paper: a power of the distance, not an exponential)
     score_form: str = "exp"

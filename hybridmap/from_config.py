@@ -75,6 +75,7 @@ def planner_config(cfg: Config) -> nbv.PlannerConfig:
         blind_view=p.blind_view,
         useful_gain=p.useful_gain,
         wall_continuation=p.wall_continuation,
+        spiral_gain=p.spiral_gain,
         score_form=p.score_form,
         tour=p.tour,
         lookahead=p.lookahead,

@@ -153,7 +153,7 @@ class NearestFrontierPlanner:
             zeta[rows] = overlap_of(snapshot, sight, sensor, cfg.overlap_step)
         with timer.step("gain"):
             A = np.full(len(pts), np.nan)
-            A[rows] = gain_of(snapshot, pts[rows], hits, cfg)
+            A[rows] = gain_of(snapshot, pts[rows], hits, cfg, sensor)
         pts, A, zeta, L, via = pts[ok], A[ok], zeta[ok], L[ok], via[ok]
         return finish(pts, A, zeta, L, -L, via, tree, ctx, timer, counts, self.name)
 
@@ -199,7 +199,7 @@ class NearestFrontierPlanner:
             hits = cast_from(snapshot, pts, sensor, cfg.n_rays)
             sight = first_hits(snapshot, pts, hits)
         with timer.step("gain"):
-            A = gain_of(snapshot, pts, hits, cfg)
+            A = gain_of(snapshot, pts, hits, cfg, sensor)
         with timer.step("overlap"):
             zeta = overlap_of(snapshot, sight, sensor, cfg.overlap_step)
         seeing = A >= VIEW_MIN_GAIN_M2

@@ -54,6 +54,11 @@ class PlannerConfig:
             are taken to go on, and the gain's rays stop where they would cross such a wall's line in
             unexplored space (:mod:`nbv.wall_continuation`): a room's unseen corner is not credited with
             the outside of the building.  0 (the default): the paper's gain.
+        spiral_gain: not in the paper: the gain's rays stop where the view's own safe region would end,
+            at the free curve of Theorem 3.1 (spirals ``rho exp(tan(tau) |dtheta|)`` from the returns the
+            map predicts on either side, :mod:`nbv.spiral_gain`), not at ``r_max``: with a strict
+            incidence limit a door seen at a slant adds a sliver, not the room. False (the default): the
+            paper's gain.
         score_form: ``"exp"``: eq. 1, ``g = A exp(-lambda L)``; ``"rate"`` (not in the paper): the unexplored
             area per metre of path, ``g = A / (L + 1 m)``, which falls with distance as a power, not
             exponentially: a room 10 m away is not outscored by a sliver beside the robot.
@@ -107,6 +112,7 @@ class PlannerConfig:
     blind_view: bool = False
     useful_gain: float = 0.0
     wall_continuation: float = 0.0
+    spiral_gain: bool = False
     score_form: Literal["exp", "rate"] = "exp"
     tour: bool = False
     lookahead: int = 0

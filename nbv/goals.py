@@ -116,7 +116,7 @@ def validate_goal(
         hits = cast_from(snapshot, goal[None], sensor, cfg.n_rays)
         sight, dist = first_hits_and_distance(snapshot, goal[None], hits)
         zeta = float(overlap_of(snapshot, sight, sensor, cfg.overlap_step)[0])
-        A = float(gain_of(snapshot, goal[None], hits, cfg)[0])
+        A = float(gain_of(snapshot, goal[None], hits, cfg, sensor)[0])
         if require_overlap and zeta < cfg.min_overlap:
             raise GoalRefused(GoalRefusal.LOW_OVERLAP, f"{xy} sees {zeta:.3g} m < {cfg.min_overlap:g} m")
         if require_overlap and cfg.min_overlap_angle > 0:

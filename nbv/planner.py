@@ -37,6 +37,7 @@ from nbv.raycast import FirstHits, RayHits, cast_rays
 from nbv.result import Candidate, PlanResult, StopReason
 from nbv.sensor import SensorModel
 from nbv.snapshot import MapSnapshot
+from nbv.spiral_gain import spiral_stops
 from nbv.tour import curve_views, open_tour, view_distances
 from nbv.visibility import boundary_tree
 from nbv.wall_continuation import continuation_segments, stops_in_unexplored
@@ -102,10 +103,23 @@ def cast_from(snapshot: MapSnapshot, points: Array, sensor: SensorModel, n_rays:
     return cast_rays(points, snapshot.boundary.segments, n_rays, sensor.r_max, tree=boundary_tree(snapshot))
 
 
-def gain_of(snapshot: MapSnapshot, points: Array, hits: RayHits, config: PlannerConfig) -> Array:
+def gain_of(
+    snapshot: MapSnapshot,
+    points: Array,
+    hits: RayHits,
+    config: PlannerConfig,
+    sensor: SensorModel | None = None,
+) -> Array:
     """``A(q)`` of every origin of ``hits`` (Section 6.3), with the rays also stopped at the continued
-    walls of ``config.wall_continuation`` (:mod:`nbv.wall_continuation`) when it is set."""
+    walls of ``config.wall_continuation`` (:mod:`nbv.wall_continuation`) when it is set, and with
+    ``config.spiral_gain`` at the free curve the view would draw (:mod:`nbv.spiral_gain`; needs
+    ``sensor``)."""
     stops = None
+    if config.spiral_gain:
+        if sensor is None:
+            raise ValueError("spiral_gain needs the sensor model (its incidence limit tau)")
+        b = snapshot.boundary
+        stops = spiral_stops(hits, b.is_solid, b.segments, sensor.tau)
     if config.wall_continuation > 0:
 
         def walls_and_tree() -> tuple[Array, shapely.STRtree]:
@@ -115,7 +129,8 @@ def gain_of(snapshot: MapSnapshot, points: Array, hits: RayHits, config: Planner
         walls, tree = snapshot.cached(
             ("wall_continuation", float(config.wall_continuation), hits.r_max), walls_and_tree
         )
-        stops = stops_in_unexplored(hits, cast_rays(points, walls, hits.n_rays, hits.r_max, tree=tree))
+        walled = stops_in_unexplored(hits, cast_rays(points, walls, hits.n_rays, hits.r_max, tree=tree))
+        stops = walled if stops is None else np.minimum(stops, walled)
     return visibility_gain(hits, snapshot.boundary.is_opaque, config.gain_form, stops)
 
 
@@ -465,13 +480,15 @@ class NBVPlanner:
             rows, L, via = rows[ok], L[ok], via[ok]
             counts["reachable"] = counts.get("reachable", 0) + int(rows.size)
         with timer.step("gain"):
-            A = self.gain(snapshot, pts, hits, rows)
+            A = self.gain(snapshot, pts, hits, rows, sensor)
         return pts[rows], A, zeta[rows], L, via, curve[rows]
 
-    def gain(self, snapshot: MapSnapshot, pts: Array, hits: RayHits, rows: Array) -> Array:
+    def gain(
+        self, snapshot: MapSnapshot, pts: Array, hits: RayHits, rows: Array, sensor: SensorModel
+    ) -> Array:
         """``A(q)`` of the candidates ``pts[rows]`` (Section 6.3), ``hits`` the rays cast from all ``pts``;
         a subclass may estimate it otherwise (the benchmark's oracle counts the true visible area)."""
-        return gain_of(snapshot, pts, hits, self.config)[rows]
+        return gain_of(snapshot, pts, hits, self.config, sensor)[rows]
 
 
 def tour_first(ctx: PlanningContext, pts: Array, A: Array, L: Array, curve: Array, counts: dict) -> int:

@@ -157,6 +157,7 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
     today.update({v: "slam.relocalise_gate_sigma=4" for v in bench.RELOC_GATE.values()})
     today.update({v: "slam.relocalise_position_gate_sigma=3" for v in bench.RELOC_XY.values()})
     assert today == bench.TODAY_OPTION
+    today.update({v: bench.SPIRAL_GAIN_OPTION for v in bench.SPIRAL_GAIN.values()})
     for variant, base in bench.PAIRED.items():
         options = bench.STRATEGIES_ALL[variant]
         if variant in today:  # measured with today's defaults: against today's bases, one option apart
