@@ -49,8 +49,10 @@ def _paired(rows: list[dict]) -> list[str]:
         "*After the fit*: the runs over 0.5 % once the map is moved by the rigid fit of its trajectory "
         "onto the truth (pairs with the column on both sides). "
         "Only runs made on the same machine are paired (the CSV's `machine` column; see the last section "
-        "for why); *runs* says how many pairs were left out for that. *Whole path*: the path of the whole "
-        "run, summed over the pairs where both ended with exploration complete, variant over base. "
+        "for why); *runs* says how many pairs were left out for that, and *each across two machines* "
+        "marks a variant made only on another machine than its base, paired anyway: a difference within "
+        "that section's noise is no measured effect. *Whole path*: the path of the whole run, summed over "
+        "the pairs where both ended with exploration complete, variant over base. "
         "*Odometry only*: the keyframes that neither ALIGN, a scan link nor a turn measurement placed, "
         "summed over the pairs with the column on both sides (since session 20).",
         "",
@@ -66,9 +68,13 @@ def _paired(rows: list[dict]) -> list[str]:
             if s == variant and (w, base, seed) in by
         ]
         pairs = [(a, b) for a, b in every if same_machine(a, b)]
+        left_out = f" ({len(every) - len(pairs)} left out)" if len(every) > len(pairs) else ""
+        if (
+            not pairs and every
+        ):  # a variant made only on another machine than its base: paired anyway, said so
+            pairs, left_out = every, " (each across two machines)"
         if not pairs:
             continue
-        left_out = f" ({len(every) - len(pairs)} left out)" if len(every) > len(pairs) else ""
         ratio, _ = _pair_path_ratio(pairs)
         counts = " | ".join(_pair_counts(f, pairs) for f in (reached, views, over))
         fitted = [(a, b) for a, b in pairs if over_aligned(a) is not None and over_aligned(b) is not None]
