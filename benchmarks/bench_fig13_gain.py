@@ -31,30 +31,16 @@ GOALS = (0.90, 0.95)
 
 def run_one(job: tuple[str, int]) -> dict:
     """One exploration of ``configs/fig13.toml``; its report figures and coverage curve."""
-    import shapely
+    from exploration_runs import coverage_recorder
 
     from hybridmap.config import load_config
     from hybridmap.explore import explore, load_config_world
-    from hybridmap.run_report import reachable_free_space
 
     variant, seed = job
     cfg = load_config(
         REPO / "configs" / "fig13.toml", [f"run.seed={seed}", "run.progress=false", *VARIANTS[variant]]
     )
-    world = load_config_world(cfg)
-    state: dict = {"path": 0.0, "last": None, "reach": None}
-    curve: list[tuple[float, float]] = []
-
-    def on_step(step, mapper) -> None:
-        if state["reach"] is None:
-            state["reach"] = reachable_free_space(world, step.true_pose[:2], cfg.robot.planning_radius)
-        p = step.true_pose[:2]
-        if state["last"] is not None:
-            state["path"] += float(np.hypot(*(p - state["last"])))
-        state["last"] = p
-        covered = shapely.intersection(mapper.global_map().region, state["reach"], grid_size=1e-6).area
-        curve.append((state["path"], covered / state["reach"].area))
-
+    curve, on_step = coverage_recorder(load_config_world(cfg), cfg.robot.planning_radius)
     r = explore(cfg, on_step).report
     row = {
         "variant": variant,

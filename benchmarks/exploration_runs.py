@@ -144,21 +144,20 @@ def run_config(world: str, strategy: str, seed: int, max_views: int, extra=(), t
     return load_config(REPO / "configs" / "default.toml", overrides)
 
 
-def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
-    """One exploration; returns a CSV row (the coverage curve as JSON)."""
+def coverage_recorder(world, planning_radius: float):
+    """``(curve, on_step)``: an ``explore`` callback appending ``(path driven, coverage)`` to ``curve`` at
+    every sensing operation (true path in m to 3 decimals; the share of the reachable free space, as
+    ``report.json``'s ``coverage``, to 4)."""
     import shapely
 
-    from hybridmap.explore import explore, load_config_world
     from hybridmap.run_report import reachable_free_space
 
-    cfg = run_config(world, strategy, seed, max_views)
-    w = load_config_world(cfg)
     curve: list[tuple[float, float]] = []
     state = {"reach": None, "path": 0.0, "last": None}
 
     def on_step(step, mapper):
         if state["reach"] is None:
-            state["reach"] = reachable_free_space(w, step.true_pose[:2], cfg.robot.planning_radius)
+            state["reach"] = reachable_free_space(world, step.true_pose[:2], planning_radius)
         p = step.true_pose[:2]
         if state["last"] is not None:
             state["path"] += float(np.hypot(*(p - state["last"])))
@@ -167,6 +166,17 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
         cov = shapely.intersection(region, state["reach"], grid_size=1e-6).area / state["reach"].area
         curve.append((round(state["path"], 3), round(cov, 4)))
 
+    return curve, on_step
+
+
+def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
+    """One exploration; returns a CSV row (the coverage curve as JSON)."""
+
+    from hybridmap.explore import explore, load_config_world
+
+    cfg = run_config(world, strategy, seed, max_views)
+    w = load_config_world(cfg)
+    curve, on_step = coverage_recorder(w, cfg.robot.planning_radius)
     planner = None
     if strategy in ORACLES:
         from oracle_gain import OracleNBVPlanner
