@@ -12,8 +12,12 @@ can add.
 This module predicts those returns from the map alone: the unexplored space is taken as empty, so a ray
 returns at its first solid edge within ``r_max`` whose incidence is within ``tau`` (free edges are
 transparent), and every other ray stops at the envelope of the spirals from the nearest such returns on
-either side, counted in rays. Unexplored walls would return too and add bases of their own, so this is an
-estimate of the view's new region, not a bound on it.
+either side, counted in rays. As the safe region draws it (``_end_continuation``, the appendix's {v}
+case), a wall may run on unseen towards the sensor across the first gap after a return, at the steepest
+rate a visible surface allows, before the spiral grows: the ray next to a return stops at
+``rho exp(-lambda dtheta)``, the m-th at ``rho exp(lambda (m - 2) dtheta)`` (the planner's ray spacing
+standing for the scan's beam spacing). Unexplored walls would return too and add bases of their own, so
+this is an estimate of the view's new region, not a bound on it.
 """
 
 from __future__ import annotations
@@ -48,8 +52,9 @@ def predicted_returns(hits: RayHits, is_solid: Array, segments: Array, cos_tau: 
 
 def spiral_stops(hits: RayHits, is_solid: Array, segments: Array, tau: float) -> Array:
     """``(P * n_rays,)`` where every ray stops: at its predicted return (:func:`predicted_returns`), or
-    where no return is predicted, at ``min_e rho_e exp(tan(tau) |theta - theta_e|)`` over the nearest
-    predicted returns ``e`` on either side (around the circle); ``inf`` for an origin with none."""
+    where no return is predicted, at ``min_e rho_e exp(tan(tau) (m_e - 2) dtheta)`` over the nearest
+    predicted returns ``e`` on either side (around the circle), ``m_e`` rays away; ``inf`` for an origin
+    with none."""
     n = hits.n_rays
     rng, returns = predicted_returns(hits, is_solid, segments, float(np.cos(tau)))
     lam_step = float(np.tan(tau)) * TWO_PI / n  # spiral exponent per ray of angular distance
@@ -64,6 +69,7 @@ def spiral_stops(hits: RayHits, is_solid: Array, segments: Array, tau: float) ->
     for near, steps in ((before, k + n - before), (after, after - k)):
         found = (near >= 0) & (near < 2 * n)
         rho = rng[rows, np.where(found, near, 0) % n]
-        grown = rho * np.exp(np.minimum(lam_step * steps, MAX_EXPONENT))
+        # across the first ray gap the wall may close in at the steepest rate, then the spiral grows
+        grown = rho * np.exp(np.minimum(lam_step * np.where(steps > 0, steps - 2, 0), MAX_EXPONENT))
         bound = np.minimum(bound, np.where(found, grown, np.inf))
     return bound.ravel()

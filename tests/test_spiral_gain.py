@@ -63,12 +63,12 @@ def gains(q, tau_deg: float, r_max: float) -> tuple[float, float]:
 @pytest.mark.parametrize("tau_deg, r_max", [(50.0, 2.75), (70.0, 4.0), (85.0, 5.5)])
 def test_the_gain_is_about_what_the_view_s_safe_region_adds(q, tau_deg, r_max):
     """With the paper's Figure 13 sensor (tau 50 deg) the paper's gain is 2-70 times what the view adds
-    through the door; the spiral-bounded gain is within a quarter of it at every tau here."""
+    through the door; the spiral-bounded gain is within 15 % of it at every tau here."""
     paper, bounded = gains(q, tau_deg, r_max)
     realised = realised_gain(q, tau_deg, r_max)
     assert paper > 1.2 * realised
     assert bounded <= paper
-    assert bounded == pytest.approx(realised, rel=0.25, abs=0.1)
+    assert bounded == pytest.approx(realised, rel=0.15, abs=0.05)
     assert abs(bounded - realised) < 0.5 * abs(paper - realised)
     if tau_deg == 50.0:
         assert paper > 2.0 * realised
@@ -77,18 +77,20 @@ def test_the_gain_is_about_what_the_view_s_safe_region_adds(q, tau_deg, r_max):
 def test_a_ray_returns_at_a_wall_seen_within_tau_and_not_beyond_it():
     snap = room_snapshot()
     q = np.array([[2.0, 1.5]])
-    hits = cast_rays(q, snap.boundary.segments, 8, 5.5)  # rays every 45 deg
-    rng, returns = predicted_returns(
-        hits, snap.boundary.is_solid, snap.boundary.segments, np.cos(np.deg2rad(40))
-    )
-    # east (0 deg) meets the right wall head-on at 2 m; north (90 deg) leaves by the door; the 45 deg
-    # rays meet the walls at 45 deg incidence, beyond 40
-    np.testing.assert_allclose(rng[0, 0], 2.0)
-    assert returns[0].tolist() == [True, False, False, False, True, False, True, False]
-    stops = spiral_stops(hits, snap.boundary.is_solid, snap.boundary.segments, np.deg2rad(40)).reshape(1, 8)
+    n, tau = 16, np.deg2rad(40)  # rays every 22.5 deg
+    hits = cast_rays(q, snap.boundary.segments, n, 5.5)
+    rng, returns = predicted_returns(hits, snap.boundary.is_solid, snap.boundary.segments, np.cos(tau))
+    # 0 and 22.5 deg meet the right wall at 0 and 22.5 deg incidence; 45 deg meets the top wall at 45 deg
+    # incidence (beyond 40); 67.5 deg meets it beside the door at 22.5 deg; 90 deg leaves by the door
+    assert returns[0, :6].tolist() == [True, True, False, True, False, True]
+    np.testing.assert_allclose(rng[0, [0, 3]], [2.0, 1.5 / np.sin(np.deg2rad(67.5))])
+    stops = spiral_stops(hits, snap.boundary.is_solid, snap.boundary.segments, tau).reshape(1, n)
     np.testing.assert_allclose(stops[0, returns[0]], rng[0, returns[0]])
-    # north, two rays (90 deg) from the returns east and west at 2 m: 2 exp(tan(40 deg) pi / 2)
-    np.testing.assert_allclose(stops[0, 2], 2.0 * np.exp(np.tan(np.deg2rad(40)) * np.pi / 2))
+    step = np.tan(tau) * 2 * np.pi / n
+    # the door's ray is next to a return on either side: the wall may close in across that gap
+    np.testing.assert_allclose(stops[0, 4], rng[0, 3] * np.exp(-step))
+    # 45 deg: next to the return at 22.5 deg (2 / cos(22.5 deg)) and at 67.5 deg: the nearer one wins
+    np.testing.assert_allclose(stops[0, 2], min(rng[0, 1], rng[0, 3]) * np.exp(-step))
 
 
 def test_without_any_return_in_sight_no_ray_is_stopped():
