@@ -17,7 +17,10 @@ case), a wall may run on unseen towards the sensor across the first gap after a 
 rate a visible surface allows, before the spiral grows: the ray next to a return stops at
 ``rho exp(-lambda dtheta)``, the m-th at ``rho exp(lambda (m - 2) dtheta)`` (the planner's ray spacing
 standing for the scan's beam spacing). Unexplored walls would return too and add bases of their own, so
-this is an estimate of the view's new region, not a bound on it.
+this is an estimate of the view's new region, not a bound on it: within 15 % of what a simulated view
+through a door adds at tau 50, 70 and 85 deg (tests/test_spiral_gain.py), but at 40 deg and below a view
+beside a door, which sees none of the wall around it, is credited far more (15.5 m^2 where its region adds
+0.3 m^2): the region there is bounded by more than the two spirals.
 """
 
 from __future__ import annotations
