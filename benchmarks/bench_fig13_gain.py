@@ -65,7 +65,7 @@ def _figure(rows: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = plt.subplots(figsize=(8, 4))
     for k, variant in enumerate(VARIANTS):
         for i, row in enumerate(r for r in rows if r["variant"] == variant):
             d, c = np.array(row["curve"]).T
@@ -73,7 +73,7 @@ def _figure(rows: list[dict], path: Path) -> None:
     ax.axhline(0.95, color="0.5", lw=0.5, ls="--")
     ax.set_xlabel("path (m)")
     ax.set_ylabel("coverage")
-    ax.set_title("configs/fig13.toml (r_max 2.75 m, tau 50 deg): the gain, paper's or spiral-bounded")
+    ax.set_title("configs/fig13.toml (r_max 2.75 m, tau 50 deg): paper's gain or spiral-bounded")
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
