@@ -60,13 +60,15 @@ def _input_errors() -> tuple[type[BaseException], ...]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .config import load_config
+    from .config import corner_assumption_warnings, load_config
 
     try:
         cfg = load_config(args.config, args.overrides)
     except _input_errors() as e:
         print(f"hybridmap: error: {e}", file=sys.stderr)
         return EXIT_INPUT
+    for warning in corner_assumption_warnings(cfg):
+        print(f"hybridmap: warning: {warning}", file=sys.stderr)
     out = args.out or Path("out") / args.config.stem
     quiet = args.quiet or not cfg.run.progress
     logging.basicConfig(level=logging.WARNING if quiet else logging.INFO, format="%(message)s")

@@ -440,6 +440,36 @@ def _apply(cfg: Config, section: str, key: str, value, source: str) -> None:
     setattr(obj, key, v)
 
 
+def corner_assumption_warnings(cfg: Config) -> list[str]:
+    """Where the sensor breaks the assumption of Section 3.2 under which the safe region (Theorem 3.1)
+    holds: every wall corner is detected. A 90-degree corner seen along its bisector shows its faces at 45
+    deg incidence, so with ``tau_deg <= 45`` neither face returns, and a discrete scanner detects the
+    corner only if a beam falls within the ``tau - 45`` deg either side in which one face does (measured:
+    with tau 30-40 deg the region of a noise-free scan in a room crossed its 10-20 cm walls in 15-25 % of
+    60 poses, at its corners; none did with tau 50 deg and 360 beams). One line per problem, naming the
+    key; an empty list when the assumption holds."""
+    src, s = cfg.source, cfg.sensor
+    if s.tau_deg <= 45:
+        return [
+            f"{src}: [sensor] tau_deg: {s.tau_deg:g} <= 45: a 90-degree wall corner shows neither face "
+            "within tau, and the safe region (Section 3.2, Theorem 3.1) assumes every corner is detected: "
+            "it may hold walls"
+        ]
+    if cfg.run.mode not in ("explore", "route"):  # a recorded or live scanner: its beams are what they are
+        return []
+    full = s.fov_deg >= 360.0
+    spacing = s.fov_deg / (s.n_beams if full else max(s.n_beams - 1, 1))
+    need = (s.tau_deg - 45.0) / 2.0
+    if spacing <= need:
+        return []
+    beams = math.ceil(s.fov_deg / need) + (0 if full else 1)
+    return [
+        f"{src}: [sensor] n_beams: {s.n_beams} beams {spacing:.3g} deg apart can miss a 90-degree wall "
+        f"corner at tau {s.tau_deg:g} deg (Section 3.2 needs at most (tau - 45) / 2 = {need:.3g} deg: "
+        f"n_beams >= {beams}); the safe region may hold walls"
+    ]
+
+
 def _validate(cfg: Config) -> None:
     src = cfg.source
     if not 0 < cfg.sensor.tau_deg < 90:

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from hybridmap.cli import main
-from hybridmap.config import ConfigError, load_config, parse_override
+from hybridmap.config import ConfigError, corner_assumption_warnings, load_config, parse_override
 
 
 def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
@@ -219,3 +219,31 @@ def test_all_bundled_configs_load():
 def test_console_script_is_installed():
     r = subprocess.run([sys.executable, "-m", "hybridmap.cli", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "run" in r.stdout
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("[sensor]\ntau_deg = 40\n", "[sensor] tau_deg: 40 <= 45"),
+        ("[sensor]\ntau_deg = 46\n", "[sensor] n_beams: 360 beams 1 deg apart can miss"),
+        ("[sensor]\ntau_deg = 50\nn_beams = 90\n", "n_beams >= 144"),
+    ],
+)
+def test_a_sensor_outside_section_3_2_s_assumption_is_warned_of(tmp_path, text, needle):
+    """Theorem 3.1's region assumes every wall corner is detected (Section 3.2): a tau of 45 deg or less,
+    or beams too far apart for the tau, get one warning line naming the key; the run goes on."""
+    cfg = load_config(_write(tmp_path, text))
+    warnings = corner_assumption_warnings(cfg)
+    assert len(warnings) == 1 and needle in warnings[0] and str(cfg.source) in warnings[0]
+
+
+def test_the_bundled_sensors_meet_section_3_2_s_assumption(tmp_path, capsys):
+    configs = Path(__file__).resolve().parents[1] / "configs"
+    for name in ("default", "fig13", "fig14", "small_obstacles", "glass_door", "fig18_loop", "intel_log"):
+        assert corner_assumption_warnings(load_config(configs / f"{name}.toml")) == [], name
+    # the warning reaches the command line's standard error, and the run goes on
+    args = ["--set", "sensor.tau_deg=40", "--set", "run.max_views=1", "--set", "world.path=apartment"]
+    code = main(["run", str(configs / "default.toml"), "--out", str(tmp_path / "out"), "--quiet", *args])
+    err = capsys.readouterr().err
+    assert code == 0 and "hybridmap: warning:" in err and "[sensor] tau_deg: 40 <= 45" in err
+    assert (tmp_path / "out" / "report.json").exists()
