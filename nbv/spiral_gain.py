@@ -18,9 +18,11 @@ rate a visible surface allows, before the spiral grows: the ray next to a return
 ``rho exp(-lambda dtheta)``, the m-th at ``rho exp(lambda (m - 2) dtheta)`` (the planner's ray spacing
 standing for the scan's beam spacing). Unexplored walls would return too and add bases of their own, so
 this is an estimate of the view's new region, not a bound on it: within 15 % of what a simulated view
-through a door adds at tau 50, 70 and 85 deg (tests/test_spiral_gain.py), but at 40 deg and below a view
-beside a door, which sees none of the wall around it, is credited far more (15.5 m^2 where its region adds
-0.3 m^2): the region there is bounded by more than the two spirals.
+through a door adds at tau 50, 70 and 85 deg (tests/test_spiral_gain.py). At 40 deg and below it is off
+by up to a factor 2 either way: there a door's jamb corners return only to a beam that falls on them
+exactly, and whether one does decides the view's region (a jamb hit exactly left 0.3 m^2 beyond a door,
+the same view 1.3 cm aside 19 m^2); such a sensor is outside Section 3.2's assumption anyway
+(``hybridmap.config.corner_assumption_warnings``).
 """
 
 from __future__ import annotations
