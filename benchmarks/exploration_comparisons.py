@@ -69,9 +69,8 @@ def _paired(rows: list[dict]) -> list[str]:
         ]
         pairs = [(a, b) for a, b in every if same_machine(a, b)]
         left_out = f" ({len(every) - len(pairs)} left out)" if len(every) > len(pairs) else ""
-        if (
-            not pairs and every
-        ):  # a variant made only on another machine than its base: paired anyway, said so
+        # a variant made only on another machine than its base: paired anyway, and said so
+        if not pairs and every:
             pairs, left_out = every, " (each across two machines)"
         if not pairs:
             continue

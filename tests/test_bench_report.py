@@ -69,6 +69,19 @@ def test_variants_pair_only_with_bases_from_the_same_machine(bench):
     assert cells[3] == "0.80x (1 runs)"  # 8 / 10, the other machine's 20 m not counted
 
 
+def test_a_variant_made_only_on_another_machine_is_paired_and_marked(bench):
+    rows = [
+        _row("p", "nbv_pg_gtol0", 1, 10.0, "m1"),
+        _row("p", "nbv_pg_gtol0", 2, 10.0, "m1"),
+        _row("p", "nbv_pg_exhaust", 1, 9.0, "m2"),
+        _row("p", "nbv_pg_exhaust", 2, 12.0, "m2"),
+    ]
+    line = next(x for x in bench._paired(rows) if x.startswith("| nbv_pg_exhaust "))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[2] == "2 (each across two machines)"
+    assert cells[3] == "1.05x (2 runs)"  # (9 + 12) / (10 + 10)
+
+
 def test_pairing_is_shown_for_a_single_variant(bench):
     rows = [_row("p", "frontier_gtol0", 1, 10.0, "m"), _row("p", "frontier_exhaust", 1, 12.0, "m")]
     lines = bench._paired(rows)
