@@ -246,4 +246,5 @@ def test_the_bundled_sensors_meet_section_3_2_s_assumption(tmp_path, capsys):
     code = main(["run", str(configs / "default.toml"), "--out", str(tmp_path / "out"), "--quiet", *args])
     err = capsys.readouterr().err
     assert code == 0 and "hybridmap: warning:" in err and "[sensor] tau_deg: 40 <= 45" in err
-    assert (tmp_path / "out" / "report.json").exists()
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert len(report["sensor_warnings"]) == 1 and "tau_deg: 40 <= 45" in report["sensor_warnings"][0]
