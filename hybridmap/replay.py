@@ -65,6 +65,7 @@ def replay_tcp(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
         result = replay_records(
             cfg, client.records(idle_timeout=c.idle_timeout_s), f"tcp://{c.host}:{c.port}", on_step, t_start
         )
+        result.report["mode"] = "tcp"
         result.report["tcp"] = {
             "received": client.received,
             "dropped": client.dropped,

@@ -352,6 +352,7 @@ def test_hybridmap_run_maps_from_a_live_link(servers, tmp_path):
     assert main(args) == 0
     report = json.loads((out / "report.json").read_text())
     assert report["log"] == f"tcp://127.0.0.1:{server.port}" and report["status"] == "ok"
+    assert report["mode"] == "tcp" and report["sensor_warnings"] == []
     records = list(CarmenReader(HEAD))
     assert report["tcp"]["received"] == len(records) and report["tcp"]["dropped"] == 0
     assert report["tcp"]["stale"] == 0  # the excerpt's 8 out-of-order places were sorted by the reader
