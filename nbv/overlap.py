@@ -220,16 +220,26 @@ def visible_solid_angle(
     incidence fills 3 deg of the view, the same length at 1 m facing the sensor 70 deg.
     ``distance``, ``first_piece``: ``(P, n_rays)`` first crossing of each ray (``RayHits.first``).
     """
-    dist = np.asarray(distance, dtype=float)
-    piece = np.asarray(first_piece, dtype=np.int64)
-    n_rays = piece.shape[1]
     b = snapshot.boundary
-    segs = np.concatenate([b.segments, np.zeros((1, 2, 2))])
-    solid = np.r_[b.is_solid, False]
+    seen = seen_solid(b.segments, b.is_solid, distance, first_piece, r_max, tau)
+    return seen.sum(axis=1) * (2 * np.pi / seen.shape[1])
+
+
+def seen_solid(
+    segments: Array, is_solid: Array, distance: Array, piece: Array, r_max: float, tau: float
+) -> Array:
+    """``(P, n_rays)`` True where ray ``k`` (at angle ``2 pi k / n_rays``) crosses a solid piece at
+    ``distance`` within ``r_max`` that it meets at an incidence of at most ``tau`` (Definition 2.1).
+    ``distance``, ``piece``: ``(P, n_rays)`` one crossing per ray, such as ``RayHits.first`` gives
+    (``piece`` -1: none)."""
+    dist = np.asarray(distance, dtype=float)
+    piece = np.asarray(piece, dtype=np.int64)
+    n_rays = piece.shape[1]
+    segs = np.concatenate([segments, np.zeros((1, 2, 2))])
+    solid = np.r_[is_solid, False]
     d = segs[piece, 1] - segs[piece, 0]
     length = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-12)
     ang = np.arange(n_rays) * (2 * np.pi / n_rays)
     # |cos| of the angle between the ray and the piece's normal: |ray x piece direction| / |piece|
     cos_inc = np.abs(np.cos(ang) * d[..., 1] - np.sin(ang) * d[..., 0]) / length
-    seen = solid[piece] & (dist <= r_max) & (cos_inc >= np.cos(tau))
-    return seen.sum(axis=1) * (2 * np.pi / n_rays)
+    return solid[piece] & (dist <= r_max) & (cos_inc >= np.cos(tau))

@@ -29,7 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from nbv.raycast import TWO_PI, RayHits, ray_directions
+from nbv.overlap import seen_solid
+from nbv.raycast import TWO_PI, RayHits
 
 Array = np.ndarray
 
@@ -37,22 +38,12 @@ Array = np.ndarray
 MAX_EXPONENT = 50.0
 
 
-def predicted_returns(hits: RayHits, is_solid: Array, segments: Array, cos_tau: float) -> tuple[Array, Array]:
+def predicted_returns(hits: RayHits, is_solid: Array, segments: Array, tau: float) -> tuple[Array, Array]:
     """``(P, n_rays)`` range of the return each ray would give with the unexplored space empty, and whether
     it gives one: its first crossing of a solid piece within ``r_max``, seen within the incidence limit
-    (``|cos|`` of the angle between the ray and the piece's normal at least ``cos_tau``)."""
+    ``tau`` (:func:`nbv.overlap.seen_solid`)."""
     dist, piece = hits.first(mask=is_solid[hits.segment])
-    hit = piece >= 0
-    seg = segments[np.where(hit, piece, 0)]
-    along = seg[..., 1, :] - seg[..., 0, :]
-    length = np.hypot(along[..., 0], along[..., 1])
-    d = ray_directions(hits.n_rays)
-    # |sin| of the angle between ray and wall = |cos| of the incidence angle (ray against the normal)
-    facing = np.abs(d[None, :, 0] * along[..., 1] - d[None, :, 1] * along[..., 0]) / np.maximum(
-        length, 1e-300
-    )
-    returns = hit & (dist < hits.r_max) & (length > 0) & (facing >= cos_tau)
-    return dist, returns
+    return dist, seen_solid(segments, is_solid, dist, piece, hits.r_max, tau)
 
 
 def spiral_stops(hits: RayHits, is_solid: Array, segments: Array, tau: float) -> Array:
@@ -61,7 +52,7 @@ def spiral_stops(hits: RayHits, is_solid: Array, segments: Array, tau: float) ->
     predicted returns ``e`` on either side (around the circle), ``m_e`` rays away; ``inf`` for an origin
     with none."""
     n = hits.n_rays
-    rng, returns = predicted_returns(hits, is_solid, segments, float(np.cos(tau)))
+    rng, returns = predicted_returns(hits, is_solid, segments, tau)
     lam_step = float(np.tan(tau)) * TWO_PI / n  # spiral exponent per ray of angular distance
     idx = np.arange(2 * n)
     twice = np.concatenate((returns, returns), axis=1)

@@ -79,7 +79,7 @@ def test_a_ray_returns_at_a_wall_seen_within_tau_and_not_beyond_it():
     q = np.array([[2.0, 1.5]])
     n, tau = 16, np.deg2rad(40)  # rays every 22.5 deg
     hits = cast_rays(q, snap.boundary.segments, n, 5.5)
-    rng, returns = predicted_returns(hits, snap.boundary.is_solid, snap.boundary.segments, np.cos(tau))
+    rng, returns = predicted_returns(hits, snap.boundary.is_solid, snap.boundary.segments, tau)
     # 0 and 22.5 deg meet the right wall at 0 and 22.5 deg incidence; 45 deg meets the top wall at 45 deg
     # incidence (beyond 40); 67.5 deg meets it beside the door at 22.5 deg; 90 deg leaves by the door
     assert returns[0, :6].tolist() == [True, True, False, True, False, True]
@@ -116,9 +116,7 @@ def test_the_bound_never_adds_gain_and_leaves_the_rays_that_return_alone(x, y, t
     stops = spiral_stops(hits, snap.boundary.is_solid, snap.boundary.segments, np.deg2rad(tau_deg))
     bounded = nbv.gain_per_ray(hits, snap.boundary.is_opaque, stops=stops)
     assert (bounded <= paper + 1e-12).all()
-    _, returns = predicted_returns(
-        hits, snap.boundary.is_solid, snap.boundary.segments, np.cos(np.deg2rad(tau_deg))
-    )
+    _, returns = predicted_returns(hits, snap.boundary.is_solid, snap.boundary.segments, np.deg2rad(tau_deg))
     np.testing.assert_array_equal(bounded[returns], paper[returns])
     assert np.isfinite(stops).all() or not returns.any()
 
