@@ -32,7 +32,7 @@ GOALS = (0.90, 0.95)
 
 def run_one(job: tuple[str, int]) -> dict:
     """One exploration of ``configs/fig13.toml``; its report figures and coverage curve."""
-    from exploration_runs import coverage_recorder
+    from exploration_runs import coverage_recorder, first_reaching
 
     from hybridmap.config import load_config
     from hybridmap.explore import explore, load_config_world
@@ -54,8 +54,8 @@ def run_one(job: tuple[str, int]) -> dict:
         "curve": curve,
     }
     for goal in GOALS:
-        hit = [d for d, c in curve if c >= goal]
-        row[f"to_{round(100 * goal)}"] = hit[0] if hit else float("inf")
+        i = first_reaching(curve, goal)
+        row[f"to_{round(100 * goal)}"] = curve[i][0] if i is not None else float("inf")
     return row
 
 

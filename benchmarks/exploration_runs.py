@@ -169,9 +169,14 @@ def coverage_recorder(world, planning_radius: float):
     return curve, on_step
 
 
+def first_reaching(curve: list[tuple[float, float]], share: float) -> int | None:
+    """Index of the first sensing operation of ``curve`` (:func:`coverage_recorder`) whose coverage is at
+    least ``share``; None if none is."""
+    return next((i for i, (_, c) in enumerate(curve) if c >= share), None)
+
+
 def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
     """One exploration; returns a CSV row (the coverage curve as JSON)."""
-
     from hybridmap.explore import explore, load_config_world
 
     cfg = run_config(world, strategy, seed, max_views)
@@ -210,9 +215,9 @@ def run_one(world: str, strategy: str, seed: int, max_views: int) -> dict:
         "odometry_only": r["odometry_only_keyframes"],
     }
     for goal in (90, 95):
-        hit = [i for i, (_, c) in enumerate(curve) if c >= goal / 100]
-        row[f"path_to_{goal}"] = curve[hit[0]][0] if hit else ""
-        row[f"views_to_{goal}"] = hit[0] + 1 if hit else ""
+        i = first_reaching(curve, goal / 100)
+        row[f"path_to_{goal}"] = curve[i][0] if i is not None else ""
+        row[f"views_to_{goal}"] = i + 1 if i is not None else ""
     return row
 
 
