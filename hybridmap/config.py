@@ -209,6 +209,8 @@ class SlamConfig:
     # pose graph: each new scan is matched (point-to-line ICP, slam.scan_links) against its N nearest
     # earlier scans, one factor each; ALIGN's factor only where no link holds. 0: ALIGN's factors only
     scan_links: int = 3
+    # pose graph: factor on the scan links' ICP Gauss-Newton covariance (MapperSettings)
+    scan_link_covariance_scale: float = 4.0
     # pose graph, a keyframe no scan link holds: "pose" ALIGN's factor (a match against the whole model,
     # tied to the nearest earlier keyframe), "heading" ALIGN's heading change from the predecessor only,
     # "anchored" ALIGN's heading relative to the earlier keyframe whose walls hold the scan
@@ -319,6 +321,7 @@ _CHOICES = {
 }
 _POSITIVE = {
     ("slam", "align_factor_inflation"),
+    ("slam", "scan_link_covariance_scale"),
     ("sensor", "r_max"),
     ("sensor", "n_beams"),
     ("robot", "radius"),

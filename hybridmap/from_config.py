@@ -127,6 +127,7 @@ SLAM_AS_IS = (
     "loop_window",
     "align_window",
     "scan_links",
+    "scan_link_covariance_scale",
     "align_factor",
     "align_factor_inflation",
     "relink_from_odometry",

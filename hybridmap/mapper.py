@@ -73,6 +73,9 @@ class MapperSettings:
     # the ATE of the Figure 18 tour, but loses the robot more often in NBV exploration, which revisits.
     align_window: int = 0
     scan_links: int = 0  # pose graph: ICP links of each new scan to this many nearby earlier scans
+    # factor on the links' ICP Gauss-Newton covariance (slam.scan_links.ScanLinkParams.covariance_scale;
+    # ICP's own is optimistic, Censi 2007)
+    scan_link_covariance_scale: float = 4.0
     # pose graph, a keyframe that no scan link holds: "pose" gives it ALIGN's factor relative to the
     # nearest earlier keyframe; but ALIGN matched the whole model, whose walls near the view may come from
     # other keyframes (the far side of a loop), so that factor carries their misregistration as if it
@@ -327,7 +330,11 @@ class Mapper:
             from slam.scan_links import ScanLinker, ScanLinkParams
 
             self.linker = ScanLinker(
-                ScanLinkParams(neighbours=settings.scan_links, signed_normals=settings.signed_normals)
+                ScanLinkParams(
+                    neighbours=settings.scan_links,
+                    signed_normals=settings.signed_normals,
+                    covariance_scale=settings.scan_link_covariance_scale,
+                )
             )
 
     # ------------------------------------------------------------------ state

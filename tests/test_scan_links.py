@@ -180,3 +180,30 @@ def test_align_factor_modes_for_a_keyframe_no_scan_link_holds() -> None:
         load_config(None, overrides=["slam.align_factor=maybe"])
     with pytest.raises(ValueError, match="align_factor"):
         MapperSettings(align_factor="maybe")
+
+
+def test_covariance_scale_multiplies_icps_covariance_and_comes_from_the_config() -> None:
+    """``slam.scan_link_covariance_scale`` reaches the mapper's linker, and a link's covariance is ICP's
+    Gauss-Newton covariance times the scale plus the floor: the same match at scale 1 and at 4."""
+    from hybridmap.config import ConfigError, load_config
+    from hybridmap.explore import build_mapper_for
+
+    cfg = load_config(None, overrides=["slam.scan_link_covariance_scale=1.5"])
+    assert build_mapper_for(cfg, LASER.sensor_model(), 0.03).linker.params.covariance_scale == 1.5
+    with pytest.raises(ConfigError, match="scan_link_covariance_scale"):
+        load_config(None, overrides=["slam.scan_link_covariance_scale=0"])
+
+    rng = np.random.default_rng(3)
+    a = APARTMENT.auto_start_pose(rng, min_clearance=0.6)
+    b = free_pose_near(APARTMENT, a, rng, 1.0)
+    scans = [scan_points(LASER.scan(APARTMENT, p, rng)) for p in (a, b)]
+    est = np.vstack((a, compose(b, [0.01, -0.01, np.deg2rad(0.2)])))
+    covs = {}
+    for scale in (1.0, 4.0):
+        linker = ScanLinker(ScanLinkParams(covariance_scale=scale))
+        for pts in scans:
+            linker.add(pts)
+        (link,) = linker.link(est, 1)
+        covs[scale] = link.covariance - np.diag(np.square(linker.params.floor))
+    assert np.allclose(covs[4.0], 4.0 * covs[1.0], rtol=1e-9, atol=0.0)
+    assert np.linalg.eigvalsh(covs[1.0]).min() > 0
