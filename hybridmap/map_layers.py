@@ -50,7 +50,8 @@ class MapLayers:
         frontiers: (m, 2, 2) free edges, the boundary of the safe region not backed by an obstacle.
         small_obstacles: apex polylines of small objects, each a (k, 2) array; a single point is (1, 2)
             (the small-object map of Section 5.5).
-        path: (p, 2) robot path; (0, 2) when empty.
+        path: (p, 2) the path driven, as estimated: the sensing positions and the tracked poses between
+            them (``Mapper.driven_path``); (0, 2) when empty.
         views: (v, 3) sensing poses (x, y, theta); the row index is the order of the views.
         occupancy: the probabilistic occupancy layer, or None.
         frame: name of the map frame (REP 105 ``map``).

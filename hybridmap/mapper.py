@@ -189,6 +189,27 @@ class MapperSettings:
             )
 
 
+def safe_beam_lengths(local: LocalModel) -> np.ndarray:
+    """(n_beams,) how far each beam of the scan runs inside its local safe region (Theorem 3.1: the
+    space the scan proves free) before it first meets the region's boundary; 0 where the region is
+    empty. The occupancy layer traces a no-return beam free no farther (a beam grazing a wall stub
+    returns nothing). Every beam against every boundary edge at once (numpy, no loop over beams)."""
+    scan = local.scan
+    ring = local.region.ring
+    if local.region.is_empty or len(scan.ranges) == 0:
+        return np.zeros(len(scan.ranges))
+    d = np.column_stack((np.cos(scan.angles), np.sin(scan.angles)))[:, None, :]  # (n, 1, 2)
+    a = ring[None, :, :]  # (1, k, 2)
+    e = (np.roll(ring, -1, axis=0) - ring)[None, :, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
+        t = (a[..., 0] * e[..., 1] - a[..., 1] * e[..., 0]) / denom  # along the beam
+        u = (a[..., 0] * d[..., 1] - a[..., 1] * d[..., 0]) / denom  # along the edge
+        t = np.where((u >= 0.0) & (u <= 1.0) & (t > 0.0), t, np.inf)
+    first = t.min(axis=1)
+    return np.where(np.isfinite(first), first, 0.0)
+
+
 @dataclass
 class Keyframe:
     """One sensing operation: its scan, local model and poses."""
@@ -303,7 +324,11 @@ class Mapper:
         self._merged_poses = np.zeros((0, 3))
         self._blocks: dict[int, tuple[np.ndarray, GlobalMap]] = {}  # block -> (poses used, its union)
         self.tracker: PoseTracker | None = None  # the pose between sensing operations (slam.pose_tracker)
+        # the tracker's poses on the way from keyframe k, each relative to k's estimate when it was
+        # taken (so the driven path follows k when the graph moves it): :meth:`driven_path`
+        self._tracked: dict[int, list[np.ndarray]] = {}
         self._occ: OccupancyGrid | None = None
+        self._beam_lengths: dict[int, np.ndarray] = {}  # keyframe -> safe_beam_lengths
         self.timings = _Timings()
         self.loop_closures: list[tuple[int, int]] = []
         self.turns_measured = 0  # keyframes whose turn on the spot was measured (slam.turn_match)
@@ -361,16 +386,25 @@ class Mapper:
             walls=model.solid_edges(),
             frontiers=model.free_edges(),
             small_obstacles=list(model.small_obstacles),
-            path=self._poses[:, :2],
+            path=self.driven_path(),
             views=self._poses,
             occupancy=self.occupancy() if with_occupancy else None,
         )
+
+    def _safe_beam_lengths(self, kf: Keyframe) -> np.ndarray:
+        """:func:`safe_beam_lengths` of a keyframe, kept (sensor frame: the graph does not change it)."""
+        if kf.index not in self._beam_lengths:
+            self._beam_lengths[kf.index] = safe_beam_lengths(kf.local)
+        return self._beam_lengths[kf.index]
 
     def occupancy(self) -> OccupancyGrid:
         if self._occ is None:
             with self.timings.stage("occupancy"):
                 self._occ = build_occupancy(
-                    [k.scan for k in self.keyframes], self._poses, self.occupancy_params
+                    [k.scan for k in self.keyframes],
+                    self._poses,
+                    self.occupancy_params,
+                    free_limits=[self._safe_beam_lengths(k) for k in self.keyframes],
                 )
         return self._occ
 
@@ -563,6 +597,8 @@ class Mapper:
             turned = self._track_turn(scan)
             held = self._track_match(scan)
             self._mark_tracked(scan)
+        if turned or held:
+            self._record_tracked(correction=True)
         self.track_turns_measured += int(turned)
         return held or turned
 
@@ -632,6 +668,33 @@ class Mapper:
         u = np.asarray(increment, dtype=float)
         cov = self.odometry.covariance(u) if covariance is None else covariance
         self.tracker.predict(u, cov)
+        self._record_tracked()
+
+    def _record_tracked(self, correction: bool = False) -> None:
+        """Keep the tracker's pose, relative to the last keyframe, as a point of the driven path; a
+        ``correction`` (a tracking scan that held) replaces the prediction made where it was taken."""
+        k = len(self._poses) - 1
+        points = self._tracked.setdefault(k, [])
+        if correction and points:
+            points.pop()
+        points.append(between(self._poses[k], self.tracker.pose))
+
+    def driven_path(self) -> np.ndarray:
+        """(p, 2) the sensor's path in the map frame: each keyframe's position, then the poses the
+        tracker followed on the way to the next (odometry, corrected by the tracking scans), each carried
+        by its keyframe's current estimate; consecutive repeats dropped. Without tracking between the
+        sensing operations, the keyframes alone."""
+        parts = []
+        for k, pose in enumerate(self._poses):
+            parts.append(pose[None, :2])
+            if self._tracked.get(k):
+                parts.append(transform_points(pose, np.asarray(self._tracked[k])[:, :2]))
+        if not parts:
+            return np.zeros((0, 2))
+        xy = np.vstack(parts)
+        keep = np.ones(len(xy), dtype=bool)
+        keep[1:] = np.hypot(*np.diff(xy, axis=0).T) > 1e-9
+        return xy[keep]
 
     def _catch_up(self, delta: np.ndarray) -> None:
         """Predict whatever part of the odometry ``delta`` since the last keyframe was not fed by

@@ -8,8 +8,11 @@ Image exporters flip the rows (first image row = max y).
 Inverse sensor model: a beam with a return marks the cells it crosses free (``l_free``) and the cell of
 its endpoint occupied (``l_occ``). A beam without a return proves nothing far away: a surface out of
 range or seen beyond the incidence limit ``tau`` returns nothing (Definition 2.1 of the paper), so it is
-traced free only up to ``min(no_return_free_length, range_max)``. Within one scan each cell is updated at
-most once, occupied winning over free; log-odds are clamped after every scan.
+traced free only up to ``min(no_return_free_length, range_max)``, and, where the caller gives per-beam
+limits (``free_limits``: the mapper passes where each beam leaves the scan's local safe region, the
+space Theorem 3.1 proves free), to those too: a beam grazing a wall stub returns nothing, and the
+stub is not traced free. Within one scan each cell is updated at most once, occupied winning over
+free; log-odds are clamped after every scan.
 
 Tracing is vectorised numpy with exact cell traversal: every cell a beam passes through is found from
 the grid lines it crosses (see ``_crossed_cells``), for all beams of a scan at once, and the updates
@@ -179,12 +182,18 @@ class _Beams:
     hit: np.ndarray
 
     @classmethod
-    def from_scan(cls, scan: Scan, pose, params: OccupancyParams) -> _Beams:
+    def from_scan(cls, scan: Scan, pose, params: OccupancyParams, free_limit=None) -> _Beams:
+        """``free_limit``: None, or per beam (n,) the longest free trace of a no-return beam (m)."""
         x, y, theta = (float(v) for v in pose)
         ang = theta + scan.angles
         dirs = np.column_stack((np.cos(ang), np.sin(ang)))
         hit = scan.valid
-        no_return = min(params.no_return_free_length, scan.range_max)
+        no_return = np.full(len(ang), min(params.no_return_free_length, scan.range_max))
+        if free_limit is not None:
+            limit = np.asarray(free_limit, dtype=float).reshape(-1)
+            if limit.shape != no_return.shape or np.isnan(limit).any() or (limit < 0).any():
+                raise ValueError(f"free_limit must be {len(ang)} non-negative lengths, one per beam")
+            no_return = np.minimum(no_return, limit)
         lengths = np.where(hit, scan.ranges, no_return)
         return cls(np.array([x, y]), dirs, lengths, hit)
 
@@ -285,7 +294,11 @@ def _check_params(grid: OccupancyGrid, params: OccupancyParams | None) -> Occupa
 
 
 def build_occupancy(
-    scans: Sequence[Scan], poses, params: OccupancyParams | None = None, bounds: Bounds | None = None
+    scans: Sequence[Scan],
+    poses,
+    params: OccupancyParams | None = None,
+    bounds: Bounds | None = None,
+    free_limits: Sequence[np.ndarray | None] | None = None,
 ) -> OccupancyGrid:
     """Build the occupancy grid from scratch from scans and their sensor poses (map frame).
 
@@ -299,6 +312,8 @@ def build_occupancy(
         poses: (k, 3) sensor poses (x, y, theta) in the map frame.
         params: grid parameters (defaults: :class:`OccupancyParams`).
         bounds: (xmin, ymin, xmax, ymax) of the grid, or None.
+        free_limits: None, or per scan None or (n_beams,) the longest free trace (m) of each of its
+            no-return beams (see the module docstring).
     """
     params = params or OccupancyParams()
     poses = np.asarray(poses, dtype=float).reshape(-1, 3) if len(scans) else np.zeros((0, 3))
@@ -306,7 +321,11 @@ def build_occupancy(
         raise ValueError(f"{len(scans)} scans but {len(poses)} poses")
     if not np.isfinite(poses).all():
         raise ValueError("poses contain NaN or inf")
-    beams = [_Beams.from_scan(s, p, params) for s, p in zip(scans, poses, strict=True)]
+    if free_limits is None:
+        free_limits = [None] * len(scans)
+    if len(free_limits) != len(scans):
+        raise ValueError(f"{len(scans)} scans but {len(free_limits)} free limits")
+    beams = [_Beams.from_scan(s, p, params, lim) for s, p, lim in zip(scans, poses, free_limits, strict=True)]
     if bounds is None:
         if not beams:
             raise ValueError("no scans and no bounds: cannot size the grid")
@@ -339,7 +358,9 @@ def _grow(grid: OccupancyGrid, box: Bounds, pad: float) -> None:
     grid.origin = (grid.origin[0] - dc * res, grid.origin[1] - dr * res)
 
 
-def update(grid: OccupancyGrid, scan: Scan, pose, params: OccupancyParams | None = None) -> OccupancyGrid:
+def update(
+    grid: OccupancyGrid, scan: Scan, pose, params: OccupancyParams | None = None, free_limit=None
+) -> OccupancyGrid:
     """Integrate one scan taken at sensor pose ``pose`` (x, y, theta) into ``grid``, in place.
 
     The grid grows (by whole cells, keeping its lattice, plus ``params.padding``) when the scan reaches
@@ -349,7 +370,7 @@ def update(grid: OccupancyGrid, scan: Scan, pose, params: OccupancyParams | None
     pose = np.asarray(pose, dtype=float)
     if pose.shape != (3,) or not np.isfinite(pose).all():
         raise ValueError(f"pose must be a finite (x, y, theta), got {pose}")
-    beams = _Beams.from_scan(scan, pose, params)
+    beams = _Beams.from_scan(scan, pose, params, free_limit)
     _grow(grid, beams.bounds(), params.padding)
     _integrate(grid, beams, params)
     return grid

@@ -58,7 +58,11 @@ def write_run(result, out: Path, datum: list[float] | None = None, config: dict 
             out / "trajectory.tum", result.timestamps, result.trajectory, getattr(result, "stamp_text", None)
         ),
     ]
-    if result.ground_truth is not None and len(result.ground_truth) == len(result.timestamps):
+    if result.ground_truth is not None and len(result.ground_truth):  # none for a log replay
+        if len(result.ground_truth) != len(result.timestamps):
+            raise ValueError(
+                f"ground truth has {len(result.ground_truth)} poses for {len(result.timestamps)} timestamps"
+            )
         written.append(write_tum(out / "ground_truth.tum", result.timestamps, result.ground_truth))
     report = dict(result.report)
     if config is not None:

@@ -221,6 +221,25 @@ def test_geojson_datum_places_the_map_on_the_earth(lat, lon):
     assert dist == pytest.approx(100.0, abs=0.01) and az == pytest.approx(270.0, abs=0.01)
 
 
+def test_geojson_compass_headings_lie_in_0_to_360():
+    """A view facing the datum's north is at bearing 0, not 360 (np.mod(-1e-14, 360) is 360.0); every
+    bearing, at the 3 decimals written, lies in [0, 360) and matches the geodesic azimuth ahead."""
+    rng = np.random.default_rng(4)
+    yaws = np.concatenate(([0.0, 2 * np.pi, -1e-12, 1e-12], rng.uniform(-np.pi, np.pi, 40)))
+    xy = rng.uniform(-50.0, 50.0, (len(yaws), 2))
+    xy[0] = (1.0, 1.0)
+    layers = MapLayers(
+        safe_region=Polygon([(-60, -60), (60, -60), (60, 60), (-60, 60)]), views=np.column_stack((xy, yaws))
+    )
+    datum = Datum(48.0, 11.0, heading_deg=0.0)  # +x north
+    headings = [v["properties"]["heading_deg"] for v in by_role(to_geojson(layers, datum), "view")]
+    assert all(0.0 <= h < 360.0 for h in headings), max(headings)
+    assert headings[0] == 0.0
+    for h, yaw in zip(headings, yaws, strict=True):  # north is +x, bearings clockwise: -yaw
+        d = abs((h - np.rad2deg(-yaw)) % 360.0)
+        assert min(d, 360.0 - d) < 0.01
+
+
 # ---------------------------------------------------------------- SVG
 
 
@@ -233,9 +252,10 @@ def test_svg_layers_scale_and_flipped_coordinates(layers, tmp_path):
     assert root.tag == f"{SVG}svg"
     x0, y0, x1, y1 = layers.bounds()
     vb = [float(v) for v in root.get("viewBox").split()]
-    assert vb == pytest.approx([x0, 0.0, x1 - x0, y1 - y0], abs=1e-4)
+    assert vb[:3] == pytest.approx([x0, 0.0, x1 - x0], abs=1e-4)
+    assert vb[3] > y1 - y0  # the key band below the map
     assert root.get("width") == f"{x1 - x0:.4f}".rstrip("0").rstrip(".") + "cm"  # 1 cm per metre
-    assert float(root.get("height")[:-2]) == pytest.approx(y1 - y0, abs=1e-4)
+    assert float(root.get("height")[:-2]) == pytest.approx(vb[3], abs=1e-4)
     assert all("transform" not in el.attrib for el in root.iter())
 
     groups = {g.get("id"): g for g in root.iter(f"{SVG}g") if g.get(f"{INKSCAPE}groupmode") == "layer"}
@@ -288,10 +308,47 @@ def test_svg_margin_and_scale(layers, tmp_path):
     root = ET.parse(write_svg(tmp_path / "m.svg", layers, scale_cm_per_m=2.0, margin=0.5)).getroot()
     x0, y0, x1, y1 = layers.bounds()
     vb = [float(v) for v in root.get("viewBox").split()]
-    assert vb == pytest.approx([x0 - 0.5, 0.0, x1 - x0 + 1, y1 - y0 + 1], abs=1e-4)
+    assert vb[:3] == pytest.approx([x0 - 0.5, 0.0, x1 - x0 + 1], abs=1e-4) and vb[3] > y1 - y0 + 1
     assert float(root.get("width")[:-2]) == pytest.approx(2 * (x1 - x0 + 1), abs=1e-3)
     root = ET.parse(write_svg(tmp_path / "n.svg", layers, include_occupancy=False)).getroot()
     assert not list(root.iter(f"{SVG}image"))
+
+
+def test_svg_key_lies_below_the_map(layers, tmp_path):
+    """The legend and the scale bar are drawn in a band below the map (they hid walls when drawn over
+    it), inside the viewBox, and the legend lists only the layers the map has."""
+    root = ET.parse(write_svg(tmp_path / "map.svg", layers)).getroot()
+    _, y0, _, y1 = layers.bounds()
+    vb = [float(v) for v in root.get("viewBox").split()]
+    groups = {g.get("id"): g for g in root.iter(f"{SVG}g") if g.get(f"{INKSCAPE}groupmode") == "layer"}
+    ys, xs = [], []
+    for name in ("legend", "scale_bar"):
+        for el in groups[name].iter():
+            ys += [float(el.get(k)) for k in ("y", "y1", "y2") if el.get(k) is not None]
+            xs += [float(el.get(k)) for k in ("x", "x1", "x2") if el.get(k) is not None]
+    (bar,) = groups["scale_bar"].iter(f"{SVG}path")  # "M x,y V y H x V y"
+    m = re.fullmatch(r"M(\S+),(\S+) V(\S+) H(\S+) V(\S+)", bar.get("d"))
+    xs += [float(m[1]), float(m[4])]
+    ys += [float(m[2]), float(m[3]), float(m[5])]
+    assert ys and min(ys) > y1 - y0, (min(ys), y1 - y0)
+    assert max(ys) <= vb[3] + 1e-9 and min(xs) >= vb[0] and max(xs) <= vb[0] + vb[2]
+    texts = [t.text for t in groups["legend"].iter(f"{SVG}text")]
+    assert "Small obstacles" in texts
+    bare = MapLayers(safe_region=layers.safe_region, walls=layers.walls)
+    root = ET.parse(write_svg(tmp_path / "bare.svg", bare)).getroot()
+    texts = [t.text for g in root.iter(f"{SVG}g") if g.get("id") == "legend" for t in g.iter(f"{SVG}text")]
+    assert texts == ["Safe region", "Walls (solid edges)"]
+
+
+def test_svg_views_at_one_spot_share_one_label(tmp_path):
+    """Sensing operations taken at one spot (a turn between them) are labelled once, "0,1", not with
+    numbers printed over each other; every view keeps its circle."""
+    views = np.array([[1.0, 1.0, 0.0], [1.0, 1.0, 1.5], [4.0, 1.0, 0.0], [1.0, 1.001, 3.0]])
+    layers = MapLayers(safe_region=Polygon([(0, 0), (6, 0), (6, 3), (0, 3)]), views=views)
+    root = ET.parse(write_svg(tmp_path / "v.svg", layers)).getroot()
+    (g,) = [g for g in root.iter(f"{SVG}g") if g.get("id") == "views"]
+    assert sorted(t.text for t in g.iter(f"{SVG}text")) == ["0,1,3", "2"]
+    assert len(list(g.iter(f"{SVG}circle"))) == 4
 
 
 # ---------------------------------------------------------------- ROS map_server

@@ -211,3 +211,42 @@ def test_invalid_inputs_raise():
         update(OccupancyGrid.empty((0, 0, 1, 1), 0.1), room_scans(POSES[:1])[0], POSES[0], OccupancyParams())
     with pytest.raises(ValueError, match="2-D"):
         OccupancyGrid(np.zeros(3), 0.1, (0.0, 0.0))
+
+
+def test_no_return_beams_are_traced_free_only_inside_the_scans_safe_region():
+    """A beam that grazes a wall (beyond the incidence limit tau) returns nothing; traced free for
+    ``no_return_free_length`` it crossed wall stubs of the apartment. Limited to where it leaves the
+    scan's local safe region (``Mapper``'s ``safe_beam_lengths``), no cell a scan clears lies outside the
+    true free space (one cell and the range noise of slack), over 60 random poses; without the limits
+    some do (the case the limit is for)."""
+    from drivers.laser import LaserModel
+    from drivers.world_files import bundled_world
+    from hybridmap.local_model import LocalModelParams, build_local_model
+    from hybridmap.mapper import safe_beam_lengths
+
+    world = bundled_world("apartment")
+    laser = LaserModel(r_max=5.5, n_beams=360, range_sigma=0.01)
+    rng = np.random.default_rng(0)
+    params = OccupancyParams(resolution=0.05)
+    slack = shapely.buffer(world.free, params.resolution + 0.03)
+    outside = {"limited": 0, "unlimited": 0}
+    for _ in range(60):
+        pose = world.auto_start_pose(rng, min_clearance=0.3)
+        scan = laser.scan(world, pose, rng)
+        limit = safe_beam_lengths(build_local_model(scan, laser.sensor_model(), LocalModelParams()))
+        assert limit.shape == scan.ranges.shape and (limit >= 0).all() and (limit <= 5.5 + 1e-9).all()
+        for name, limits in (("limited", [limit]), ("unlimited", None)):
+            grid = build_occupancy([scan], [pose], params, free_limits=limits)
+            xy = grid.cell_to_world(np.argwhere(grid.log_odds < 0))
+            outside[name] += int((~shapely.contains_xy(slack, xy[:, 0], xy[:, 1])).sum())
+    assert outside["limited"] == 0 and outside["unlimited"] > 0, outside
+
+
+def test_free_limits_are_checked():
+    scan = raycast(segments_of(ROOM), POSES[0], n_beams=8)
+    with pytest.raises(ValueError, match="free_limit"):
+        build_occupancy([scan], POSES[:1], OccupancyParams(), free_limits=[np.ones(7)])
+    with pytest.raises(ValueError, match="free_limit"):
+        build_occupancy([scan], POSES[:1], OccupancyParams(), free_limits=[np.full(8, np.nan)])
+    with pytest.raises(ValueError, match="free limits"):
+        build_occupancy([scan], POSES[:1], OccupancyParams(), free_limits=[])

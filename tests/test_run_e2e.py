@@ -13,6 +13,7 @@ import pytest
 import shapely
 from shapely.geometry import shape
 
+from drivers.world_files import load_world
 from hybridmap.cli import main
 from hybridmap.export import read_ros_map
 from hybridmap.tum import read_tum
@@ -59,6 +60,13 @@ def _check_contract(out: Path, report: dict) -> None:
     err = np.hypot(*(est[:, :2] - gt[:, :2]).T)
     assert np.sqrt(np.mean(err**2)) == pytest.approx(report["trajectory_error"]["ate_rmse_m"], abs=1e-5)
     assert (out / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the path drawn is the one driven (tracked on the way), not straight lines between the sensing
+    # positions, which cut through the walls a path was planned round
+    (path,) = [shape(f["geometry"]) for f in gj["features"] if f["properties"]["role"] == "path"]
+    free = load_world(report["world_source"]).free
+    assert len(path.coords) > report["sensing_operations"]
+    assert shapely.buffer(free, 0.02).contains(path), path.difference(free).length
+    assert path.length == pytest.approx(report["path_length_m"], rel=0.1)
 
 
 # The goals on every one of five seeds: coverage >= 95 %, safe region outside the true free space

@@ -6,7 +6,7 @@ One FeatureCollection; every feature has ``properties.role``:
 - ``wall``: one LineString per chain of consecutive solid edges (Section 4.1);
 - ``frontier``: one LineString per chain of consecutive free edges;
 - ``small_obstacle``: Point or LineString, the apex polylines of Section 5.5;
-- ``path``: LineString of the robot path;
+- ``path``: LineString of the path driven (the sensing positions and the tracked poses between them);
 - ``view``: Point per sensing position, ``properties.index`` (order), ``properties.yaw_deg`` (map frame,
   counter-clockwise from +x, REP 103) and ``properties.heading_deg``: the same yaw in local output, the
   compass bearing (clockwise from true north) in WGS84 output.
@@ -93,7 +93,8 @@ class _Projector:
         ahead = views[:, :2] + np.column_stack((np.cos(views[:, 2]), np.sin(views[:, 2])))
         a, b = self.exact(views[:, :2]), self.exact(ahead)
         azimuth, _, _ = self._geod.inv(a[:, 0], a[:, 1], b[:, 0], b[:, 1])
-        return np.mod(azimuth, 360.0)
+        # in [0, 360) at the 3 decimals written: np.mod(-1e-14, 360) is 360.0, as is 359.9996 rounded
+        return np.mod(np.round(np.mod(azimuth, 360.0), 3), 360.0)
 
 
 def _polygon_coords(poly: Polygon, project: _Projector) -> list:

@@ -4,7 +4,8 @@
   The ``viewBox`` is in metres and ``width``/``height`` in cm, so 1 user unit = 1 m of the map.
 - Axes: map frame x right, y up (REP 103). SVG's y points down, so the COORDINATES are flipped,
   ``y' = ymax - y``, and ``x' = x``; no ``transform`` attribute is used anywhere. The viewBox is
-  ``xmin 0 width height`` with the map bounds (all layers, occupancy grid included) grown by ``margin``.
+  ``xmin 0 width height`` with the map bounds (all layers, occupancy grid included) grown by ``margin``,
+  and below them a key band holding the legend and the scale bar, so neither hides part of the map.
 - Layers (``<g inkscape:groupmode="layer">``), bottom to top: ``occupancy`` (optional embedded
   greyscale PNG, white free, black occupied), ``safe_region`` (one ``<path fill-rule="evenodd">`` per
   polygon, holes included), ``walls`` (solid edges, Section 4.1), ``frontiers`` (free edges, dashed),
@@ -45,7 +46,7 @@ LABELS = {
     "walls": "Walls (solid edges)",
     "frontiers": "Frontiers (free edges)",
     "small_obstacles": "Small obstacles",
-    "path": "Robot path",
+    "path": "Path driven",
     "views": "Sensing positions",
     "scale_bar": "Scale bar",
     "legend": "Legend",
@@ -69,6 +70,12 @@ class _Canvas:
         self.width, self.height = self.xmax - self.xmin, self.ymax - self.ymin
         self.scale_cm_per_m = scale_cm_per_m
         self.fit = min(1.0, 0.04 * min(self.width, self.height) / self.paper(3.0))
+        self.key = 0.0  # height of the key band below the map (legend, scale bar), set by _key_layout
+
+    @property
+    def total_height(self) -> float:
+        """The viewBox's height: the map and the key band below it."""
+        return self.height + self.key
 
     def paper(self, mm: float) -> float:
         """Map metres that print as ``mm`` millimetres."""
@@ -214,6 +221,7 @@ def _draw_path(root: ET.Element, cv: _Canvas, layers: MapLayers) -> None:
 def _draw_views(root: ET.Element, cv: _Canvas, layers: MapLayers) -> None:
     g = _layer(root, "views")
     r, colour = cv.size(1.2), STYLE["views"]["stroke"]
+    labels: list[tuple[np.ndarray, ET.Element]] = []  # one label per spot: "3,4" for views taken there
     for i, (x, y, th) in enumerate(layers.views):
         (sx, sy), (hx, hy) = cv.xy([[x, y], [x + 2.2 * r * np.cos(th), y + 2.2 * r * np.sin(th)]])
         v = _el(g, "g", id=f"view_{i}")
@@ -237,6 +245,10 @@ def _draw_views(root: ET.Element, cv: _Canvas, layers: MapLayers) -> None:
             stroke=colour,
             stroke_width=_num(cv.size(0.3)),
         )
+        near = next((t for p, t in labels if np.hypot(p[0] - x, p[1] - y) < r), None)
+        if near is not None:
+            near.text += f",{i}"
+            continue
         t = _el(
             v,
             "text",
@@ -247,6 +259,7 @@ def _draw_views(root: ET.Element, cv: _Canvas, layers: MapLayers) -> None:
             fill=colour,
         )
         t.text = str(i)
+        labels.append((np.array([x, y]), t))
 
 
 def _nice_length(span: float) -> float:
@@ -256,10 +269,11 @@ def _nice_length(span: float) -> float:
     return float(max(m * k for m in (1, 2, 5) if m * k <= target))
 
 
-def _draw_scale_bar(root: ET.Element, cv: _Canvas) -> None:
+def _draw_scale_bar(root: ET.Element, cv: _Canvas, length: float) -> None:
+    """The scale bar at the right of the key band, below the map."""
     g = _layer(root, "scale_bar")
-    length, pad = _nice_length(cv.width), cv.size(4)
-    x0, y = cv.xmax - pad - length, cv.height - pad
+    pad = cv.size(2)
+    x0, y = cv.xmax - pad - length, cv.total_height - pad
     w = cv.size(0.6)
     _el(
         g,
@@ -281,31 +295,44 @@ def _draw_scale_bar(root: ET.Element, cv: _Canvas) -> None:
     t.text = f"{length:g} m"
 
 
-def _draw_legend(root: ET.Element, cv: _Canvas, layers: MapLayers) -> None:
-    g = _layer(root, "legend")
+def _legend_entries(layers: MapLayers) -> list[str]:
+    """The layers the map has, in drawing order (an empty layer gets no legend entry)."""
+    present = {
+        "occupancy": layers.occupancy is not None,
+        "safe_region": not layers.safe_region.is_empty,
+        "walls": len(layers.walls) > 0,
+        "frontiers": len(layers.frontiers) > 0,
+        "small_obstacles": len(layers.small_obstacles) > 0,
+        "path": len(layers.path) >= 2,
+        "views": len(layers.views) > 0,
+    }
+    return [name for name, has in present.items() if has]
+
+
+def _key_layout(cv: _Canvas, entries: list[str]) -> tuple[list[tuple[str, float, float]], float]:
+    """Positions ``(name, x, y)`` of the legend entries in rows across the key band (left of the scale
+    bar), and the scale bar's length; sets ``cv.key``, the band's height. Entry widths are estimated
+    from their labels (0.6 em per character)."""
     fs, pad = cv.size(3), cv.size(2)
-    entries = [
-        n
-        for n in ("occupancy", "safe_region", "walls", "frontiers", "small_obstacles", "path", "views")
-        if n != "occupancy" or layers.occupancy is not None
-    ]
-    x0, y0 = cv.xmin + pad, pad
-    box_w = fs * 13
-    _el(
-        g,
-        "rect",
-        x=_num(x0),
-        y=_num(y0),
-        width=_num(box_w),
-        height=_num(pad + 1.5 * fs * len(entries)),
-        fill="#ffffff",
-        fill_opacity="0.85",
-        stroke="#666666",
-        stroke_width=_num(cv.size(0.2)),
-    )
-    for k, name in enumerate(entries):
-        y = y0 + pad + 1.5 * fs * k + 0.5 * fs
-        sx = x0 + pad
+    length = _nice_length(cv.width)
+    right = cv.xmax - 2 * pad - length  # the legend's rows end left of the scale bar
+    placed, x, row = [], cv.xmin + pad, 0
+    for name in entries:
+        w = fs * (2.6 + 0.6 * len(LABELS[name])) + pad
+        if placed and x + w > right:
+            x, row = cv.xmin + pad, row + 1
+        placed.append((name, x, row))
+        x += w
+    rows = row + 1 if placed else 0
+    cv.key = max(2 * pad + 1.5 * fs * rows, 2 * pad + fs * 2.5)
+    y0 = cv.height + pad
+    return [(name, x, y0 + 1.5 * fs * r + 0.75 * fs) for name, x, r in placed], length
+
+
+def _draw_legend(root: ET.Element, cv: _Canvas, placed: list[tuple[str, float, float]]) -> None:
+    g = _layer(root, "legend")
+    fs = cv.size(3)
+    for name, sx, y in placed:
         if name in ("occupancy", "safe_region"):
             fill = "#888888" if name == "occupancy" else STYLE["safe_region"]["fill"]
             _el(
@@ -352,19 +379,21 @@ def to_svg(
     ET.register_namespace("inkscape", INKSCAPE_NS)
     ET.register_namespace("xlink", XLINK_NS)
     cv = _Canvas(layers, scale_cm_per_m, margin)
+    placed, bar = _key_layout(cv, _legend_entries(layers))
     root = ET.Element(
         f"{{{SVG_NS}}}svg",
         {
             "version": "1.1",
             "width": f"{_num(cv.width * scale_cm_per_m)}cm",
-            "height": f"{_num(cv.height * scale_cm_per_m)}cm",
-            "viewBox": f"{_num(cv.xmin)} 0 {_num(cv.width)} {_num(cv.height)}",
+            "height": f"{_num(cv.total_height * scale_cm_per_m)}cm",
+            "viewBox": f"{_num(cv.xmin)} 0 {_num(cv.width)} {_num(cv.total_height)}",
         },
     )
     _el(root, "title").text = f"hybridmap, frame {layers.frame!r}"
     _el(root, "desc").text = (
         f"Scale 1:{100 / scale_cm_per_m:g} ({scale_cm_per_m:g} cm per m); user units are metres; "
-        f"y flipped in the coordinates: y_svg = {cv.ymax:g} - y_map, x_svg = x_map."
+        f"y flipped in the coordinates: y_svg = {cv.ymax:g} - y_map, x_svg = x_map; the legend and "
+        f"scale bar lie below the map, y_svg > {_num(cv.height)}."
     )
     if include_occupancy and layers.occupancy is not None:
         _draw_occupancy(root, cv, layers.occupancy)
@@ -376,8 +405,8 @@ def to_svg(
     _draw_small_obstacles(root, cv, layers)
     _draw_path(root, cv, layers)
     _draw_views(root, cv, layers)
-    _draw_scale_bar(root, cv)
-    _draw_legend(root, cv, layers)
+    _draw_scale_bar(root, cv, bar)
+    _draw_legend(root, cv, placed)
     return ET.ElementTree(root)
 
 
