@@ -290,7 +290,21 @@ def test_svg_layers_scale_and_flipped_coordinates(layers, tmp_path):
     (frontier,) = groups["frontiers"].iter(f"{SVG}path")
     assert frontier.get("stroke-dasharray")
     assert len(groups["views"].findall(f"{SVG}g")) == 3
-    assert len(groups["small_obstacles"].findall(f"{SVG}rect")) == 2
+    for view, (vx, vy, th) in zip(groups["views"].findall(f"{SVG}g"), layers.views, strict=True):
+        (circle,) = view.iter(f"{SVG}circle")
+        (tick,) = view.iter(f"{SVG}line")
+        centre = [float(circle.get("cx")), float(circle.get("cy"))]
+        assert centre == pytest.approx(flip([[vx, vy]])[0], abs=1e-4)
+        assert [float(tick.get("x1")), float(tick.get("y1"))] == pytest.approx(centre, abs=1e-4)
+        ahead = np.array([float(tick.get("x2")) - centre[0], centre[1] - float(tick.get("y2"))])  # y up
+        assert np.arctan2(ahead[1], ahead[0]) == pytest.approx(np.arctan2(np.sin(th), np.cos(th)), abs=1e-3)
+    boxes = groups["small_obstacles"].findall(f"{SVG}rect")
+    assert len(boxes) == len(layers.small_obstacles) == 2
+    for box, ob in zip(boxes, layers.small_obstacles, strict=True):
+        x, y, w, h = (float(box.get(k)) for k in ("x", "y", "width", "height"))
+        q = flip(ob)
+        assert ((q > (x, y)) & (q < (x + w, y + h))).all()
+        assert w < np.ptp(q[:, 0]) + 0.5 and h < np.ptp(q[:, 1]) + 0.5  # round the obstacle, not the map
 
     (image,) = groups["occupancy"].iter(f"{SVG}image")
     grid = layers.occupancy
@@ -463,7 +477,32 @@ def test_plot_layers_returns_one_handle_per_layer(layers):
         "walls (solid edges)",
         "frontiers (free edges)",
         "small obstacles",
-        "robot path",
+        "path driven",
         "sensing positions",
     ]
     assert ax.get_aspect() == 1.0
+    # what is drawn is the layers' own data
+    from matplotlib.collections import LineCollection, PathCollection
+    from matplotlib.colors import to_rgba
+
+    from hybridmap.export.render import COLOURS
+
+    def collection(colour):
+        (c,) = [
+            c
+            for c in ax.collections
+            if isinstance(c, LineCollection) and np.allclose(c.get_edgecolor()[0], to_rgba(colour))
+        ]
+        return c
+
+    assert np.allclose(np.array(collection(COLOURS["walls"]).get_segments()), layers.walls)
+    assert np.allclose(np.array(collection(COLOURS["frontiers"]).get_segments()), layers.frontiers)
+    (path,) = [ln for ln in ax.lines if ln.get_color() == COLOURS["path"]]
+    assert np.allclose(path.get_xydata(), layers.path)
+    (views,) = [c for c in ax.collections if isinstance(c, PathCollection)]
+    assert np.allclose(np.asarray(views.get_offsets()), layers.views[:, :2])
+    obstacles = [ln for ln in ax.lines if ln.get_color() == COLOURS["small_obstacles"]]
+    for ln, ob in zip(obstacles, layers.small_obstacles, strict=True):
+        assert np.allclose(ln.get_xydata(), ob)
+    legend = ax.get_legend()
+    assert legend.get_window_extent().y1 < ax.get_window_extent().y0 + 1  # below the axes, off the map

@@ -150,12 +150,39 @@ def test_log_odds_clamped_and_probabilities_in_open_interval():
     st.floats(-np.pi, np.pi),
     st.lists(st.one_of(st.floats(0.05, 6.0), st.just(np.inf)), min_size=1, max_size=40),
 )
-def test_probabilities_in_open_interval_for_any_scan(x, y, theta, ranges):
+def test_any_scan_marks_its_returns_occupied_and_nothing_beyond_its_beams(x, y, theta, ranges):
+    """Any scan, taken twice (mirrored): the cell of every return is occupied (occupied wins over free
+    within a scan, and one other scan's free pass cannot undo it), no cell farther from the sensor than
+    the longest traced beam is touched, probabilities lie in (0, 1), and the scans integrated one by one
+    give the batch grid."""
     scan = Scan(np.array(ranges), -1.0, 2.0 / len(ranges), range_max=6.0)
-    grid = build_occupancy([scan, scan], [[x, y, theta], [x, y, -theta]])
+    poses = np.array([[x, y, theta], [x, y, -theta]])
+    params = OccupancyParams(resolution=RES)
+    grid = build_occupancy([scan, scan], poses, params)
+    ends, mids = [], []
+    for pose in poses:
+        ang = pose[2] + scan.angles[scan.valid]
+        dirs = np.column_stack((np.cos(ang), np.sin(ang)))
+        ends.append(pose[:2] + scan.ranges[scan.valid, None] * dirs)
+        long = scan.ranges[scan.valid] > 4 * RES
+        mids.append(pose[:2] + 0.5 * scan.ranges[scan.valid][long, None] * dirs[long])
+    end_cells = grid.world_to_cell(np.vstack(ends))
+    assert (grid.log_odds[end_cells[:, 0], end_cells[:, 1]] > 0).all()
+    # half way along a return's beam, in a cell holding no return, the beam has cleared the cell
+    mid_cells = grid.world_to_cell(np.vstack(mids))
+    hit = {tuple(c) for c in end_cells}
+    mid_cells = np.array([c for c in mid_cells if tuple(c) not in hit], dtype=np.int64).reshape(-1, 2)
+    assert (grid.log_odds[mid_cells[:, 0], mid_cells[:, 1]] < 0).all()
+    assert ((grid.log_odds >= params.l_min) & (grid.log_odds <= params.l_max)).all()
+    reach = max(np.max(scan.ranges[scan.valid], initial=0.0), min(params.no_return_free_length, 6.0))
+    centres = grid.cell_to_world(np.argwhere(grid.log_odds != 0))
+    assert (np.hypot(*(centres - (x, y)).T) <= reach + RES * np.sqrt(2) / 2 + 1e-9).all()
     p = grid.probabilities()
     assert ((p > 0) & (p < 1)).all()
-    assert np.isclose(p[grid.log_odds == 0], 0.5).all()
+    one_by_one = OccupancyGrid.empty(grid.extent, RES)
+    for pose in poses:
+        update(one_by_one, scan, pose, params)
+    assert np.array_equal(one_by_one.log_odds, grid.log_odds)
 
 
 @settings(max_examples=150, deadline=None)

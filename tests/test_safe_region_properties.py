@@ -3,7 +3,10 @@
 - every scan point lies within ``eps`` of its polyline;
 - the local safe region lies inside the true free space up to ``eps`` plus the noise bound, and so never
   contains an obstacle;
-- the region is a valid polygon containing the sensor, star-shaped from it.
+- the region is a valid polygon containing the sensor, star-shaped from it;
+- past a polyline's end the free curve starts eps plus the noise bound nearer than the end, and the
+  region keeps out of the disc on every unsupported segment (Thales, Section 3.2's corners);
+- it is empty only for a partial view with no return.
 """
 
 from __future__ import annotations
@@ -127,7 +130,10 @@ def _check(
     assert np.array_equal(np.sort(covered), np.flatnonzero(scan.valid))
     region = local_safe_region(scan, polylines, sensor, eps, noise, spiral_bounds_extension=spiral)
     if region.is_empty:
+        # only a partial view with no return proves nothing free (every other scan proves some room)
+        assert fov_deg < 360 and not scan.valid.any(), "an empty region from a scan that proves room"
         return None
+    _check_free_curves_start_inside(region, eps + noise)
     poly = region.transformed(pose).polygon
     assert poly.is_valid, shapely.is_valid_reason(poly)
     assert len(region.solid) == len(region.ring)
@@ -148,6 +154,36 @@ def _check(
         room = ROOM_SHARE * min(float(world.clearance(pose[None, :2])[0]), ROOM_CAP_M)
         assert poly.contains(sensor_pt.buffer(room, quad_segs=8)), f"less than {room:.3f} m round the sensor"
     return poly
+
+
+def _check_free_curves_start_inside(region, margin: float) -> None:
+    """Past a polyline's end vertex ``p`` (sensor frame) the free curve starts at most ``|p| - margin``
+    from the sensor on that ray (the appendix's worst-case continuation, its base pulled in by eps plus
+    the noise bound): the wall seen up to ``p`` may lie ``margin`` nearer, and may go on unseen past
+    ``p``. So the point at ``|p| - margin / 2`` just past the end is outside the region. (The containment
+    check cannot see this: its tolerance holds the whole margin.)"""
+    poly = region.polygon
+    for pl in region.polylines:
+        for p, d in ((pl.vertices[0], -1.0), (pl.vertices[-1], 1.0)):  # first end clockwise, last CCW
+            rho = float(np.hypot(*p))
+            if rho <= margin:
+                continue
+            th = np.arctan2(p[1], p[0]) + d * 1e-4
+            probe = shapely.Point((rho - margin / 2) * np.cos(th), (rho - margin / 2) * np.sin(th))
+            assert not poly.contains(probe), f"the free curve past {p} starts beyond |p| - margin"
+        # an unsupported segment of a polyline is a chord across a beam gap hiding an unseen corner of
+        # inner angle >= 90 deg (Section 3.2), which lies between the chord's two rays and in the disc on
+        # the chord as diameter (Thales): the region keeps out of that part of the disc
+        for a, b in pl.segments[~np.asarray(pl.supported, dtype=bool)]:
+            h = 0.5 * float(np.hypot(*(b - a)))
+            if h < 1e-6:
+                continue
+            far = 4.0 * max(float(np.hypot(*a)), float(np.hypot(*b)))
+            wedge = shapely.Polygon([(0.0, 0.0), far * a / np.hypot(*a), far * b / np.hypot(*b)])
+            disc = shapely.Point(*(0.5 * (a + b))).buffer(h * (1 - 1e-3), quad_segs=16)
+            corner_room = disc.intersection(wedge)
+            inside = poly.intersection(corner_room).area
+            assert inside <= 1e-6 * disc.area, f"{inside:.2e} m^2 of the Thales disc on {a}-{b} in the region"
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

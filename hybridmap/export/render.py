@@ -2,8 +2,9 @@
 
 Drawn bottom to top: the occupancy grid in grey (white free, black occupied, mid-grey unknown), the safe
 region filled light blue (holes left open), walls (solid edges) black, frontiers (free edges) dashed
-red, small obstacles boxed as in the paper's Figure 11 (Section 5.5), the robot path, numbered sensing
-positions with their heading, a scale bar and a legend. Equal aspect, map frame metres (REP 103).
+red, small obstacles boxed as in the paper's Figure 11 (Section 5.5), the path driven, numbered sensing
+positions with their heading (one label per spot), a scale bar, and a legend below the axes. Equal
+aspect, map frame metres (REP 103).
 """
 
 from __future__ import annotations
@@ -123,7 +124,7 @@ def plot_layers(
         )
     if len(layers.path):
         ax.plot(layers.path[:, 0], layers.path[:, 1], color=COLOURS["path"], lw=1.2, zorder=5)
-        handles.append(Line2D([], [], color=COLOURS["path"], lw=1.2, label="robot path"))
+        handles.append(Line2D([], [], color=COLOURS["path"], lw=1.2, label="path driven"))
     if len(layers.views):
         v = layers.views
         ax.scatter(v[:, 0], v[:, 1], s=30, color=COLOURS["views"], edgecolors="k", linewidths=0.5, zorder=6)
@@ -139,9 +140,9 @@ def plot_layers(
             scale=1.0 / (0.05 * span),
             width=0.004,
         )
-        if view_labels:
-            for i, (x, y, _) in enumerate(v):
-                ax.annotate(str(i), (x, y), xytext=(4, 4), textcoords="offset points", fontsize=8, zorder=7)
+        if view_labels:  # one label per spot: "3,4" for the views taken there
+            for (x, y), text in _spot_labels(v[:, :2], 0.01 * span):
+                ax.annotate(text, (x, y), xytext=(4, 4), textcoords="offset points", fontsize=8, zorder=7)
         handles.append(
             Line2D([], [], color=COLOURS["views"], marker="o", ls="", mec="k", label="sensing positions")
         )
@@ -164,9 +165,29 @@ def plot_layers(
                 size_vertical=0.004 * span,
             )
         )
-    if legend and handles:
-        ax.legend(handles=handles, loc="upper left", fontsize=8, framealpha=0.85)
+    if legend and handles:  # below the axes, off the map
+        ax.legend(
+            handles=handles,
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.12),
+            ncol=min(3, len(handles)),
+            fontsize=8,
+            frameon=False,
+        )
     return handles
+
+
+def _spot_labels(xy: np.ndarray, tol: float) -> list[tuple[np.ndarray, str]]:
+    """The views' indices grouped by spot: views within ``tol`` of an earlier labelled one join its
+    label ("0,1"), in order."""
+    spots: list[tuple[np.ndarray, list[str]]] = []
+    for i, p in enumerate(xy):
+        near = next((names for q, names in spots if np.hypot(*(p - q)) < tol), None)
+        if near is None:
+            spots.append((p, [str(i)]))
+        else:
+            near.append(str(i))
+    return [(p, ",".join(names)) for p, names in spots]
 
 
 def render_png(
