@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import re
 from functools import lru_cache
 from pathlib import Path
 
@@ -292,18 +293,18 @@ def test_real_corridor_scans_are_consistent(k) -> None:
 @SETTINGS
 @given(seed=st.integers(0, 2**20), dx=st.floats(-3, 3), dy=st.floats(-3, 3), th=st.floats(-np.pi, np.pi))
 def test_map_of_another_place_is_rejected(seed, dx, dy, th) -> None:
-    """The scan sees the house, the map is a room of the apartment: ok is False, the prior comes back."""
+    """The scan sees the house, the map is a room of the apartment: ok is False for every draw (no pose
+    in another building is right), with a reason, and the prior comes back."""
     house, apartment = bundled_world("house"), bundled_world("apartment")
     scan = LASER.scan(house, house.auto_start_pose(seed, 0.6), seed)
     a = apartment.auto_start_pose(seed + 1, 0.6)
     prior = compose(a, [dx / 3, dy / 3, th])
     r = align(_sim_segments(scan), _sim_map(apartment, a, seed), prior, scan_points=scan.points())
     _assert_spd(r.covariance)
-    if r.ok:  # only acceptable if the two places really look alike there: then the fit is tight
-        assert r.matched_length >= AlignParams().min_overlap and r.residual < 0.02
-    else:
-        assert r.reason
-        assert np.array_equal(r.pose, prior)
+    # the scan and the map come from different buildings: every pose ALIGN could accept would be wrong
+    assert not r.ok, (r.pose, r.residual, r.matched_length)
+    assert r.reason
+    assert np.array_equal(r.pose, prior)
 
 
 def test_small_overlap_is_rejected_with_reason() -> None:
@@ -346,6 +347,117 @@ def test_partial_map_never_gives_a_confident_wrong_pose(k, fraction, start, err,
     nees = float(e @ np.linalg.solve(r.covariance, e))
     assert (dt < 0.02 and dr < 0.5) or nees < 100.0, (dt, dr, nees)
     assert dt < 0.6 and dr < 2.0
+
+
+# ----------------------------------------------------------------------------------------------------
+# the acceptance checks after refinement, one at a time: each case passes every other check
+# ----------------------------------------------------------------------------------------------------
+
+ROOM = World.from_geometry("room", shapely.box(0.0, 0.0, 6.0, 4.0))
+
+
+@settings(SETTINGS, max_examples=10)
+@given(
+    sigma=st.floats(0.01, 0.025),
+    x=st.floats(1.5, 4.5),
+    y=st.floats(1.2, 2.8),
+    th=st.floats(-np.pi, np.pi),
+    seed=st.integers(0, 2**16),
+)
+def test_residual_above_max_residual_is_rejected(sigma, x, y, th, seed) -> None:
+    """The residual check: a scan with range noise ``sigma`` against the exact walls of its room. Its RMS
+    point-to-line residual is the noise across the walls, at most ``sigma`` (the range error, truncated
+    at 3 sigma, projected on the wall normal) and well above ``sigma / 2``: with ``max_residual =
+    sigma / 2`` ALIGN refuses with "residual too large"; with ``1.5 sigma`` it accepts the true pose."""
+    laser = LaserModel(r_max=8.0, n_beams=720, range_sigma=sigma)
+    truth = np.array([x, y, th])
+    scan = laser.scan(ROOM, truth, seed)
+    eps = max(0.02, laser.noise_bound())  # polylines no finer than the noise: whole walls
+    segs = segments_of_polylines(extract_polylines(scan, eps, laser.noise_bound(), laser.tau))
+    prior = compose(truth, [0.05, -0.05, 0.02])
+
+    def run(max_residual: float) -> AlignResult:
+        params = AlignParams(max_residual=max_residual)
+        return align(segs, ROOM.walls, prior, scan_points=scan.points(), params=params)
+
+    loose = run(1.5 * sigma)
+    assert loose.ok, loose.reason
+    dt, dr = _error(truth, loose)
+    assert dt < 0.01 and dr < 0.3, (dt, dr)
+    assert 0.5 * sigma < loose.residual <= sigma
+    tight = run(0.5 * sigma)
+    assert not tight.ok
+    assert "residual too large" in tight.reason, tight.reason
+    assert tight.residual == pytest.approx(loose.residual, rel=1e-6)  # the same fit, refused
+    assert np.array_equal(tight.pose, prior)
+    _assert_spd(tight.covariance)
+
+
+def _door_world(closed: bool) -> World:
+    """A 4 x 4 m room whose east wall (x = 4, 0.1 m thick) has a 2 m door into a hall; closed: the room
+    alone (the door shut)."""
+    room = shapely.box(0.0, 0.0, 4.0, 4.0)
+    if closed:
+        return World.from_geometry("closed", room)
+    hall, door = shapely.box(4.1, -1.0, 8.0, 5.0), shapely.box(3.9, 1.0, 4.2, 3.0)
+    return World.from_geometry("open", shapely.union_all([room, hall, door]))
+
+
+def test_scan_through_a_wall_of_the_map_is_rejected() -> None:
+    """The see-through check: the scan is taken with the door open, the map has it shut. Every other check
+    passes (the room's walls fit the scan to the noise), but the beams through the doorway end in the
+    hall, metres behind the map's wall: ALIGN refuses with "sees through", and the fraction it reports is
+    that of the scan points in the hall (about 13%, above ``max_see_through`` = 5%). Against the map of
+    the open door the same scan is accepted."""
+    opened, closed = _door_world(False), _door_world(True)
+    truth = np.array([2.0, 2.2, 0.3])
+    scan = LASER.scan(opened, truth, 1)
+    segs, points = _sim_segments(scan), scan.points()
+    prior = compose(truth, [0.1, -0.1, 0.05])
+    good = align(segs, opened.walls, prior, scan_points=points)
+    assert good.ok, good.reason
+    assert _error(truth, good)[0] < 0.01
+    r = align(segs, closed.walls, prior, scan_points=points)
+    assert not r.ok
+    assert "sees through" in r.reason, r.reason
+    assert r.residual < AlignParams().max_residual and r.matched_length >= AlignParams().min_overlap
+    assert np.array_equal(r.pose, prior)
+    valid = points[np.isfinite(points).all(axis=1)]
+    in_hall = float(np.mean(transform_points(truth, valid)[:, 0] > 4.1))
+    reported = float(re.search(r"(\d+)% of beams", r.reason).group(1)) / 100
+    assert in_hall > 2 * AlignParams().max_see_through
+    assert reported == pytest.approx(in_hall, abs=0.03), (reported, in_hall)
+
+
+@pytest.mark.parametrize("shift", [(0.03, 0.0), (0.0, -0.03)])
+def test_refinement_leaving_the_prior_window_is_rejected(shift) -> None:
+    """The window check after refinement: the raw points are displaced by ``shift`` (3 cm, scan frame) from
+    the scan's segments, as with an offset between the two. The segment matcher works on the segments and
+    lands on the true pose ``b``; the point-to-line refinement works on the points and moves on to ``b *
+    (-shift)``. With a tight prior (window radius ``min_translation_window`` = 0.1 m) 8.5 cm from ``b``
+    along ``shift``, ``b`` is inside the window and the refined pose, 11.5 cm off, is not: refused with
+    "left the prior's window". A prior at ``b`` accepts the refined pose, where the points say."""
+    world = bundled_world("apartment")
+    a = world.auto_start_pose(3, min_clearance=0.6)
+    b = compose(a, [0.3, 0.1, 0.05])
+    scan = LASER.scan(world, b, 4)
+    segs, mp = _sim_segments(scan), _sim_map(world, a, 3)
+    d = np.array(shift)
+    points = scan.points() + d
+    refined = compose(b, [-d[0], -d[1], 0.0])
+    tight = np.diag([1e-8, 1e-8, 1e-8])
+    assert np.sqrt(1e-8 + (AlignParams().min_translation_window / 3) ** 2) * 3 == pytest.approx(0.1, rel=1e-3)
+    at_b = align(segs, mp, b, tight, points)
+    assert at_b.ok, at_b.reason
+    e = between(refined, at_b.pose)
+    assert np.hypot(e[0], e[1]) < 0.005 and abs(e[2]) < 0.003, e
+    unit = d / np.hypot(*d)
+    prior = compose(b, [0.085 * unit[0], 0.085 * unit[1], 0.0])
+    r = align(segs, mp, prior, tight, points)
+    assert not r.ok
+    assert "left the prior's window" in r.reason, r.reason
+    assert np.array_equal(r.pose, prior)
+    assert r.residual < AlignParams().max_residual and r.matched_length >= AlignParams().min_overlap
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from drivers.se2 import between, compose, wrap_angle
 from slam.loop_closure import LoopClosureVerifier, loop_closure_candidates
@@ -371,6 +373,105 @@ def test_candidates_use_the_widened_radius_and_skip_recent_nodes(clean_runs):
         estimate[:n], current, counting, 0.0, exclude_recent=10, n_sigma=0.0, limit=1, max_queries=3
     )
     assert none == [] and len(queried) == 3
+
+
+# ---------------------------------------------------------------- relative position covariance
+TIGHT_PRIOR = np.diag([1e-8, 1e-8, 1e-8])  # sigma 1e-4: node 0 is (nearly) known
+
+
+def _rot(theta: float) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def _odometry_cov(sx: float, sy: float, st_: float, rxy: float, ryt: float) -> np.ndarray:
+    """An SPD (x, y, theta) covariance with x-y and y-theta correlations (rxy^2 + ryt^2 < 1)."""
+    corr = np.array([[1.0, rxy, 0.0], [rxy, 1.0, ryt], [0.0, ryt, 1.0]])
+    d = np.diag([sx, sy, st_])
+    return d @ corr @ d
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, database=None)
+@given(
+    theta0=st.floats(-np.pi, np.pi),
+    delta=st.tuples(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0), st.floats(-np.pi, np.pi)),
+    sigmas=st.tuples(st.floats(0.005, 0.3), st.floats(0.005, 0.3), st.floats(0.005, 0.2)),
+    rxy=st.floats(-0.6, 0.6),
+    ryt=st.floats(-0.6, 0.6),
+)
+def test_relative_position_covariance_of_one_step_is_its_covariance_in_map_axes(
+    theta0, delta, sigmas, rxy, ryt
+):
+    """Node 0 fixed at heading ``theta0`` (tight prior), one odometry factor ``delta`` with covariance C
+    (GTSAM: body frame at the measurement, x_1 = x_0 * delta * Exp(xi), xi ~ N(0, C)). Then, to first
+    order, p_1 - p_0 = R(theta0) t_delta + R(theta_1) xi_t, so its map-frame covariance is
+    ``R(theta_1) C[:2, :2] R(theta_1)^T`` with theta_1 = theta0 + delta_theta (node 0's own uncertainty
+    adds at most |t|^2 1e-8)."""
+    C = _odometry_cov(*sigmas, rxy, ryt)
+    graph = PoseGraph(prior_covariance=TIGHT_PRIOR)
+    x0 = np.array([1.0, -2.0, theta0])
+    graph.add_node(x0)
+    graph.add_node(compose(x0, delta))
+    graph.add_odometry(0, 1, delta, C)
+    graph.update()
+    R1 = _rot(theta0 + delta[2])
+    expected = R1 @ C[:2, :2] @ R1.T
+    got = graph.relative_position_covariance(0, 1)
+    assert got.shape == (2, 2)
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=2e-7)
+    # the covariance of p_0 - p_1 is the same
+    np.testing.assert_allclose(graph.relative_position_covariance(1, 0), expected, rtol=1e-5, atol=2e-7)
+
+
+def _se2_exp_batch(xi: np.ndarray) -> np.ndarray:
+    """(N, 3) tangent vectors -> (N, 3) poses, SE(2) exponential (GTSAM's Pose2.Expmap)."""
+    t = xi[:, 2]
+    small = np.abs(t) < 1e-9
+    ts = np.where(small, 1.0, t)
+    a = np.where(small, 1.0 - t**2 / 6, np.sin(ts) / ts)
+    b = np.where(small, t / 2, (1.0 - np.cos(ts)) / ts)
+    return np.column_stack((a * xi[:, 0] - b * xi[:, 1], b * xi[:, 0] + a * xi[:, 1], t))
+
+
+def _compose_batch(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    c, s = np.cos(p[:, 2]), np.sin(p[:, 2])
+    return np.column_stack(
+        (p[:, 0] + c * q[:, 0] - s * q[:, 1], p[:, 1] + s * q[:, 0] + c * q[:, 1], p[:, 2] + q[:, 2])
+    )
+
+
+def test_relative_position_covariance_matches_monte_carlo_along_a_chain():
+    """Three nodes x0 -> x1 -> x2 by two odometry factors, headings far from 0, anisotropic and correlated
+    covariances: ``relative_position_covariance(1, 2)`` against the sample covariance of p_2 - p_1 over
+    200000 chains sampled as GTSAM models them (x_j = x_i * delta * Exp(xi)). Node 1's heading noise
+    swings the second step, so the answer involves both nodes' headings and their correlation. The noise
+    is small enough (heading sigmas 1.5-2.5 deg) for the first-order answer to hold within 1%."""
+    rng = np.random.default_rng(0)
+    x0 = np.array([0.5, 1.0, 0.7])
+    steps = [np.array([1.0, 0.3, 0.9]), np.array([0.8, -0.4, -0.5])]
+    covs = [_odometry_cov(0.04, 0.01, 0.025, 0.4, -0.3), _odometry_cov(0.015, 0.05, 0.015, -0.5, 0.2)]
+    graph = PoseGraph(prior_covariance=TIGHT_PRIOR)
+    graph.add_node(x0)
+    for k, (delta, cov) in enumerate(zip(steps, covs, strict=True)):
+        graph.add_node(compose(graph.estimate()[k], delta))
+        graph.add_odometry(k, k + 1, delta, cov)
+    graph.update()
+    n = 200_000
+    poses = [np.tile(x0, (n, 1))]
+    for delta, cov in zip(steps, covs, strict=True):
+        xi = rng.multivariate_normal(np.zeros(3), cov, size=n)
+        poses.append(_compose_batch(_compose_batch(poses[-1], np.tile(delta, (n, 1))), _se2_exp_batch(xi)))
+    sample = np.cov((poses[2][:, :2] - poses[1][:, :2]).T)
+    got = graph.relative_position_covariance(1, 2)
+    # whitened by the sample covariance, the reported one is the identity to within sampling error
+    w = np.linalg.cholesky(np.linalg.inv(sample))
+    lam = np.linalg.eigvalsh(w.T @ got @ w)
+    assert np.all(np.abs(lam - 1.0) < 0.03), lam
+    # and it differs from the one-step answer (second step's covariance in node 2's axes) by node 1's
+    # heading noise: a check that the chain really exercises the lever arm
+    R2 = _rot(x0[2] + steps[0][2] + steps[1][2])
+    one_step = R2 @ covs[1][:2, :2] @ R2.T
+    assert np.linalg.norm(got - one_step) > 0.1 * np.linalg.norm(one_step)
 
 
 def test_uncertainty_widens_the_search_radius():
