@@ -70,6 +70,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     for warning in corner_assumption_warnings(cfg):
         print(f"hybridmap: warning: {warning}", file=sys.stderr)
     out = args.out or Path("out") / args.config.stem
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:  # a file of that name, or one on the way
+        print(
+            f"hybridmap: error: --out {out}: cannot make the output folder: {e.strerror or e}",
+            file=sys.stderr,
+        )
+        return EXIT_INPUT
     quiet = args.quiet or not cfg.run.progress
     logging.basicConfig(level=logging.WARNING if quiet else logging.INFO, format="%(message)s")
     from .run_outputs import write_failure
@@ -170,6 +178,9 @@ def cmd_eval_relations(args: argparse.Namespace) -> int:
         t, poses = read_trajectory(args.trajectory)
     except (ValueError, FileNotFoundError) as e:
         print(f"hybridmap: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except OSError as e:  # a folder, no permission
+        print(f"hybridmap: error: {e.filename}: cannot read it: {e.strerror or e}", file=sys.stderr)
         return EXIT_INPUT
     res = evaluate_relations(rel, t, poses)
     print(json.dumps(res.as_dict(), indent=2) if args.json else res.summary())

@@ -298,6 +298,13 @@ class Config:
     tcp: TcpConfig = field(default_factory=TcpConfig)
     base_dir: Path = field(default_factory=Path.cwd)  # where relative paths are resolved
     source: str = "<defaults>"
+    # (section, key) -> where its value came from: the config file or a "--set ..." override
+    origins: dict[tuple[str, str], str] = field(default_factory=dict, repr=False, compare=False)
+
+    def where(self, section: str, key: str) -> str:
+        """``"<origin>: [section] key"``, the origin being the ``--set`` that gave the value, or the
+        config file: the prefix of an error about that key."""
+        return f"{self.origins.get((section, key), self.source)}: [{section}] {key}"
 
     def resolve(self, p: str) -> Path:
         """A path from the config, relative to the config file's folder."""
@@ -306,8 +313,8 @@ class Config:
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        d.pop("base_dir")
-        d.pop("source")
+        for name in ("base_dir", "source", "origins"):
+            d.pop(name)
         return d
 
 
@@ -374,6 +381,30 @@ _NON_NEGATIVE = {
     ("run", "sense_after_turn_deg"),
     ("log", "keyframe_turn_deg"),
 }
+# closed ranges beyond which a value is no robot's (and runs away in time or memory, or makes a map that
+# is no map: an eps of metres put a "safe" region metres past the walls)
+_RANGES = {
+    ("run", "seed"): (0, 2**63 - 1),
+    ("run", "max_views"): (1, 1_000_000),
+    ("run", "max_leg_m"): (0.1, 1000.0),
+    ("run", "track_every_m"): (0.0, 1000.0),
+    ("sensor", "r_max"): (0.05, 1000.0),
+    ("sensor", "n_beams"): (1, 100_000),
+    ("sensor", "range_sigma"): (0.0, 1.0),
+    ("robot", "radius"): (0.01, 5.0),
+    ("robot", "safety_margin"): (0.0, 5.0),
+    ("mapping", "eps"): (1e-4, 0.5),
+    ("mapping", "resolution"): (1e-4, 0.5),
+    ("occupancy", "resolution"): (0.005, 10.0),
+    ("planner", "sigma"): (0.01, 100.0),
+    ("planner", "rho"): (0.001, 100.0),
+    ("planner", "n_rays"): (8, 7200),
+    ("planner", "max_candidates"): (1, 100_000),
+    ("planner", "min_overlap_angle_deg"): (0.0, 360.0),
+    ("route", "sense_every"): (0.05, 1000.0),
+    ("tcp", "port"): (0, 65535),
+    ("tcp", "queue"): (1, 10_000_000),
+}
 # floats that may be inf (every other float, and every NaN, is refused): no gap limit, no time limit
 _INFINITE_OK = {("mapping", "max_point_gap"), ("run", "time_budget_s")}
 
@@ -425,7 +456,9 @@ def _check_value(where: str, value, annotation, allow_inf: bool = False):
 
 
 def _apply(cfg: Config, section: str, key: str, value, source: str) -> None:
-    sections = {f.name: f for f in dataclasses.fields(Config) if f.name not in ("base_dir", "source")}
+    sections = {
+        f.name: f for f in dataclasses.fields(Config) if f.name not in ("base_dir", "source", "origins")
+    }
     if section not in sections:
         raise ConfigError(f"{source}: unknown section [{section}] (known: {', '.join(sections)})")
     obj = getattr(cfg, section)
@@ -440,7 +473,12 @@ def _apply(cfg: Config, section: str, key: str, value, source: str) -> None:
         raise ConfigError(f"{where}: must be > 0, got {v!r}")
     if (section, key) in _NON_NEGATIVE and v < 0:
         raise ConfigError(f"{where}: must be >= 0, got {v!r}")
+    if (section, key) in _RANGES:
+        lo, hi = _RANGES[(section, key)]
+        if not lo <= v <= hi:
+            raise ConfigError(f"{where}: must be in [{lo:g}, {hi:g}], got {v!r}")
     setattr(obj, key, v)
+    cfg.origins[(section, key)] = source
 
 
 def corner_assumption_warnings(cfg: Config) -> list[str]:
@@ -451,12 +489,12 @@ def corner_assumption_warnings(cfg: Config) -> list[str]:
     with tau 30-40 deg the region of a noise-free scan in a room crossed its 10-20 cm walls in 15-25 % of
     60 poses, at its corners; none did with tau 50 deg and 360 beams). One line per problem, naming the
     key; an empty list when the assumption holds."""
-    src, s = cfg.source, cfg.sensor
+    s = cfg.sensor
     if s.tau_deg <= 45:
         return [
-            f"{src}: [sensor] tau_deg: {s.tau_deg:g} <= 45: a 90-degree wall corner shows neither face "
-            "within tau, and the safe region (Section 3.2, Theorem 3.1) assumes every corner is detected: "
-            "it may hold walls"
+            f"{cfg.where('sensor', 'tau_deg')}: {s.tau_deg:g} <= 45: a 90-degree wall corner shows neither "
+            "face within tau, and the safe region (Section 3.2, Theorem 3.1) assumes every corner is "
+            "detected: it may hold walls"
         ]
     if cfg.run.mode not in ("explore", "route"):  # a recorded or live scanner: its beams are what they are
         return []
@@ -467,44 +505,74 @@ def corner_assumption_warnings(cfg: Config) -> list[str]:
         return []
     beams = math.ceil(s.fov_deg / need) + (0 if full else 1)
     return [
-        f"{src}: [sensor] n_beams: {s.n_beams} beams {spacing:.3g} deg apart can miss a 90-degree wall "
-        f"corner at tau {s.tau_deg:g} deg (Section 3.2 needs at most (tau - 45) / 2 = {need:.3g} deg: "
+        f"{cfg.where('sensor', 'n_beams')}: {s.n_beams} beams {spacing:.3g} deg apart can miss a 90-degree "
+        f"wall corner at tau {s.tau_deg:g} deg (Section 3.2 needs at most (tau - 45) / 2 = {need:.3g} deg: "
         f"n_beams >= {beams}); the safe region may hold walls"
     ]
 
 
 def _validate(cfg: Config) -> None:
-    src = cfg.source
+    """Checks across keys (and of values whose type alone says too little); each error names the key and
+    where its value came from (``Config.where``)."""
+    w = cfg.where
     if not 0 < cfg.sensor.tau_deg < 90:
-        raise ConfigError(f"{src}: [sensor] tau_deg: must be in (0, 90), got {cfg.sensor.tau_deg}")
+        raise ConfigError(f"{w('sensor', 'tau_deg')}: must be in (0, 90), got {cfg.sensor.tau_deg}")
     if not 0 < cfg.sensor.fov_deg <= 360:
-        raise ConfigError(f"{src}: [sensor] fov_deg: must be in (0, 360], got {cfg.sensor.fov_deg}")
+        raise ConfigError(f"{w('sensor', 'fov_deg')}: must be in (0, 360], got {cfg.sensor.fov_deg}")
     if cfg.sensor.range_sigma < 0:
-        raise ConfigError(f"{src}: [sensor] range_sigma: must be >= 0")
+        raise ConfigError(f"{w('sensor', 'range_sigma')}: must be >= 0")
+    noise = 3.0 * cfg.sensor.range_sigma  # the simulated noise is truncated at 3 sigma
+    if noise >= 0.5 * cfg.sensor.r_max:
+        raise ConfigError(
+            f"{w('sensor', 'range_sigma')}: {cfg.sensor.range_sigma:g} m: its noise bound (3 sigma) must be "
+            f"under half of [sensor] r_max ({cfg.sensor.r_max:g} m)"
+        )
+    if cfg.mapping.eps > 0.25 * cfg.sensor.r_max:
+        raise ConfigError(
+            f"{w('mapping', 'eps')}: {cfg.mapping.eps:g} m is more than a quarter of [sensor] r_max "
+            f"({cfg.sensor.r_max:g} m): polylines that loose are no walls"
+        )
+    if 0 < cfg.run.track_every_m < 0.05:
+        raise ConfigError(
+            f"{w('run', 'track_every_m')}: 0 (off) or at least 0.05 m, got {cfg.run.track_every_m}"
+        )
     if cfg.planner.tour and cfg.planner.lookahead:
         raise ConfigError(
-            f"{src}: [planner] lookahead: {cfg.planner.lookahead} together with tour = true (two ways of "
+            f"{w('planner', 'lookahead')}: {cfg.planner.lookahead} together with tour = true (two ways of "
             "choosing the goal: set one of them)"
         )
     s = cfg.world.start
     if isinstance(s, str) and s != "auto":
-        raise ConfigError(f"{src}: [world] start: 'auto' or [x, y, heading_deg], got {s!r}")
+        raise ConfigError(f"{w('world', 'start')}: 'auto' or [x, y, heading_deg], got {s!r}")
     if isinstance(s, list) and len(s) != 3:
-        raise ConfigError(f"{src}: [world] start: expected [x, y, heading_deg], got {len(s)} numbers")
+        raise ConfigError(f"{w('world', 'start')}: expected [x, y, heading_deg], got {len(s)} numbers")
+    if isinstance(s, list) and (max(abs(s[0]), abs(s[1])) > 1e6 or abs(s[2]) > 360):
+        raise ConfigError(f"{w('world', 'start')}: |x|, |y| <= 1e6 m and |heading_deg| <= 360, got {s}")
     d = cfg.output.datum
-    if d is not None and (len(d) != 3 or not -90 <= d[0] <= 90 or not -180 <= d[1] <= 180):
-        raise ConfigError(f"{src}: [output] datum: expected [latitude, longitude, heading_deg], got {d}")
+    if d is not None and (
+        len(d) != 3 or not -90 <= d[0] <= 90 or not -180 <= d[1] <= 180 or not -360 <= d[2] <= 360
+    ):
+        raise ConfigError(
+            f"{w('output', 'datum')}: expected [latitude, longitude, heading_deg] (|heading_deg| <= 360), "
+            f"got {d}"
+        )
     if cfg.run.mode == "route" and len(cfg.route.waypoints) < 2:
-        raise ConfigError(f"{src}: [route] waypoints: at least two [x, y] points needed for mode 'route'")
-    if any(len(w) != 2 for w in cfg.route.waypoints):
-        raise ConfigError(f"{src}: [route] waypoints: every waypoint is [x, y]")
+        raise ConfigError(f"{w('route', 'waypoints')}: at least two [x, y] points needed for mode 'route'")
+    if any(len(p) != 2 for p in cfg.route.waypoints):
+        raise ConfigError(f"{w('route', 'waypoints')}: every waypoint is [x, y]")
+    if any(abs(c) > 1e6 for p in cfg.route.waypoints for c in p):
+        raise ConfigError(f"{w('route', 'waypoints')}: coordinates beyond 1e6 m")
+    if cfg.run.mode != "route" and cfg.route.waypoints:
+        raise ConfigError(
+            f"{w('route', 'waypoints')}: given, but [run] mode = '{cfg.run.mode}' (use mode = 'route')"
+        )
     if cfg.run.mode in ("explore", "route") and cfg.log.path:
-        raise ConfigError(f"{src}: [log] path: given, but [run] mode = '{cfg.run.mode}' (use mode = 'log')")
+        raise ConfigError(f"{w('log', 'path')}: given, but [run] mode = '{cfg.run.mode}' (use mode = 'log')")
     if cfg.run.mode == "tcp" and not 0 < cfg.tcp.port < 65536:
         port = cfg.tcp.port
-        raise ConfigError(f"{src}: [tcp] port: required for [run] mode = 'tcp' (1..65535), got {port}")
+        raise ConfigError(f"{w('tcp', 'port')}: required for [run] mode = 'tcp' (1..65535), got {port}")
     if cfg.run.mode == "log" and not cfg.log.path:
-        raise ConfigError(f"{src}: [log] path: required when [run] mode = 'log'")
+        raise ConfigError(f"{w('log', 'path')}: required when [run] mode = 'log'")
 
 
 def parse_override(text: str) -> tuple[str, str, object]:
@@ -535,6 +603,10 @@ def load_config(path: str | Path | None = None, overrides: typing.Sequence[str] 
             raise ConfigError(f"{p}: not valid TOML: {e}") from None
         except UnicodeDecodeError:
             raise ConfigError(f"{p}: not a UTF-8 text file") from None
+        except IsADirectoryError:
+            raise ConfigError(f"{p}: a folder, not a config file") from None
+        except OSError as e:
+            raise ConfigError(f"{p}: cannot read the config: {e.strerror or e}") from None
         for section, table in data.items():
             if not isinstance(table, dict):
                 raise ConfigError(f"{p}: '{section}' must be a [section] table")

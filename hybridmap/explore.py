@@ -31,7 +31,7 @@ from drivers.scan import Scan
 from drivers.se2 import compose, inverse, transform_points, wrap_angle
 from drivers.world import World
 
-from .config import Config
+from .config import Config, ConfigError
 from .from_config import (
     build_mapper,
     build_mapper_for,
@@ -504,11 +504,23 @@ def drive_route(
 ) -> ExplorationResult:
     """Drive the ``[route]`` waypoints (world frame), sensing every ``sense_every`` metres (Figure 18)."""
     run = _Session(cfg, on_step)
-    route = np.vstack((run.start[:2], np.asarray(cfg.route.waypoints, dtype=float)))  # from where it starts
+    waypoints = np.asarray(cfg.route.waypoints, dtype=float)
+    inside = run.world.contains(waypoints)
+    if not np.all(inside):
+        i = int(np.flatnonzero(~inside)[0])
+        raise ConfigError(
+            f"{cfg.where('route', 'waypoints')}: waypoint {i} {waypoints[i].tolist()} lies outside the free "
+            f"space of {run.world.name}"
+        )
+    route = np.vstack((run.start[:2], waypoints))  # from where it starts
     seg = np.diff(route, axis=0)
     cum = np.concatenate(([0.0], np.cumsum(np.hypot(*seg.T))))
     n_stops = int(np.ceil(cum[-1] / cfg.route.sense_every))
-    stops = np.linspace(0.0, cum[-1], n_stops + 1)[1:]
+    # the stops of np.linspace(0, length, n_stops + 1)[1:], only those the view limit lets it reach
+    m = min(n_stops, cfg.run.max_views + 1)
+    stops = np.arange(1, m + 1) * (cum[-1] / max(n_stops, 1))
+    if 0 < m == n_stops:
+        stops[-1] = cum[-1]
     targets = np.column_stack([np.interp(stops, cum, route[:, k]) for k in range(2)])
     run.reason = "route completed"
     for target in targets:

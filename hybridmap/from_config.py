@@ -11,7 +11,7 @@ import numpy as np
 import nbv
 from drivers.laser import LaserModel
 from drivers.odometry import OdometryModel
-from drivers.world import World
+from drivers.world import World, WorldError
 from drivers.world_files import bundled_world, bundled_world_names, load_world
 
 from .config import Config, ConfigError
@@ -38,11 +38,11 @@ def load_config_world(cfg: Config) -> World:
     p = cfg.resolve(name)
     if not p.exists():
         raise ConfigError(
-            f"{cfg.source}: [world] path: no such file '{p}' and no bundled world of that name "
+            f"{cfg.where('world', 'path')}: no such file '{p}' and no bundled world of that name "
             f"(bundled: {', '.join(bundled_world_names())})"
         )
     if not p.is_file():
-        raise ConfigError(f"{cfg.source}: [world] path: '{p}' is a folder, not a world file")
+        raise ConfigError(f"{cfg.where('world', 'path')}: '{p}' is a folder, not a world file")
     return load_world(p)
 
 
@@ -51,11 +51,18 @@ def start_pose(cfg: Config, world: World) -> np.ndarray:
     (``"auto"``), or the one given, which must be free for the robot's radius."""
     s = cfg.world.start
     if s == "auto":
-        return world.auto_start_pose(cfg.run.seed, min_clearance=max(0.5, 2 * cfg.robot.radius))
+        need = max(0.5, 2 * cfg.robot.radius)
+        try:
+            return world.auto_start_pose(cfg.run.seed, min_clearance=need)
+        except WorldError as e:  # it names the world file only: the robot's size is the config's
+            raise ConfigError(
+                f"{cfg.where('robot', 'radius')}: {cfg.robot.radius:g} m: [world] start = 'auto' needs a "
+                f"free point {need:g} m from every wall of {world.name}: {e.what}"
+            ) from None
     pose = np.array([s[0], s[1], np.deg2rad(s[2])], dtype=float)
     if not bool(world.contains(pose[:2])) or float(np.min(world.clearance(pose[:2]))) < cfg.robot.radius:
         raise ConfigError(
-            f"{cfg.source}: [world] start: {s} is not a free pose for a robot of radius {cfg.robot.radius}"
+            f"{cfg.where('world', 'start')}: {s} is not a free pose for a robot of radius {cfg.robot.radius}"
         )
     return pose
 

@@ -52,6 +52,25 @@ def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
         ("[slam]\nloop_search_radius = -3\n", "[slam] loop_search_radius: must be >= 0"),
         ("[run]\nsense_after_turn_deg = -10\n", "[run] sense_after_turn_deg: must be >= 0"),
         ("[route]\nsense_every = 0\n", "[route] sense_every: must be > 0"),
+        # values no robot has, which ran away in time or memory or made no map (review, session 30)
+        ("[sensor]\nrange_sigma = 10\n", "[sensor] range_sigma: must be in [0, 1]"),
+        ("[sensor]\nrange_sigma = 1.0\n", "[sensor] range_sigma: 1 m: its noise bound (3 sigma)"),
+        ("[sensor]\nr_max = 1e-9\n", "[sensor] r_max: must be in [0.05, 1000]"),
+        ("[run]\nseed = -5\n", "[run] seed: must be in [0,"),
+        ("[occupancy]\nresolution = 1e-5\n", "[occupancy] resolution: must be in [0.005, 10]"),
+        ("[run]\ntrack_every_m = 1e-6\n", "[run] track_every_m: 0 (off) or at least 0.05 m"),
+        ("[route]\nsense_every = 1e-9\n", "[route] sense_every: must be in [0.05, 1000]"),
+        ("[planner]\nsigma = 1e6\n", "[planner] sigma: must be in [0.01, 100]"),
+        ("[planner]\nn_rays = 100000000\n", "[planner] n_rays: must be in [8, 7200]"),
+        ("[mapping]\neps = 3\n", "[mapping] eps: must be in [0.0001, 0.5]"),
+        ("[sensor]\nr_max = 1.0\n[mapping]\neps = 0.3\n", "[mapping] eps: 0.3 m is more than a quarter"),
+        ("[robot]\nsafety_margin = 100\n", "[robot] safety_margin: must be in [0, 5]"),
+        ("[planner]\nmin_overlap_angle_deg = 1000\n", "[planner] min_overlap_angle_deg: must be in [0, 360]"),
+        ("[world]\nstart = [1, 1, 1e300]\n", "[world] start: |x|, |y| <= 1e6 m and |heading_deg| <= 360"),
+        ("[output]\ndatum = [45, 9, 1e300]\n", "[output] datum: expected [latitude, longitude, heading_deg]"),
+        ("[tcp]\nport = 70000\n", "[tcp] port: must be in [0, 65535]"),
+        ("[route]\nwaypoints = [[1, 1], [2, 2]]\n", "[route] waypoints: given, but [run] mode = 'explore'"),
+        ("[run]\nmode = 'route'\n[route]\nwaypoints = [[1, 1], [1e300, 0]]\n", "coordinates beyond 1e6 m"),
     ],
 )
 def test_bad_config_is_one_clear_line(tmp_path, capsys, text, needle):
@@ -69,6 +88,56 @@ def test_inf_only_where_it_means_no_limit(tmp_path):
     assert cfg.mapping.max_point_gap == float("inf") and cfg.run.time_budget_s == float("inf")
     with pytest.raises(ConfigError, match=r"--set sensor\.r_max=nan: \[sensor\] r_max: expected a finite"):
         load_config(None, ["sensor.r_max=nan"])
+
+
+def test_an_override_is_named_as_the_origin_of_its_value(tmp_path, capsys):
+    """A check across keys names the ``--set`` that gave the value, not the config file, which does not
+    hold it (it blamed the file)."""
+    cfg = _write(tmp_path, "")
+    code = main(["run", str(cfg), "--set", "sensor.tau_deg=95", "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert err[0] == "hybridmap: error: --set sensor.tau_deg=95: [sensor] tau_deg: must be in (0, 90), got 95.0"
+    code = main(["run", str(cfg), "--set", "world.start=[1,2,3", "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and err[0].startswith("hybridmap: error: --set world.start=[1,2,3: [world] start:"), err
+
+
+def test_a_robot_too_large_for_the_world_names_its_radius(tmp_path, capsys):
+    cfg = _write(tmp_path, "[robot]\nradius = 4.5\n")
+    code = main(["run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert f"{cfg}: [robot] radius: 4.5 m: [world] start = 'auto' needs a free point 9 m" in err[0]
+
+
+def test_route_waypoints_outside_the_world_are_refused(tmp_path, capsys):
+    """They drove into walls (two contacts, exit 0); now one line naming the waypoint."""
+    text = "[run]\nmode = 'route'\n[route]\nwaypoints = [[2.0, 2.3], [1000, 1000]]\n"
+    cfg = _write(tmp_path, text)
+    code = main(["run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert f"{cfg}: [route] waypoints: waypoint 1 [1000.0, 1000.0] lies outside the free space" in err[0]
+
+
+def test_config_and_output_paths_that_are_no_files(tmp_path, capsys):
+    """A config path that is a folder, an --out that is a file (or lies under one), an eval argument
+    that is a folder: one line each, exit 2, no traceback."""
+    assert main(["run", str(tmp_path), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{tmp_path}: a folder, not a config file" in err[0], err
+    cfg, afile = _write(tmp_path, ""), tmp_path / "afile"
+    afile.write_text("x")
+    for out in (afile, afile / "sub"):
+        assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"--out {out}: cannot make the output folder" in err[0], err
+    traj = tmp_path / "t.tum"
+    traj.write_text("0 0 0 0 0 0 0 1\n")
+    assert main(["eval", "relations", str(tmp_path), str(traj)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{tmp_path}: cannot read it" in err[0], err
 
 
 def test_missing_config_file(tmp_path, capsys):
@@ -104,7 +173,8 @@ def test_world_path_that_is_a_folder_names_the_key(tmp_path, capsys):
     code = main(["run", str(cfg), "--set", "world.path=", "--out", str(tmp_path / "out"), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1, err
-    assert f"{cfg}: [world] path: '{tmp_path}' is a folder, not a world file" in err[0]
+    # the value came from --set, and the line says so
+    assert f"--set world.path=: [world] path: '{tmp_path}' is a folder, not a world file" in err[0]
 
 
 LOG_HEAD = Path(__file__).resolve().parent / "data" / "intel_head.clf"
