@@ -33,16 +33,25 @@ def signed_area(ring: np.ndarray) -> float:
 
 
 def fuse_collinear(
-    rings: Sequence[np.ndarray], solids: Sequence[np.ndarray], tol: float, tol_out: float = OUTWARD_TOL
+    rings: Sequence[np.ndarray],
+    solids: Sequence[np.ndarray],
+    tol: float,
+    tol_out: float = OUTWARD_TOL,
+    holes: Sequence[bool] | None = None,
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Every ``(ring, solid)`` with consecutive same-label edges fused where collinear within ``tol``.
 
     ``solid[i]`` labels the edge from vertex ``i`` to ``i + 1``; a ring that would keep fewer than three
-    vertices, and one of three or fewer, comes back unchanged (the same arrays)."""
+    vertices, and one of three or fewer, comes back unchanged (the same arrays). The region lies inside
+    a ring, or outside it where ``holes[k]`` (a hole of a polygon: the obstacle is inside), whichever way
+    the ring runs."""
     rings = [np.asarray(r, dtype=float) for r in rings]
     solids = [np.asarray(s, dtype=bool) for s in solids]
     sizes = np.array([len(r) for r in rings], dtype=np.int64)
     offsets = np.concatenate(([0], np.cumsum(sizes)[:-1])) if len(rings) else np.zeros(0, np.int64)
+    holes = [False] * len(rings) if holes is None else list(holes)
+    if len(holes) != len(rings):
+        raise ValueError(f"{len(rings)} rings but {len(holes)} hole flags")
     run_lo, run_hi, run_orient = [], [], []  # runs as ranges of ring-local indices, end inclusive
     for k, (ring, solid) in enumerate(zip(rings, solids, strict=True)):
         n = len(ring)
@@ -53,7 +62,8 @@ def fuse_collinear(
             change = np.array([0, n // 2])
         run_lo.append(offsets[k] + change)
         run_hi.append(offsets[k] + np.append(change[1:], change[0] + n))
-        orient = 1.0 if signed_area(ring) > 0 else -1.0  # the region is on the left of a ccw ring
+        # the region is on the left of a ccw ring round it, on the right of a ccw ring round a hole
+        orient = (1.0 if signed_area(ring) > 0 else -1.0) * (-1.0 if holes[k] else 1.0)
         run_orient.append(np.full(change.size, orient))
     if not run_lo:
         return list(zip(rings, solids, strict=True))

@@ -319,7 +319,8 @@ def merge_local_models(
     rings = [r for grp in groups for r in grp]
     tree = shapely.STRtree(shapely.linestrings(solid_all)) if len(solid_all) else None
     labels = label_boundary(rings, solid_all, tol=resolution if label_tol is None else label_tol, tree=tree)
-    fusions = fuse_collinear(rings, labels, resolution)
+    holes = [i > 0 for grp in groups for i in range(len(grp))]  # each group: exterior, then its holes
+    fusions = fuse_collinear(rings, labels, resolution, holes=holes)
     rings_f: list[np.ndarray] = []
     labels_f: list[np.ndarray] = []
     polys_f = []

@@ -97,7 +97,8 @@ def test_an_override_is_named_as_the_origin_of_its_value(tmp_path, capsys):
     code = main(["run", str(cfg), "--set", "sensor.tau_deg=95", "--out", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1, err
-    assert err[0] == "hybridmap: error: --set sensor.tau_deg=95: [sensor] tau_deg: must be in (0, 90), got 95.0"
+    expected = "--set sensor.tau_deg=95: [sensor] tau_deg: must be in (0, 90), got 95.0"
+    assert err[0] == f"hybridmap: error: {expected}"
     code = main(["run", str(cfg), "--set", "world.start=[1,2,3", "--out", str(tmp_path / "o"), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and err[0].startswith("hybridmap: error: --set world.start=[1,2,3: [world] start:"), err

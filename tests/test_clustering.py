@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import shapely
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from drivers.laser import LaserModel
@@ -55,24 +55,69 @@ def test_a_flat_wall_seen_up_to_tau_is_one_cluster(p, tau_deg, n_beams, sigma, h
     assert split.size == 0, f"the wall was split after beams {split.tolist()}"
 
 
+def _clusters(r0: float, r1: float, d: float, noise_bound: float, tau: float) -> int:
+    """Clusters of a scan whose only returns are two neighbouring beams ``d`` apart at ranges r0, r1."""
+    ranges = np.full(round(2 * np.pi / d), np.inf)
+    ranges[10:12] = (r0, r1)
+    scan = Scan(ranges=ranges, angle_min=-np.pi, angle_increment=d, range_max=60.0)
+    return len(cluster_beams(scan, noise_bound, tau))
+
+
 def test_the_bound_is_the_model_bound() -> None:
     """At the limit incidence the far return is exactly cos(tau - d) / cos(tau) times the near one: joined;
-    a 1.25x jump at 85 deg and 1 deg beams (which the former bound, 1.33x, joined) is cut."""
+    the least bit more (1 + 1e-6) is cut, and so is a 1.25x jump at 85 deg and 1 deg beams (which the
+    former bound, 1.33x, joined). With range noise bounded by nb the extreme pair of one wall is the near
+    return nb short and the far one nb long: joined at exactly that jump, (k - 1) r + (k + 1) nb in the
+    measured near range r, cut just above it."""
     tau, d = np.deg2rad(85.0), np.deg2rad(1.0)
     near = 4.0
-    far = near * np.cos(tau - d) / np.cos(tau)
+    k = np.cos(tau - d) / np.cos(tau)  # 1.1993...
+    far = near * k
     assert far - near == pytest.approx(join_limit(near, d, 0.0, tau))
 
-    def clusters(r0: float, r1: float) -> int:
-        ranges = np.full(360, np.inf)
-        ranges[10:12] = (r0, r1)
-        scan = Scan(ranges=ranges, angle_min=-np.pi, angle_increment=d, range_max=30.0)
-        return len(cluster_beams(scan, 0.0, tau))
+    def clusters(r0: float, r1: float, nb: float = 0.0) -> int:
+        return _clusters(r0, r1, d, nb, tau)
 
     assert clusters(near, far * (1 - 1e-9)) == 1
     assert clusters(far * (1 - 1e-9), near) == 1  # either order
+    assert clusters(near, far * (1 + 1e-6)) == 2  # the bound is tight from above
+    assert clusters(far * (1 + 1e-6), near) == 2
     assert clusters(near, 1.25 * near) == 2
     assert clusters(1.25 * near, near) == 2
+    # a wall 0.6 m away seen by two beams at incidences tau - d and tau, true ranges p / cos(phi)
+    p, nb = 0.6, 0.02
+    true_near, true_far = p / np.cos(tau - d), p / np.cos(tau)
+    near_nb, far_nb = true_near - nb, true_far + nb
+    assert far_nb - near_nb == pytest.approx((k - 1) * near_nb + (k + 1) * nb, rel=1e-12)
+    assert clusters(near_nb, far_nb, nb) == 1
+    assert clusters(far_nb, near_nb, nb) == 1
+    above = near_nb + (far_nb - near_nb) * (1 + 1e-6)
+    assert clusters(near_nb, above, nb) == 2
+    assert clusters(above, near_nb, nb) == 2
+    assert clusters(near_nb, far_nb, 0.0) == 2  # without the noise allowance the pair is cut
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    tau_deg=st.floats(46.0, 88.0),
+    d_deg=st.sampled_from([0.25, 0.5, 1.0]),
+    p=st.floats(0.2, 5.0),
+    nb=st.floats(0.0, 0.05),
+)
+def test_the_noisy_extreme_pair_of_one_wall_is_joined_and_no_more(tau_deg, d_deg, p, nb) -> None:
+    """Section 5.1 step 1 with Definition 2.1's incidence limit: the two returns a flat wall at distance
+    p can give furthest apart (beams at incidence tau - d and tau, the near one nb short, the far one nb
+    long) are one cluster, and a jump 1e-6 larger (relative) is cut, whatever tau, beam spacing, distance
+    and noise bound."""
+    tau, d = np.deg2rad(tau_deg), np.deg2rad(d_deg)
+    r_near = p / np.cos(tau - d) - nb
+    r_far = p / np.cos(tau) + nb
+    assume(r_near > 0.05 and r_far < 50.0)
+    above = r_near + (r_far - r_near) * (1 + 1e-6)
+    assert _clusters(r_near, r_far, d, nb, tau) == 1
+    assert _clusters(r_far, r_near, d, nb, tau) == 1
+    assert _clusters(r_near, above, d, nb, tau) == 2
+    assert _clusters(above, r_near, d, nb, tau) == 2
 
 
 @pytest.mark.parametrize("seed", range(10))

@@ -9,7 +9,12 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hybridmap.collinear_fusion import OUTWARD_TOL, fuse_collinear, signed_area
+from hybridmap.collinear_fusion import fuse_collinear, signed_area
+
+# The specified outward tolerance (Section 5.4 as implemented: fusion may move the boundary out of the
+# union by at most 0.1 mm), written out here rather than imported, so that the tests check the module's
+# constant instead of following it.
+SPEC_OUTWARD_TOL = 1e-4  # m
 
 
 def _dp_chain(pts: np.ndarray, tol: float, tol_out: float, orient: float) -> np.ndarray:
@@ -47,7 +52,7 @@ def _fuse_one(ring: np.ndarray, solid: np.ndarray, tol: float) -> tuple[np.ndarr
     keep = np.zeros(n, dtype=bool)
     for s, e in zip(change, np.append(change[1:], change[0] + n), strict=True):
         idx = np.arange(s, e + 1) % n
-        keep[idx[_dp_chain(ring[idx], tol, OUTWARD_TOL, orient)]] = True
+        keep[idx[_dp_chain(ring[idx], tol, SPEC_OUTWARD_TOL, orient)]] = True
     return (ring, solid) if keep.sum() < 3 else (ring[keep], solid[keep])
 
 
@@ -98,8 +103,13 @@ def test_all_rings_at_once_keep_what_the_chain_by_chain_recursion_keeps(rings, t
 @settings(max_examples=80, deadline=None)
 @given(noisy_rings(degenerate=False))  # distinct vertices: each kept one is found in the ring
 def test_fusion_keeps_vertices_labels_and_run_ends_and_stays_inside(ring_solid):
+    """Fusion (Section 5.4) keeps a subsequence of the ring's vertices with their labels and every run
+    end; each dropped vertex lies at most ``tol`` outside its chord (the boundary moves into the region)
+    and at most the specified 1e-4 m inside it (the boundary moves out of the region), so the fused
+    region gains at most 1e-4 m times the boundary length."""
     ring, solid = ring_solid
-    ((fr, fl),) = fuse_collinear([ring], [solid], 0.01)
+    tol = 0.01
+    ((fr, fl),) = fuse_collinear([ring], [solid], tol)
     # every kept vertex is one of the ring's, in order, with its own label: no vertex moves
     pos, j = [], 0
     for v in fr:
@@ -111,9 +121,37 @@ def test_fusion_keeps_vertices_labels_and_run_ends_and_stays_inside(ring_solid):
     # label changes are run ends, and run ends are kept
     change = np.flatnonzero(solid != np.roll(solid, 1))
     assert set(change) <= set(pos) or len(fr) == len(ring)
+    # every dropped vertex against the chord that replaced it: the region is the ring's inside, on the
+    # left of a counter-clockwise ring (positive shoelace area)
+    x, y = ring.T
+    orient = 1.0 if (x * np.roll(y, -1) - np.roll(x, -1) * y).sum() > 0 else -1.0
+    n = len(ring)
+    for i0, i1 in zip(pos, [*pos[1:], pos[0] + n], strict=True):
+        a, ab = ring[i0], ring[i1 % n] - ring[i0]
+        q = ring[np.arange(i0 + 1, i1) % n] - a
+        into_region = orient * (ab[0] * q[:, 1] - ab[1] * q[:, 0]) / np.hypot(*ab)
+        assert (into_region <= SPEC_OUTWARD_TOL + 1e-12).all(), into_region.max()
+        assert (into_region >= -tol - 1e-12).all(), into_region.min()
     exact, simple = shapely.Polygon(ring), shapely.Polygon(fr)
     if exact.is_valid and simple.is_valid:
-        assert simple.difference(exact).area <= OUTWARD_TOL * exact.length + 1e-9
+        assert simple.difference(exact).area <= SPEC_OUTWARD_TOL * exact.length + 1e-9
+
+
+def test_a_notch_is_kept_from_a_tenth_of_a_millimetre_and_a_bump_cut_up_to_tol():
+    """The one-sided tolerance on a straight solid wall of a room (Section 5.4), with ``tol`` = 1 cm: a
+    vertex that pokes into the room (fusing it would move the wall out of the region) is dropped 0.09 mm
+    deep and kept 0.11 mm deep; one that pokes out of it (fusing cuts into the region) is dropped 9 mm
+    out and kept 11 mm out."""
+    tol = 0.01
+
+    def kept(dy: float) -> bool:
+        # a 4 m square room, counter-clockwise, with one extra vertex dy above the middle of its bottom wall
+        ring = np.array([(0, 0), (1, 0), (2, dy), (3, 0), (4, 0), (4, 4), (0, 4)], dtype=float)
+        ((fr, _),) = fuse_collinear([ring], [np.ones(len(ring), bool)], tol)
+        return bool((fr == (2.0, dy)).all(axis=1).any())
+
+    assert not kept(0.9e-4) and kept(1.1e-4)  # into the room: at most the outward tolerance
+    assert not kept(-0.009) and kept(-0.011)  # out of the room: at most tol
 
 
 def test_a_straight_noiseless_wall_fuses_to_its_corners():

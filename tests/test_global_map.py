@@ -15,6 +15,7 @@ from drivers.se2 import compose, transform_points
 from drivers.world import World
 from drivers.world_files import bundled_world
 from hybridmap.global_map import (
+    LABEL_SAMPLE,
     OUTWARD_TOL,
     GlobalMap,
     _all_samples,
@@ -59,10 +60,8 @@ def test_union_is_the_union_of_local_regions_and_labels_survive():
     assert solid_len > 0.95 * world.free.boundary.length
     # every free edge of the union lies on a free edge of some local model
     free_local = np.concatenate([lm.region.transformed(p).free_edges() for p, lm in items])
-    tree = shapely.STRtree(shapely.linestrings(free_local))
     fm = shapely.points(0.5 * (g.free_edges()[:, 0] + g.free_edges()[:, 1]))
     assert (shapely.distance(fm, shapely.MultiLineString(list(free_local))) < 0.011).all()
-    del tree
 
 
 def test_collinear_edges_are_fused():
@@ -118,10 +117,10 @@ def test_small_obstacles_are_kept_apart_from_the_layout():
     # the apex edges are not walls of the layout
     g = merge_local_models([(pose, lm.region)], small_obstacles=apexes)
     walls = g.solid_edges()
-    if len(walls):
-        mids = 0.5 * (walls[:, 0] + walls[:, 1])
-        dist = np.hypot(*(mids[:, None, :] - centres[None, :, :]).transpose(2, 0, 1)).min(axis=1)
-        assert (dist > 0.05).all()
+    assert len(walls) > 0  # the view sees the office's walls too
+    mids = 0.5 * (walls[:, 0] + walls[:, 1])
+    dist = np.hypot(*(mids[:, None, :] - centres[None, :, :]).transpose(2, 0, 1)).min(axis=1)
+    assert (dist > 0.05).all()
     assert len(g.small_obstacles) == len(apexes)
     # and the local region still keeps the legs out (safety)
     region = lm.region.transformed(pose).polygon
@@ -186,6 +185,21 @@ def test_a_hole_left_outside_by_fusion_keeps_its_polygon_exact():
     assert abs(g.region.area - region.area) < 1e-9
 
 
+def test_fusion_never_grows_the_region_into_a_hole():
+    """Section 5.4: fusion never moves the boundary out of the union by more than OUTWARD_TOL, on holes
+    too. A 1 m pillar (a hole, clockwise) whose bottom side has a vertex 5 mm into the free space: the
+    merged region must not cover the 5 mm x 1 m triangle the vertex cuts off the free space (fusion took
+    a clockwise hole's inside for the region and fused the vertex away: the map grew into the obstacle;
+    found by a review, session 30)."""
+    ext = np.array([[0, 0], [4, 0], [4, 3], [0, 3]], float)
+    hole = np.array([[1, 1], [1, 2], [2, 2], [2, 1], [1.5, 0.995]], float)
+    region = shapely.Polygon(ext, [hole])
+    edges = np.concatenate([ring_edges(r) for r in (ext, hole)])
+    g = merge_local_models([], resolution=0.01, base=GlobalMap(region, (), (), sources=edges))
+    assert g.region.difference(region).area <= 1e-4 * region.length
+    assert not g.region.covers(shapely.Point(1.5, 0.998))
+
+
 def test_uniting_partial_unions_of_blocks_gives_the_same_model():
     """The mapper rebuilds from cached unions of blocks of keyframes (only moved blocks re-united): the
     result is the union of everything, with the same walls and frontiers."""
@@ -230,11 +244,43 @@ def test_a_long_wall_seen_in_overlapping_pieces_stays_solid_when_the_model_is_ex
         assert m.longest_free_curve() < 1.1  # only the corridor's two ends stay free
 
 
+def _uncovered_length(edges: np.ndarray, segments: np.ndarray, r: float) -> np.ndarray:
+    """Length of each edge (k, 2, 2) outside every shapely buffer of radius ``r`` of the segments: the
+    piece of the edge inside each (convex) buffer is an interval of the edge's parameter ``s`` in [0, 1];
+    the gaps between the intervals, sorted by start, are what is left uncovered."""
+    n = len(segments)
+    bufs = shapely.buffer(shapely.linestrings(segments), r, quad_segs=8)
+    lines = shapely.linestrings(edges)
+    i, j = shapely.STRtree(bufs).query(lines, predicate="intersects")  # the other pieces are empty
+    xy, which = shapely.get_coordinates(shapely.intersection(lines[i], bufs[j]), return_index=True)
+    pair = i[which] * n + j[which]
+    a, d = edges[:, 0], edges[:, 1] - edges[:, 0]
+    d2 = np.maximum((d * d).sum(axis=1), 1e-300)
+    s = ((xy - a[pair // n]) * d[pair // n]).sum(axis=1) / d2[pair // n]
+    lo, hi = np.full(len(edges) * n, np.inf), np.full(len(edges) * n, -np.inf)
+    np.minimum.at(lo, pair, s)
+    np.maximum.at(hi, pair, s)
+    empty = lo > hi
+    lo[empty] = hi[empty] = 0.0  # an empty piece covers nothing new
+    lo, hi = lo.reshape(-1, n), hi.reshape(-1, n)
+    order = np.argsort(lo, axis=1)
+    lo, hi = np.take_along_axis(lo, order, axis=1), np.take_along_axis(hi, order, axis=1)
+    reach = np.maximum(np.maximum.accumulate(hi, axis=1), 0.0)  # covered up to, after each interval
+    before = np.c_[np.zeros(len(lo)), reach[:, :-1]]
+    gaps = np.clip(np.minimum(lo, 1.0) - before, 0.0, None).sum(axis=1) + np.clip(
+        1.0 - reach[:, -1], 0.0, None
+    )
+    return gaps * np.sqrt(d2)
+
+
 @settings(max_examples=120, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from([0.002, 0.01, 0.02]))
 def test_edge_labels_are_those_of_points_sampled_along_every_edge(seed, tol):
-    """An edge whose ends lie within tol of one segment is labelled without sampling (the distance to a
-    segment is convex along the edge); the labels are those of testing every sample point."""
+    """Labelling (Section 5.4): an edge is solid when its points, sampled at most ``LABEL_SAMPLE`` apart,
+    all lie within tol of the solid segments (not necessarily one). Checked against exact shapely
+    geometry: an edge inside the tol-buffer of the segments' union is solid, one with a point farther
+    than tol + LABEL_SAMPLE / 2 from them is free (the stretch of it outside the tol-buffer is then longer
+    than the sampling step, so some sample falls in it); edges in between are left undecided."""
     rng = np.random.default_rng(seed)
     segments = rng.uniform(-3, 3, (int(rng.integers(1, 30)), 2, 2))
     # edges along pieces of the segments, pieces spanning two of them, and stray edges, with noise ~ tol
@@ -245,6 +291,19 @@ def test_edge_labels_are_those_of_points_sampled_along_every_edge(seed, tol):
     spans = np.stack([segments[pick, 1], segments[np.roll(pick, 1), 0]], axis=1)
     edges = np.concatenate([along, spans, rng.uniform(-3, 3, (10, 2, 2))])
     edges = edges + rng.normal(0, tol, edges.shape)
+    labels = edges_along(edges, segments, tol)
+
+    # the exact oracle: the stretch of an edge within r of the segments is the union of its pieces inside
+    # the segments' buffers. A buffer is an inscribed polygon (its round caps cut by chords), so an edge
+    # covered by the buffers of radius r lies within r of the segments, and a stretch left uncovered by
+    # those of radius r / cos(pi / 32) (8 chords a quarter) is farther than r
+    inside = _uncovered_length(edges, segments, tol * (1 - 1e-6)) <= 1e-12
+    outside = _uncovered_length(edges, segments, (tol + LABEL_SAMPLE / 2) / np.cos(np.pi / 32)) > 1e-9
+    assert not (inside & outside).any()
+    np.testing.assert_array_equal(labels[inside], True)
+    np.testing.assert_array_equal(labels[outside], False)
+    assert (inside | outside).mean() > 0.4 and inside.any() and outside.any()  # the oracle decides
+    # and the labels are those of the points sampled along every edge
     tree = shapely.STRtree(shapely.linestrings(segments))
 
     def near(pts):
@@ -252,4 +311,27 @@ def test_edge_labels_are_those_of_points_sampled_along_every_edge(seed, tol):
         hit[tree.query(shapely.points(pts), predicate="dwithin", distance=tol)[0]] = True
         return hit
 
-    np.testing.assert_array_equal(edges_along(edges, segments, tol), _all_samples(edges, near))
+    np.testing.assert_array_equal(labels, _all_samples(edges, near))
+
+
+def test_an_edge_across_a_gap_between_two_walls_is_free():
+    """An edge from the end of one wall segment to the start of the next, across a gap wider than
+    2 tol + LABEL_SAMPLE, has a sample farther than tol from both: free, although both its ends lie on a
+    wall; across a gap narrower than 2 tol it is within tol all along: solid. A chord cutting the corner
+    between two perpendicular walls is free too (its midpoint is 0.25 m from both)."""
+    tol = 0.02
+    left, right = [(0.0, 0.0), (1.0, 0.0)], [(1.1, 0.0), (2.0, 0.0)]  # a 0.1 m gap > 2 tol + 0.05
+    close = [(1.03, 0.0), (2.0, 0.0)]  # a 0.03 m gap < 2 tol
+    up = [(1.0, 0.0), (1.0, 1.0)]
+    edges = np.array(
+        [
+            [(1.0, 0.0), (1.1, 0.0)],  # end to start across the gap
+            [(0.5, 0.0), (1.6, 0.0)],  # along both walls and the gap
+            [(0.5, 0.0), (0.9, 0.0)],  # along the left wall only
+        ]
+    )
+    np.testing.assert_array_equal(edges_along(edges, np.array([left, right]), tol), [False, False, True])
+    bridged = np.array([[(1.0, 0.0), (1.03, 0.0)], [(0.5, 0.0), (1.6, 0.0)]])
+    np.testing.assert_array_equal(edges_along(bridged, np.array([left, close]), tol), [True, True])
+    chord = np.array([[(0.5, 0.0), (1.0, 0.5)]])
+    np.testing.assert_array_equal(edges_along(chord, np.array([left, up]), tol), [False])

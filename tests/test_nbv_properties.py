@@ -175,6 +175,9 @@ def test_gain_matches_per_ray_shapely_reference(m, r_max, n_rays):
 @SETTINGS
 @given(maps, st.floats(3.0, 10.0), st.floats(np.deg2rad(40), np.deg2rad(85)))
 def test_overlap_matches_per_sample_shapely_reference(m, r_max, tau):
+    """zeta(q) (Section 4.2, step 2; Definition 2.1 without field of view) equals the per-sample shapely
+    reference within one sample: only a sample within one ray spacing of an occlusion boundary may be
+    misjudged, and a sample weighs at most ``step``."""
     snap, seed = m
     rng = np.random.default_rng(seed)
     q = random_points(snap.region, 3, rng)
@@ -183,9 +186,29 @@ def test_overlap_matches_per_sample_shapely_reference(m, r_max, tau):
     mine = visible_solid_length(snap, q, r_max, tau, first, step)
     for i in range(len(q)):
         ref = reference_overlap(snap, q[i], r_max, tau, step)
-        # discretisation: a sample within one ray spacing of an occlusion boundary may be misjudged
-        # (over many random maps ~98% agree exactly and the worst case is about one sample)
-        assert mine[i] == pytest.approx(ref, abs=3 * step), (q[i], mine[i], ref)
+        assert mine[i] == pytest.approx(ref, abs=step + 1e-9), (q[i], mine[i], ref)
+
+
+def test_overlap_is_exact_for_almost_every_candidate():
+    """Over fixed random maps of every kind, ranges and incidence limits, zeta(q) equals the per-sample
+    shapely reference to 1e-9 for at least 95% of the candidates (a misjudged sample next to an
+    occlusion boundary is rare: the occluder the ray cast found there is tested against every sample
+    of the cell), and every candidate within one sample (``step``)."""
+    step, n_rays = 0.1, 720
+    errors = []
+    for kind in sorted(MAPS):
+        for seed in range(6):
+            snap = MAPS[kind](seed)
+            rng = np.random.default_rng(seed)
+            q = random_points(snap.region, 8, rng)
+            r_max, tau = 3.0 + 1.4 * seed, np.deg2rad(40.0 + 9.0 * seed)
+            first = cast_rays(q, snap.boundary.segments, n_rays, r_max).first()[1]
+            mine = visible_solid_length(snap, q, r_max, tau, first, step)
+            errors += [abs(mine[i] - reference_overlap(snap, q[i], r_max, tau, step)) for i in range(len(q))]
+    errors = np.array(errors)
+    assert len(errors) >= 100
+    assert errors.max() <= step + 1e-9
+    assert (errors <= 1e-9).mean() >= 0.95, f"only {(errors <= 1e-9).mean():.1%} of the candidates exact"
 
 
 @SETTINGS
