@@ -174,6 +174,14 @@ RELOC_GATE = _today_family("relocgate", "slam.relocalise_gate_sigma=4")
 #: run only when asked for (session 28): a relocalisation whose position lies beyond 3 combined standard
 #: deviations of the tracker's prior keeps its heading only (slam.relocalise_position_gate_sigma)
 RELOC_XY = _today_family("relocxy", "slam.relocalise_position_gate_sigma=3")
+#: run only when asked for (session 30): the scan links' covariance is ICP's Gauss-Newton one times 1, not
+#: 4 (slam.scan_link_covariance_scale): at 4 the links' bulk is over-conservative (median d2 0.45 against
+#: the chi-square 2.37, docs/factor_calibration.md); over 42 nbv_pg runs of the calibration benchmark the
+#: maps over 0.5 % outside after the fit went 6 -> 3
+LINK_COV1 = _today_family("linkcov1", "slam.scan_link_covariance_scale=1")
+#: the same with the default's 4 set explicitly: today's bases re-made on this session's machine and code,
+#: which _linkcov1 is compared with run by run (the bases' own rows were made on another machine)
+LINK_COV4 = _today_family("linkcov4", "slam.scan_link_covariance_scale=4")
 #: run only when asked for (session 29): the gain's rays stop where the view's own safe region would end,
 #: at Theorem 3.1's spirals from the walls the map predicts it would see (planner.spiral_gain,
 #: nbv.spiral_gain). Nearest frontier does not rank by the gain: no frontier variant, paired with today's
@@ -376,6 +384,18 @@ VARIANT_NOTES = {
         " more than 3 combined standard deviations from the pose tracker's prior keeps its heading and "
         "the prior's position: its heading is what it gets right, its position is where it is weak; "
         "session 28, against today's bases and `frontier_relocxy`)"
+    ),
+    "_linkcov1": (
+        "`slam.scan_link_covariance_scale` 1 instead of 4 (the scan links' covariance is ICP's "
+        "Gauss-Newton one, plus the floor: at 4 their bulk was over-conservative, median d2 0.45 against "
+        "the chi-square 2.37; session 30, against today's bases, re-made on the same machine, and "
+        "`frontier_linkcov1`)"
+    ),
+    "_linkcov4": (
+        "`slam.scan_link_covariance_scale` 4, the default, set explicitly: today's bases made again on "
+        "session 30's machine and code (the collinear fusion's hole fix), against which `_linkcov1` is "
+        "measured in docs/benchmarks.md's text; against `nbv_pg` and `frontier` themselves it measures "
+        "another machine and that fix"
     ),
     "_spiralgain": (
         "`planner.spiral_gain` (the gain's rays into unexplored space stop where the view's own safe "

@@ -169,6 +169,9 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
     today = {v: "mapping.spiral_bounds_extension=true" for v in bench.SPIRAL_GUARD.values()}
     today.update({v: "slam.relocalise_gate_sigma=4" for v in bench.RELOC_GATE.values()})
     today.update({v: "slam.relocalise_position_gate_sigma=3" for v in bench.RELOC_XY.values()})
+    for scale in (1, 4):
+        names = (f"nbv_pg_linkcov{scale}", f"frontier_linkcov{scale}")
+        today.update({v: f"slam.scan_link_covariance_scale={scale}" for v in names})
     assert today == bench.TODAY_OPTION
     today.update({v: bench.SPIRAL_GAIN_OPTION for v in bench.SPIRAL_GAIN.values()})
     for variant, base in bench.PAIRED.items():
