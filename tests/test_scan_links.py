@@ -207,3 +207,21 @@ def test_covariance_scale_multiplies_icps_covariance_and_comes_from_the_config()
         covs[scale] = link.covariance - np.diag(np.square(linker.params.floor))
     assert np.allclose(covs[4.0], 4.0 * covs[1.0], rtol=1e-9, atol=0.0)
     assert np.linalg.eigvalsh(covs[1.0]).min() > 0
+
+
+def test_link_covariance_is_neither_much_too_large_nor_too_small() -> None:
+    """Over 60 apartment pairs up to 1.5 m apart (estimates off by up to 3 cm / 0.5 deg), the links' mean
+    squared Mahalanobis error against the truth lies within a factor 10 of its chi-square mean of 3 for 3
+    dof: a covariance claiming much less than the data hold fails the upper bound, one claiming far
+    more than needed (which lets the odometry outweigh every link) the lower one. Measured: 0.71 at the
+    default scale 4 (the bulk conservative, as docs/factor_calibration.md finds over whole runs)."""
+    rng = np.random.default_rng(1)
+    chi2 = []
+    for seed in range(60):
+        a, b, linker = _pair(APARTMENT, seed, 1.5)
+        off = [rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), np.deg2rad(rng.uniform(-0.5, 0.5))]
+        links = linker.link(np.vstack((a, compose(b, off))), 1)
+        if links:
+            chi2.append(_chi2(between(a, b), links[0].delta, links[0].covariance))
+    assert len(chi2) >= 40
+    assert 0.3 < float(np.mean(chi2)) < 30.0, np.mean(chi2)
