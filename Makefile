@@ -67,4 +67,11 @@ factor-calibration: $(STAMP)  ## docs/factor_calibration.md: every pose-graph fa
 		--set slam.signed_normals=true
 	$(PY) benchmarks/bench_factor_calibration.py --plans 12 --buildings --seeds 3 --tag relink_signed \
 		--set slam.relink_from_odometry=true --set slam.signed_normals=true
+	# session 30 (another machine, aab259ce4d): the default made again there, the base of the scan links'
+	# covariance scale 1 and 2 (4 is the default) on that machine
+	$(PY) benchmarks/bench_factor_calibration.py --plans 12 --buildings --seeds 3 --tag default_aab
+	$(PY) benchmarks/bench_factor_calibration.py --plans 12 --buildings --seeds 3 --tag linkcov1 \
+		--set slam.scan_link_covariance_scale=1
+	$(PY) benchmarks/bench_factor_calibration.py --plans 12 --buildings --seeds 3 --tag linkcov2 \
+		--set slam.scan_link_covariance_scale=2
 	$(PY) benchmarks/bench_factor_calibration.py --report

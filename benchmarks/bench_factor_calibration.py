@@ -240,65 +240,79 @@ def calibration_table(factors: list[dict], runs: list[dict]) -> list[str]:
 
 
 def map_table(runs: list[dict]) -> list[str]:
-    """Markdown: each variant's map figures over the runs (plan, seed) every variant has, on one machine."""
-    tags = sorted({r["tag"] for r in runs})
-    common = set.intersection(
-        *({(r["world"], r["seed"], r["machine"]) for r in runs if r["tag"] == t} for t in tags)
-    )
-    lines = [
-        f"Over the {len(common)} runs (plan, seed, machine) that every variant has.",
-        "",
-        "| variant | runs > 0.5 % outside after the fit | outside after the fit, median / mean | "
-        "ATE after the fit, mean (m) | coverage < 0.95 |",
-        "|---|---|---|---|---|",
-    ]
-    for t in tags:
-        rs = [r for r in runs if r["tag"] == t and (r["world"], r["seed"], r["machine"]) in common]
-        if not rs:
-            continue
-        out = np.array([float(r["outside_aligned"]) for r in rs])
-        ate = np.array([float(r["ate_aligned_m"]) for r in rs])
-        low = sum(float(r["coverage"]) < 0.95 for r in rs)
-        lines.append(
-            f"| {t} | {int((out > 0.005).sum())} | {100 * np.median(out):.3f} / {100 * out.mean():.3f} % | "
-            f"{ate.mean():.3f} | {low} |"
-        )
+    """Markdown: each variant's map figures over the runs (plan, seed) every variant has, machine by
+    machine (a run is reproducible on one machine only: variants are compared where they were made)."""
+    lines: list[str] = []
+    for machine in sorted({r["machine"] for r in runs}):
+        here = [r for r in runs if r["machine"] == machine]
+        tags = sorted({r["tag"] for r in here})
+        common = set.intersection(*({(r["world"], r["seed"]) for r in here if r["tag"] == t} for t in tags))
+        lines += [
+            f"On machine `{machine}`, over the {len(common)} runs (plan, seed) that every variant made there "
+            "has.",
+            "",
+            "| variant | runs > 0.5 % outside after the fit | outside after the fit, median / mean | "
+            "ATE after the fit, mean (m) | coverage < 0.95 |",
+            "|---|---|---|---|---|",
+        ]
+        for t in tags:
+            rs = [r for r in here if r["tag"] == t and (r["world"], r["seed"]) in common]
+            if not rs:
+                continue
+            out = np.array([float(r["outside_aligned"]) for r in rs])
+            ate = np.array([float(r["ate_aligned_m"]) for r in rs])
+            low = sum(float(r["coverage"]) < 0.95 for r in rs)
+            lines.append(
+                f"| {t} | {int((out > 0.005).sum())} | {100 * np.median(out):.3f} / {100 * out.mean():.3f} % "
+                f"| {ate.mean():.3f} | {low} |"
+            )
+        lines.append("")
     return lines
 
 
+def _base_on(runs: list[dict], machine: str, base: str) -> str | None:
+    """The base variant on ``machine``: ``base`` itself, else the one named ``base_*`` made there."""
+    tags = sorted({r["tag"] for r in runs if r["machine"] == machine})
+    if base in tags:
+        return base
+    return next((t for t in tags if t.startswith(base + "_")), None)
+
+
 def changed_runs(runs: list[dict], base: str = "default") -> list[str]:
-    """Markdown: per variant, the runs (same plan, seed and machine) whose map differs from the base's."""
+    """Markdown: per variant, the runs (same plan, seed and machine) whose map differs from the base's
+    (on each machine ``base``, or the ``base_*`` variant made there)."""
     by = {(r["tag"], r["world"], r["seed"], r["machine"]): r for r in runs}
     lines = []
-    for tag in sorted({r["tag"] for r in runs} - {base}):
-        pairs = [
-            (by[(base, w, s, m)], r)
-            for (t, w, s, m), r in sorted(by.items())
-            if t == tag and (base, w, s, m) in by
-        ]
-        differ = [
-            (a, b)
-            for a, b in pairs
-            if (a["views"], a["outside_aligned"]) != (b["views"], b["outside_aligned"])
-        ]
-        lines += [
-            "",
-            f"`{tag}` against `{base}`: {len(differ)} of {len(pairs)} runs differ.",
-        ]
-        if differ:
-            lines += [
-                "",
-                "| plan | seed | sensing operations | outside after the fit | ATE after the fit (m) "
-                "| coverage |",
-                "|---|---|---|---|---|---|",
+    for machine in sorted({r["machine"] for r in runs}):
+        b = _base_on(runs, machine, base)
+        if b is None:
+            continue
+        for tag in sorted({r["tag"] for r in runs if r["machine"] == machine} - {b}):
+            pairs = [
+                (by[(b, w, s, m)], r)
+                for (t, w, s, m), r in sorted(by.items())
+                if t == tag and m == machine and (b, w, s, m) in by
             ]
-            for a, b in differ:
-                out_a, out_b = 100 * float(a["outside_aligned"]), 100 * float(b["outside_aligned"])
-                lines.append(
-                    f"| {a['world']} | {a['seed']} | {a['views']} -> {b['views']} "
-                    f"| {out_a:.2f} -> {out_b:.2f} % | {a['ate_aligned_m']} -> {b['ate_aligned_m']} "
-                    f"| {a['coverage']} -> {b['coverage']} |"
-                )
+            differ = [
+                (x, y)
+                for x, y in pairs
+                if (x["views"], x["outside_aligned"]) != (y["views"], y["outside_aligned"])
+            ]
+            lines += ["", f"`{tag}` against `{b}`: {len(differ)} of {len(pairs)} runs differ."]
+            if differ:
+                lines += [
+                    "",
+                    "| plan | seed | sensing operations | outside after the fit | ATE after the fit (m) "
+                    "| coverage |",
+                    "|---|---|---|---|---|---|",
+                ]
+                for x, y in differ:
+                    out_x, out_y = 100 * float(x["outside_aligned"]), 100 * float(y["outside_aligned"])
+                    lines.append(
+                        f"| {x['world']} | {x['seed']} | {x['views']} -> {y['views']} "
+                        f"| {out_x:.2f} -> {out_y:.2f} % | {x['ate_aligned_m']} -> {y['ate_aligned_m']} "
+                        f"| {x['coverage']} -> {y['coverage']} |"
+                    )
     return lines
 
 

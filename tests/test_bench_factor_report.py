@@ -26,7 +26,7 @@ def _factor(tag, world, seed, kind, d2, dof=3):
     }
 
 
-def _run(tag, world, seed, views=10, outside=0.001, ate=0.01):
+def _run(tag, world, seed, views=10, outside=0.001, ate=0.01, machine="m"):
     return {
         "tag": tag,
         "world": world,
@@ -35,7 +35,7 @@ def _run(tag, world, seed, views=10, outside=0.001, ate=0.01):
         "outside_aligned": str(outside),
         "ate_aligned_m": str(ate),
         "coverage": "0.99",
-        "machine": "m",
+        "machine": machine,
     }
 
 
@@ -63,6 +63,27 @@ def test_runs_a_variant_changed_are_listed(bench):
     assert "`relink` against `default`: 1 of 2 runs differ." in lines
     rows = [x for x in lines if x.startswith("| p |")]
     assert rows == ["| p | 2 | 10 -> 12 | 0.10 -> 0.40 % | 0.01 -> 0.01 | 0.99 -> 0.99 |"]
+
+
+def test_variants_are_compared_on_the_machine_they_were_made_on(bench):
+    """Runs are reproducible on one machine only: on a second machine the variants pair with the base
+    made there (``default_<x>``), and the map table is one per machine, over that machine's common runs."""
+    runs = [
+        _run("default", "p", 1),
+        _run("relink", "p", 1, views=11),
+        _run("default_b", "p", 1, machine="b"),
+        _run("default_b", "p", 2, machine="b"),
+        _run("linkcov1", "p", 1, machine="b", outside=0.01),
+        _run("linkcov1", "p", 2, machine="b"),
+    ]
+    lines = bench.changed_runs(runs)
+    assert "`relink` against `default`: 1 of 1 runs differ." in lines
+    assert "`linkcov1` against `default_b`: 1 of 2 runs differ." in lines
+    assert not any("`linkcov1` against `default`" in x for x in lines)
+    table = bench.map_table(runs)
+    assert "On machine `m`, over the 1 runs (plan, seed) that every variant made there has." in table
+    assert "On machine `b`, over the 2 runs (plan, seed) that every variant made there has." in table
+    assert "| linkcov1 | 1 | 0.550 / 0.550 % | 0.010 | 0 |" in table
 
 
 def test_a_compressed_csv_appended_run_by_run_reads_back_whole(bench, tmp_path):
