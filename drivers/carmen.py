@@ -24,6 +24,7 @@ import bz2
 import gzip
 import math
 import warnings
+import zlib
 from collections import Counter
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -32,7 +33,16 @@ from typing import IO, Literal
 
 import numpy as np
 
-from drivers.log_source import LogError, LogRecord, LogWarning, ReorderBuffer, StreamingReader
+from drivers.log_source import (
+    MAX_LASER_OFFSET,
+    LogError,
+    LogRecord,
+    LogWarning,
+    OdometryJumps,
+    ReorderBuffer,
+    StreamingReader,
+    odometry_problem,
+)
 from drivers.scan import MAX_ANGLE, Scan, ScanError
 from drivers.se2 import compose
 
@@ -43,6 +53,9 @@ ErrorPolicy = Literal["raise", "skip"]
 
 HANDLED = frozenset({"FLASER", "ROBOTLASER1", "PARAM", "ODOM"})
 SKIPPED_LINES_KEPT = 10
+# rad: ROBOTLASER1 angular_resolution below this (0.006 deg) is no 2-D scanner's (1e-300 put every beam
+# in one direction)
+MIN_ANGULAR_RESOLUTION = 1e-4
 
 
 def open_text(path: Path) -> IO[str]:
@@ -53,6 +66,25 @@ def open_text(path: Path) -> IO[str]:
     if suffix == ".bz2":
         return bz2.open(path, "rt", encoding="utf-8", errors="replace")
     return open(path, encoding="utf-8", errors="replace")
+
+
+def _lines(fh: IO[str], path: Path) -> Iterator[tuple[int, str]]:
+    """``(lineno, line)`` of a text log; a compressed file that does not decompress is a LogError."""
+    lineno = 0
+    try:
+        for lineno, line in enumerate(fh, 1):
+            yield lineno, line
+    except EOFError:
+        raise LogError(
+            f"the compressed data ends early, after line {lineno} (a truncated {path.suffix} file?)", path
+        ) from None
+    except (OSError, zlib.error) as err:  # gzip.BadGzipFile is an OSError; bz2: "Invalid data stream"
+        what = f"after line {lineno}" if lineno else "at the start"
+        raise LogError(
+            f"not {path.suffix[1:]}-compressed data {what} ({err}): the name says {path.suffix}, the "
+            "content does not match",
+            path,
+        ) from None
 
 
 def _floats(f: list[str], start: int, stop: int, path: Path, lineno: int) -> np.ndarray:
@@ -113,8 +145,13 @@ class CarmenReader(StreamingReader):
             read, or with the ``ipc_timestamp`` of an earlier scan (a line logged twice?), is a malformed
             line (``on_error``). ``None``: file order, unsorted and unchecked.
         laser_offset: front-laser mounting offset (m along the robot's x, or a pose (x, y, theta)),
-            overriding the log's ``PARAM robot_frontlaser_offset``.
+            overriding the log's ``PARAM robot_frontlaser_offset``; at most ``MAX_LASER_OFFSET`` (10 m)
+            either way, as PARAM's.
         max_warnings: how many skipped lines are warned about one by one (then one summary at the end).
+
+    Odometry is checked in time order (:class:`~drivers.log_source.OdometryJumps`): a pose beyond 1e6 m
+    or rad, or a step of more than 1 m at more than 20 m/s since the scan before, is a malformed line
+    (``on_error``), naming the line and the bound.
 
     Counters (attributes): ``records``, ``counts`` (messages by name), ``unknown`` (names not handled),
     ``skipped``, ``skipped_lines``, ``invalid_readings``, ``no_returns``, ``reordered`` (scans earlier
@@ -165,7 +202,11 @@ class CarmenReader(StreamingReader):
         self.max_warnings = int(max_warnings)
         self._offset_option = laser_offset
         self._offset = self._offset_pose(laser_offset if laser_offset is not None else 0.0)
-        self._buffer: ReorderBuffer[LogRecord] = ReorderBuffer(reorder_window, unique=True)
+        # (record, line, message name, robot odometry): the jump check runs on the robot's pose, in time order
+        self._buffer: ReorderBuffer[tuple[LogRecord, int, str, np.ndarray]] = ReorderBuffer(
+            reorder_window, unique=True
+        )
+        self._jumps = OdometryJumps()
         self.reorder_window = reorder_window
         self.records = 0
         self.counts: Counter[str] = Counter()
@@ -201,7 +242,7 @@ class CarmenReader(StreamingReader):
 
     def _records(self) -> Iterator[LogRecord]:
         with open_text(self.path) as fh:
-            for lineno, line in enumerate(fh, 1):
+            for lineno, line in _lines(fh, self.path):
                 if "\x00" in line:  # CARMEN logs are text; a NUL byte is a binary file given a log's name
                     raise LogError("binary data (a NUL byte): not a CARMEN text log", self.path, lineno)
                 f = line.split()
@@ -211,25 +252,21 @@ class CarmenReader(StreamingReader):
                 self.counts[name] += 1
                 try:
                     if name == "FLASER":
-                        rec = self._flaser(f, lineno)
+                        rec, odom = self._flaser(f, lineno)
                     elif name == "ROBOTLASER1":
-                        rec = self._robotlaser(f, lineno)
+                        rec, odom = self._robotlaser(f, lineno)
                     else:
                         if name == "PARAM":
                             self._param(f, lineno)
                         continue
-                    ready = self._buffer.push(rec.timestamp, rec, self.path, lineno)
+                    ready = self._buffer.push(rec.timestamp, (rec, lineno, name, odom), self.path, lineno)
                 except LogError as err:
                     if self.on_error == "raise":
                         raise
                     self._skip(err, lineno)
                     continue
-                for r in ready:
-                    self.records += 1
-                    yield r
-        for r in self._buffer.flush():
-            self.records += 1
-            yield r
+                yield from self._released(ready)
+        yield from self._released(self._buffer.flush())
         if self.skipped > self.max_warnings:
             warnings.warn(
                 f"{self.path}: skipped {self.skipped} malformed lines (first at lines "
@@ -237,6 +274,19 @@ class CarmenReader(StreamingReader):
                 LogWarning,
                 stacklevel=2,
             )
+
+    def _released(self, ready: list[tuple[LogRecord, int, str, np.ndarray]]) -> Iterator[LogRecord]:
+        """The records the reorder buffer released (in time order) whose odometry step is possible."""
+        for rec, lineno, name, odom in ready:
+            problem = self._jumps.check(rec.timestamp, odom, f"line {lineno}")
+            if problem is not None:
+                err = LogError(f"{name} {problem}", self.path, lineno)
+                if self.on_error == "raise":
+                    raise err
+                self._skip(err, lineno)
+                continue
+            self.records += 1
+            yield rec
 
     def _skip(self, err: LogError, lineno: int) -> None:
         self.skipped += 1
@@ -251,11 +301,15 @@ class CarmenReader(StreamingReader):
         self.params[f[1]] = f[2]
         if f[1] == "robot_frontlaser_offset" and self._offset_option is None:
             try:
-                self._offset = self._offset_pose(float(f[2]))
+                value = float(f[2])
             except ValueError:
-                raise LogError(
-                    f"PARAM robot_frontlaser_offset is {f[2]!r}, not a number", self.path, lineno
-                ) from None
+                value = math.nan
+            if not math.isfinite(value):
+                raise LogError(f"PARAM robot_frontlaser_offset is {f[2]!r}, not a number", self.path, lineno)
+            try:
+                self._offset = self._offset_pose(value)
+            except ValueError as err:
+                raise LogError(f"PARAM robot_frontlaser_offset: {err}", self.path, lineno) from None
 
     @staticmethod
     def _offset_pose(offset: float | tuple[float, float, float]) -> np.ndarray:
@@ -266,6 +320,12 @@ class CarmenReader(StreamingReader):
             pose[:] = np.asarray(offset, dtype=float).reshape(3)
         if not np.isfinite(pose).all():
             raise ValueError(f"laser offset must be finite, got {offset!r}")
+        if np.hypot(pose[0], pose[1]) > MAX_LASER_OFFSET or abs(pose[2]) > MAX_ANGLE:
+            what = f"{pose[0]:g} m" if np.ndim(offset) == 0 else f"{pose.tolist()}"
+            raise ValueError(
+                f"laser offset {what}: a laser sits at most {MAX_LASER_OFFSET:g} m from the robot's origin, "
+                "turned at most a turn (a value in mm or cm?)"
+            )
         return pose
 
     def _flaser(self, f: list[str], lineno: int) -> LogRecord:
@@ -280,8 +340,10 @@ class CarmenReader(StreamingReader):
         else:
             inc = self.fov / n if n % 2 == 0 or n == 1 else self.fov / (n - 1)
         odom = vals[n + 3 : n + 6]
+        self._check_odometry(f, odom, n + 5, lineno)
         pose = compose(odom, self._offset) if self._offset.any() else odom
-        return self._record(f, vals[:n], self.angle_min, inc, self.range_max, pose, n + 8, lineno)
+        rec = self._record(f, vals[:n], self.angle_min, inc, self.range_max, pose, n + 8, lineno)
+        return rec, odom
 
     def _robotlaser(self, f: list[str], lineno: int) -> LogRecord:
         n = _count(f, 8, "num_readings", self.path, lineno)
@@ -293,7 +355,7 @@ class CarmenReader(StreamingReader):
         ranges = _floats(f, 9, 9 + n, self.path, lineno)
         tail = _floats(f, 10 + n + m, 22 + n + m, self.path, lineno)  # 2 poses, 5 values, ipc_timestamp
         _floats(f, len(f) - 1, len(f), self.path, lineno)  # logger_timestamp
-        start, _fov, res, max_range = cfg
+        start, fov, res, max_range = cfg
         if not abs(start) <= MAX_ANGLE:
             raise LogError(
                 f"ROBOTLASER1 start_angle is {start:g}, not an angle within a turn of 0 (|start_angle| <= "
@@ -301,13 +363,38 @@ class CarmenReader(StreamingReader):
                 self.path,
                 lineno,
             )
+        if not (math.isfinite(fov) and 0 < fov <= MAX_ANGLE):
+            raise LogError(
+                f"ROBOTLASER1 fov is {fov:g}, not a field of view in (0, 2 pi + 0.01] rad", self.path, lineno
+            )
         if not (math.isfinite(res) and res > 0):
             raise LogError(f"ROBOTLASER1 angular_resolution is {res}, must be > 0", self.path, lineno)
+        if res < MIN_ANGULAR_RESOLUTION:
+            raise LogError(
+                f"ROBOTLASER1 angular_resolution is {res:g} rad, below the {MIN_ANGULAR_RESOLUTION:g} rad "
+                "of any 2-D scanner",
+                self.path,
+                lineno,
+            )
         if not (math.isfinite(max_range) and max_range > 0):
             raise LogError(f"ROBOTLASER1 max_range is {max_range}, must be > 0", self.path, lineno)
-        return self._record(
-            f, ranges, float(start), float(res), float(max_range), tail[:3], len(f) - 3, lineno
+        laser_pose, robot_pose = tail[:3], tail[3:6]
+        self._check_odometry(f, laser_pose, 10 + n + m, lineno, "laser_pose")
+        self._check_odometry(f, robot_pose, 13 + n + m, lineno, "robot_pose")
+        rec = self._record(
+            f, ranges, float(start), float(res), float(max_range), laser_pose, len(f) - 3, lineno
         )
+        return rec, robot_pose
+
+    def _check_odometry(
+        self, f: list[str], pose: np.ndarray, first: int, lineno: int, prefix: str = "odom"
+    ) -> None:
+        """LogError naming the field of a pose (fields ``first`` .. ``first + 2``, 0-based) that is not
+        finite or beyond :data:`~drivers.log_source.MAX_ODOMETRY`."""
+        names = tuple(f"{prefix}_{c} (field {first + k + 1})" for k, c in enumerate(("x", "y", "theta")))
+        problem = odometry_problem(pose, names)  # type: ignore[arg-type]
+        if problem is not None:
+            raise LogError(f"{f[0]} {problem.removeprefix('odometry ')}", self.path, lineno)
 
     def _record(
         self,
@@ -342,10 +429,11 @@ class CarmenReader(StreamingReader):
         none = bad | (r >= limit)
         self.no_returns += int(none.sum())
         ranges = np.where(none, np.inf, r)
+        source = f"{self.path}:{lineno}"
         try:
-            scan = Scan(ranges, a0, inc, limit, ts, source=f"{self.path}:{lineno}")
-        except ScanError as err:
-            raise LogError(str(err), self.path, lineno) from None
+            scan = Scan(ranges, a0, inc, limit, ts, source=source)
+        except ScanError as err:  # the LogError names the file and line: once
+            raise LogError(f"{f[0]} {str(err).replace(f' ({source})', '')}", self.path, lineno) from None
         return LogRecord(ts, scan, pose, stamp)
 
 
@@ -376,7 +464,7 @@ def read_carmen_odometry(path: str | Path, on_error: ErrorPolicy = "raise") -> C
     stamps: list[str] = []
     skipped: list[int] = []
     with open_text(path) as fh:
-        for lineno, line in enumerate(fh, 1):
+        for lineno, line in _lines(fh, path):
             if not line.startswith("ODOM"):
                 continue
             f = line.split()
@@ -390,6 +478,9 @@ def read_carmen_odometry(path: str | Path, on_error: ErrorPolicy = "raise") -> C
                 _floats(f, 9, 10, path, lineno)
                 if not np.isfinite(v).all():
                     raise LogError(f"ODOM has a non-finite value in {f[1:8]}", path, lineno)
+                problem = odometry_problem(v[:3])
+                if problem is not None:
+                    raise LogError(f"ODOM {problem}", path, lineno)
             except LogError as err:
                 if on_error == "raise":
                     raise

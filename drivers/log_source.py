@@ -7,6 +7,11 @@ the log's own timestamp. Readers stream (a file is never held in memory at once)
 sorted by timestamp, using the bounded :class:`ReorderBuffer` for logs whose messages are slightly out of
 order; a scan later than that window allows, or with the timestamp of another, is bad input. Bad input
 raises :class:`LogError`, which names the file and the line.
+
+Odometry no real robot produces is bad input too (:func:`odometry_problem`, :class:`OdometryJumps`): a
+coordinate beyond :data:`MAX_ODOMETRY` (1e6 m or rad; 1e300 overflowed in the motion model), or a step
+between consecutive scans of more than :data:`JUMP_MIN_STEP` (1 m) at more than :data:`MAX_SPEED`
+(20 m/s), an outlier or a corrupted field that made the mapper allocate gigabytes.
 """
 
 from __future__ import annotations
@@ -23,17 +28,32 @@ import numpy as np
 from drivers.scan import Scan
 
 __all__ = [
+    "MAX_LASER_OFFSET",
+    "MAX_ODOMETRY",
+    "MAX_SPEED",
     "LogError",
     "LogRecord",
     "LogSource",
     "LogWarning",
+    "OdometryJumps",
     "ReorderBuffer",
     "as_record",
     "detect_format",
+    "odometry_problem",
     "open_log",
 ]
 
 T = TypeVar("T")
+
+# |x|, |y| (m) and |theta| (rad) an odometry pose may reach: 1000 km, 160000 turns. Beyond, the log is
+# corrupt (1e300 overflows the motion model's variances; float64 keeps no millimetres at 1e12 m).
+MAX_ODOMETRY = 1e6
+# An odometry step between consecutive scans longer than JUMP_MIN_STEP (m) at more than MAX_SPEED (m/s) is
+# no robot's motion (wheeled and legged robots: < 5 m/s): an outlier or a corrupted field.
+MAX_SPEED = 20.0
+JUMP_MIN_STEP = 1.0
+# m: a laser mounted further from the robot's origin is no real robot's (a value in mm or cm?)
+MAX_LASER_OFFSET = 10.0
 
 CARMEN_SUFFIXES = (".clf", ".log")
 COMPRESSED_SUFFIXES = (".gz", ".bz2")
@@ -201,8 +221,9 @@ class ReorderBuffer(Generic[T]):
         if key < self.newest - self.window:
             raise LogError(
                 f"message at t={key:.6f} arrives {self.newest - key:.3f} s after a message at "
-                f"t={self.newest:.6f}, later than the reorder window of {self.window} s allows "
-                "(increase reorder_window)",
+                f"t={self.newest:.6f}, later than the reorder window of {self.window} s allows: the "
+                "log is not in time order (a clock jump?); sort its messages by timestamp (in Python, "
+                "the reader's reorder_window= option widens the window)",
                 path,
                 line,
             )
@@ -237,6 +258,50 @@ class ReorderBuffer(Generic[T]):
                 path,
                 line,
             )
+
+
+def odometry_problem(pose: Any, names: tuple[str, str, str] = ("x", "y", "theta")) -> str | None:
+    """What is wrong with an odometry pose (x, y, theta), or None: a value that is not finite or beyond
+    :data:`MAX_ODOMETRY` (m for x and y, rad for theta). ``names`` name the three values."""
+    for name, v in zip(names, np.asarray(pose, dtype=float).reshape(3), strict=True):
+        if not np.isfinite(v):
+            return f"odometry {name} is {v}, not a finite number"
+        if abs(v) > MAX_ODOMETRY:
+            unit = "rad" if name == names[2] else "m"
+            return (
+                f"odometry {name} is {v:g}, beyond the {MAX_ODOMETRY:g} {unit} an odometry pose can reach "
+                "(a corrupted field?)"
+            )
+    return None
+
+
+class OdometryJumps:
+    """Refuse an odometry step no robot makes between consecutive records (in time order): longer than
+    ``min_step`` (m) at more than ``max_speed`` (m/s). :meth:`check` returns the problem or None and
+    remembers the pose only when there is none, so one outlier is refused (or skipped) alone."""
+
+    def __init__(self, max_speed: float = MAX_SPEED, min_step: float = JUMP_MIN_STEP) -> None:
+        self.max_speed = float(max_speed)
+        self.min_step = float(min_step)
+        self._last: tuple[float, np.ndarray, str] | None = None
+
+    def check(self, t: float, pose: Any, where: str) -> str | None:
+        """The problem of the step from the last accepted record to ``pose`` at time ``t``, or None;
+        ``where`` names this record in a later message (``"line 29"``)."""
+        xy = np.asarray(pose, dtype=float).reshape(-1)[:2]
+        if self._last is not None:
+            t0, xy0, where0 = self._last
+            step = float(np.hypot(*(xy - xy0)))
+            dt = t - t0
+            if step > self.min_step and step > self.max_speed * dt:
+                speed = f"{step / dt:.3g} m/s" if dt > 0 else "no time"
+                return (
+                    f"odometry moves {step:.6g} m in {dt:.3f} s since {where0} ({speed}): more than the "
+                    f"{self.max_speed:g} m/s over more than {self.min_step:g} m a robot can move (an "
+                    "odometry outlier or a corrupted field?)"
+                )
+        self._last = (float(t), xy.copy(), where)
+        return None
 
 
 def as_record(item: Any) -> LogRecord:

@@ -21,7 +21,8 @@ the message index: non-finite angles or ones beyond a turn (``|angle_min|``, ``|
 0.01 rad), unusable ``range_min`` / ``range_max``, ranges whose count disagrees with ``angle_min`` /
 ``angle_max`` / ``angle_increment`` by more than one beam, beams spanning more than a turn, a header stamp
 that is not a time (``nanosec >= 1e9``), a scan stamped like another scan or later than the reorder
-window allows, a non-finite odometry position, an odometry quaternion that is not a rotation (tf2's
+window allows, a non-finite odometry position or one beyond 1e6 m, an odometry step of more than 1 m at more
+than 20 m/s (:class:`~drivers.log_source.OdometryJumps`), an odometry quaternion that is not a rotation (tf2's
 rule: ``| |q|^2 - 1 | < 0.01``, normalised within it; zero and non-finite ones refused), two odometry
 messages with one stamp and different poses. So does a bag in which no scan has odometry (an empty
 odometry topic). Odometry is sorted by header stamp as a whole (it is read first), so its bag order does
@@ -38,7 +39,15 @@ from typing import Any, Literal
 
 import numpy as np
 
-from drivers.log_source import LogError, LogRecord, ReorderBuffer, StreamingReader
+from drivers.log_source import (
+    MAX_LASER_OFFSET,
+    MAX_ODOMETRY,
+    LogError,
+    LogRecord,
+    OdometryJumps,
+    ReorderBuffer,
+    StreamingReader,
+)
 from drivers.scan import MAX_ANGLE, Scan, ScanError
 from drivers.se2 import compose, wrap_angle
 
@@ -175,6 +184,13 @@ class RosbagReader(StreamingReader):
         self.odom = odom
         self.max_odom_gap = float(max_odom_gap)
         self.laser_offset = np.asarray(laser_offset, dtype=float).reshape(3)
+        if not (
+            np.isfinite(self.laser_offset).all() and np.hypot(*self.laser_offset[:2]) <= MAX_LASER_OFFSET
+        ):
+            raise ValueError(
+                f"laser_offset must be finite and at most {MAX_LASER_OFFSET:g} m from the robot's origin, "
+                f"got {laser_offset!r}"
+            )
         self.too_close = too_close
         self.missing_odom = missing_odom
         self._buffer: ReorderBuffer[LogRecord] = ReorderBuffer(reorder_window, unique=True)
@@ -273,13 +289,28 @@ class RosbagReader(StreamingReader):
             try:
                 if not (math.isfinite(x) and math.isfinite(y)):
                     raise ValueError(f"non-finite position ({x}, {y})")
+                if max(abs(x), abs(y)) > MAX_ODOMETRY:
+                    raise ValueError(
+                        f"position ({x:g}, {y:g}) is beyond the {MAX_ODOMETRY:g} m an odometry pose can "
+                        "reach (a corrupted message?)"
+                    )
                 rows.append((t, x, y, yaw_of(p.orientation), k))
             except ValueError as err:
                 raise LogError(f"{where} (t={text}): {err}", self.path) from None
         a = np.array(rows, dtype=float).reshape(-1, 5)
         a = a[np.argsort(a[:, 0], kind="stable")]
         self._refuse_conflicting_odometry(a)
+        self._refuse_jumps(a)
         self.odom_times, self.odom_poses = a[:, 0].copy(), a[:, 1:4].copy()
+
+    def _refuse_jumps(self, a: np.ndarray) -> None:
+        """LogError for an odometry step (rows t, x, y, yaw, index sorted by t) no robot makes."""
+        jumps = OdometryJumps()
+        for t, x, y, _yaw, k in a:
+            problem = jumps.check(t, (x, y), f"message {int(k)}")
+            if problem is not None:
+                where = f"message {int(k)} on {self.odom_topic} (t={t:.6f})"
+                raise LogError(f"{where}: {problem}", self.path)
 
     def _refuse_conflicting_odometry(self, a: np.ndarray) -> None:
         """LogError for two odometry messages (rows t, x, y, yaw, index sorted by t) with one stamp and

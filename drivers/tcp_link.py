@@ -32,7 +32,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from drivers.log_source import LogRecord, as_record
+from drivers.log_source import LogError, LogRecord, as_record, odometry_problem
 from drivers.scan import Scan, ScanError
 
 __all__ = [
@@ -40,6 +40,7 @@ __all__ = [
     "ProtocolMismatch",
     "ScanClient",
     "ScanServer",
+    "SourceFailed",
     "decode_scan",
     "encode_frame",
     "encode_scan",
@@ -50,7 +51,7 @@ log = logging.getLogger(__name__)
 
 MAGIC = b"HMLS"
 VERSION = 1
-HELLO, SUBSCRIBE, SCAN, HEARTBEAT, END = 1, 2, 3, 4, 5
+HELLO, SUBSCRIBE, SCAN, HEARTBEAT, END, ERROR = 1, 2, 3, 4, 5, 6
 HEADER = struct.Struct("<4sHHII")  # magic, version, type, payload length, crc32
 SCAN_FIXED = struct.Struct("<Qd3ddddIH")  # seq, t, x, y, theta, angle_min, increment, range_max, n, k
 MAX_PAYLOAD = 64 << 20
@@ -65,6 +66,11 @@ class LinkError(ConnectionError):
 
 class ProtocolMismatch(LinkError):
     """A peer that does not speak this protocol (wrong magic, version or HELLO): a client gives up."""
+
+
+class SourceFailed(LinkError):
+    """The server's scan source failed (its ERROR frame): the stream is incomplete, a client stops and
+    ``get`` raises this once the records received before are consumed."""
 
 
 # -- wire format ----------------------------------------------------------------------------------------
@@ -104,6 +110,9 @@ def decode_scan(payload: bytes, source: str = "") -> tuple[int, LogRecord]:
         )
     stamp = payload[SCAN_FIXED.size : SCAN_FIXED.size + k].decode("ascii", "replace")
     ranges = np.frombuffer(payload, dtype="<f4", count=n, offset=SCAN_FIXED.size + k).astype(float)
+    problem = odometry_problem((x, y, th))
+    if problem is not None:
+        raise LinkError(f"SCAN {seq}: {problem}")
     try:
         scan = Scan(ranges, a0, inc, rmax, t, source=f"{source}#{seq}")
         rec = LogRecord(t, scan, np.array([x, y, th]), stamp)
@@ -384,9 +393,18 @@ class ScanServer:
         with self._lock:
             self.finished = True
             self.total = seq
-            end = encode_frame(END, struct.pack("<Q", seq))
+            end = self._last_frames()
             for p in self._peers:
                 p.push(end, last=True)
+
+    def _last_frames(self) -> bytes:
+        """END, preceded by ERROR when the source failed (clients of this version stop with its reason;
+        older ones skip the unknown type and see END)."""
+        end = encode_frame(END, struct.pack("<Q", self.total))
+        if self.error is None:
+            return end
+        reason = " ".join(str(self.error).split()) or type(self.error).__name__
+        return _json_frame(ERROR, {"records": self.total, "error": reason}) + end
 
     def _broadcast(self, frame: bytes) -> None:
         with self._lock:
@@ -420,7 +438,7 @@ class ScanServer:
                 if self.wait_for_client and not self._subscribed.is_set():
                     self._resume = resume  # the producer has not started: it can skip what the client has
                 if self.finished:
-                    peer.push(encode_frame(END, struct.pack("<Q", self.total)), last=True)
+                    peer.push(self._last_frames(), last=True)
                 self._peers.append(peer)
             self._subscribed.set()
             self._send_loop(peer)
@@ -492,9 +510,15 @@ class ScanClient:
     repeated data, and counted in ``stale``; the first of a run of them is logged as a warning naming the
     server, the frame, both SCANs and both stamps (and the run's length when it ends).
 
+    An ERROR frame (the server's scan source failed) ends the stream like END, but ``get`` (and so
+    iterating) raises :class:`SourceFailed` with the server's reason once the queue is empty, so a
+    truncated stream never passes for a complete one.
+
     Counters: ``received``, ``dropped``, ``duplicates``, ``gaps``, ``stale``, ``reconnects``,
     ``connected``, ``finished``, ``last_seq``, ``hello`` (the server's HELLO), ``error`` (the last
-    connection problem).
+    connection problem), ``failed`` (the SourceFailed of an ERROR frame, or None), ``broken`` (the
+    LinkError of the last bad frame when no record was delivered after it, else None: a stream that goes
+    quiet then ended on a frame that could not be read).
     """
 
     def __init__(
@@ -531,6 +555,8 @@ class ScanClient:
         self.connected = False
         self.finished = False
         self.fatal: ProtocolMismatch | None = None
+        self.failed: SourceFailed | None = None
+        self.broken: LinkError | None = None
         self.error: BaseException | None = None
         self.last_seq = -1
         self.stream_id: str | None = None
@@ -541,11 +567,17 @@ class ScanClient:
     # -- consumer side -------------------------------------------------------------------------------
 
     def get(self, timeout: float | None = None) -> LogRecord | None:
-        """The oldest queued record; None on timeout, at the end of the stream, or after close()."""
+        """The oldest queued record; None on timeout, at the end of the stream, or after close().
+        Raises :class:`SourceFailed` at the end of a stream the server's source broke off, and
+        :class:`ProtocolMismatch` when the server does not speak the protocol."""
         deadline = None if timeout is None else time.monotonic() + max(0.0, timeout)
         with self._cond:
             while not self._queue:
-                if self._closed.is_set() or self.finished:
+                if self._closed.is_set():
+                    return None
+                if self.finished:
+                    if self.failed is not None:
+                        raise self.failed
                     return None
                 if self.fatal is not None:
                     raise self.fatal
@@ -623,8 +655,10 @@ class ScanClient:
                 log.error("%s; giving up", self.fatal)
                 break
             except LinkError as err:  # a corrupted frame: reconnect
-                self.error = self._located(err)
-                log.warning("%s; reconnecting", self.error)
+                again = self.broken is not None and str(self.broken) == str(self._located(err))
+                self.error = self.broken = self._located(err)
+                # the same bad frame again after a reconnection (a server replaying it): said once
+                log.log(logging.DEBUG if again else logging.WARNING, "%s; reconnecting", self.error)
             except OSError as err:
                 self.error = err
                 log.warning("%s: %s; reconnecting", self.source, err)
@@ -672,12 +706,27 @@ class ScanClient:
                 kind, payload = frame
                 if kind == SCAN:
                     self._deliver(*decode_scan(payload, self.source))
+                elif kind == ERROR:
+                    self._source_failed(payload)
+                    return True
                 elif kind == END:
                     with self._cond:
                         self.finished = True
                         self._cond.notify_all()
                     return True
         return True
+
+    def _source_failed(self, payload: bytes) -> None:
+        """An ERROR frame: the stream ends with the server's reason (``failed``)."""
+        obj = _json(payload, "ERROR")
+        n, reason = obj.get("records"), obj.get("error")
+        after = f" after {n} records" if isinstance(n, int) and not isinstance(n, bool) else ""
+        reason = " ".join(str(reason).split()) if reason else "no reason given"
+        with self._cond:
+            self.failed = SourceFailed(f"{self.source}: the server's scan source failed{after}: {reason}")
+            self.error = self.failed
+            self.finished = True
+            self._cond.notify_all()
 
     def _deliver(self, seq: int, rec: LogRecord) -> None:
         if seq <= self.last_seq:
@@ -704,6 +753,7 @@ class ScanClient:
                     seq,
                 )
         self._newest = (seq, rec.timestamp)
+        self.broken = None
         with self._cond:
             if len(self._queue) >= self.maxlen:
                 self._queue.popleft()
@@ -770,30 +820,42 @@ def main(argv: list[str] | None = None) -> int:
 
         from drivers.log_source import open_log
 
-        reader = open_log(args.log)
+        try:
+            reader = open_log(args.log)
+        except (LogError, OSError) as err:  # a missing, unreadable or unknown log: one line
+            print(f"{ap.prog}: error: {err}", file=sys.stderr)
+            return 2
         source = reader if args.limit is None else islice(reader, args.limit)
-        server = ScanServer(
-            source,
-            args.host,
-            args.port,
-            args.rate,
-            wait_for_client=not args.no_wait,
-            stream_id=default_stream_id(reader) + ("" if args.limit is None else f":first{args.limit}"),
-        )
+        try:
+            server = ScanServer(
+                source,
+                args.host,
+                args.port,
+                args.rate,
+                wait_for_client=not args.no_wait,
+                stream_id=default_stream_id(reader) + ("" if args.limit is None else f":first{args.limit}"),
+            )
+        except (OSError, ValueError) as err:  # port in use, a bad host or rate
+            print(f"{ap.prog}: error: cannot serve on {args.host}:{args.port}: {err}", file=sys.stderr)
+            return 2
         print(f"listening on {args.host}:{server.port}", flush=True)
         try:
             server.serve_forever()
         except KeyboardInterrupt:
             server.stop()
         return 0
-    with ScanClient(args.host, args.port) as client:
-        for k, rec in enumerate(client.records(idle_timeout=args.timeout)):
-            print(
-                f"{client.last_seq} t={rec.stamp_text or rec.timestamp} pose={np.round(rec.odom_pose, 4)} "
-                f"n={rec.scan.n} returns={int(rec.scan.valid.sum())}"
-            )
-            if k + 1 >= args.n:
-                break
+    try:
+        with ScanClient(args.host, args.port) as client:
+            for k, rec in enumerate(client.records(idle_timeout=args.timeout)):
+                print(
+                    f"{client.last_seq} t={rec.stamp_text or rec.timestamp} "
+                    f"pose={np.round(rec.odom_pose, 4)} n={rec.scan.n} returns={int(rec.scan.valid.sum())}"
+                )
+                if k + 1 >= args.n:
+                    break
+    except (LinkError, ValueError) as err:  # a foreign server, a failed source, a bad port
+        print(f"{ap.prog}: error: {err}", file=sys.stderr)
+        return 2
     return 0
 
 

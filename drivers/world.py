@@ -25,6 +25,10 @@ from shapely.ops import polylabel
 
 Geometry = Polygon | MultiPolygon
 
+# |x|, |y| (m) a world file may hold: worlds are buildings in local metres. Beyond this, float geometry
+# (GEOS, the ray caster) loses the millimetres a map needs, and 1e300 overflows to inf.
+MAX_COORD = 1e6
+
 
 class WorldError(ValueError):
     """A world file that cannot be used; the message names the file and what is wrong."""
@@ -353,6 +357,13 @@ def _clean_free(free: shapely.Geometry, where: str) -> Geometry:
             raise WorldError(where, "the free space is not a valid polygon and could not be repaired")
     if free.is_empty or free.area <= 0:
         raise WorldError(where, "the free space has zero area")
+    reach = max(abs(b) for b in free.bounds)
+    if not reach <= MAX_COORD:
+        raise WorldError(
+            where,
+            f"the free space reaches {reach:g} m from the origin, beyond the {MAX_COORD:g} m a world may "
+            "span (worlds are in local metres)",
+        )
     # exteriors counter-clockwise, holes clockwise (free space on the left of every ring)
     if isinstance(free, MultiPolygon):
         return MultiPolygon([orient(g, sign=1.0) for g in free.geoms])

@@ -2,12 +2,17 @@
 
 * ``.json``: a HouseExpo plan (houseExpo++ or the original layout): the ``verts`` ring is the free space.
 * ``.geojson``: a FeatureCollection in local metres; polygons are free space (no role or role ``free``),
-  polygons with role ``obstacle`` are subtracted, line strings with role ``glass`` are glass.
+  polygons with role ``obstacle`` are subtracted, line strings with role ``glass`` are glass. Positions
+  may be ``[x, y]`` or ``[x, y, z]`` (z is dropped); a ring that is not closed is closed (as GDAL and
+  shapely read it, though RFC 7946 asks for closed rings); glass entirely outside the free space is
+  refused (it would block nothing: a glass line in another frame or unit).
 * ``.png`` / ``.pgm``: an occupancy image, with a ROS ``map_server`` YAML beside it or an explicit
   ``resolution`` (then the ipa rule: grey >= 250 is free, origin (0, 0)).
 * ``.yaml`` / ``.yml``: a ROS ``map_server`` map description pointing at its image.
 
 Every failure to read a world is a :class:`~drivers.world.WorldError` naming the file and what is wrong.
+Coordinates beyond :data:`~drivers.world.MAX_COORD` (1e6 m) from the origin are refused, naming the
+vertex; a map image's resolution must lie in [1e-4, 100] m per pixel.
 """
 
 from __future__ import annotations
@@ -23,11 +28,14 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from drivers.occupancy_polygons import occupancy_to_free_space
-from drivers.world import Geometry, World, WorldError, polygonal_part
+from drivers.world import MAX_COORD, Geometry, World, WorldError, polygonal_part
 
 WORLDS_DIR = Path(__file__).resolve().parent / "worlds"
 WORLD_SUFFIXES = (".json", ".geojson", ".png", ".pgm", ".yaml", ".yml")
 _BUNDLED_ENTRY_SUFFIXES = (".json", ".geojson", ".yaml")
+# metres per pixel a map image may have: 0.1 mm .. 100 m (ROS maps are 0.01 .. 0.1). Outside, the traced
+# polygon's coordinates vanish below float resolution or overflow.
+RESOLUTION_RANGE = (1e-4, 100.0)
 
 
 def _repair_ring_polygon(poly: Polygon, where: str, what: str) -> Geometry:
@@ -46,6 +54,15 @@ def _repair_ring_polygon(poly: Polygon, where: str, what: str) -> Geometry:
     if abs(repaired.area - signed) > 1e-6 * max(signed, 1.0):
         raise WorldError(where, f"{what} is self-intersecting beyond repair ({reason})")
     return repaired
+
+
+def _beyond() -> str:
+    """The bound on world coordinates, for error messages."""
+    return f"beyond {MAX_COORD:g} m from (0, 0) (worlds are in local metres)"
+
+
+def _xy(p: Any) -> str:
+    return f"[{p[0]:g}, {p[1]:g}]"
 
 
 def _shoelace(c: np.ndarray) -> float:
@@ -69,6 +86,10 @@ def _parse_points(value: Any, where: str, key: str, min_points: int) -> np.ndarr
     if not np.isfinite(pts).all():
         bad = int(np.flatnonzero(~np.isfinite(pts).all(axis=1))[0])
         raise WorldError(where, f"'{key}'[{bad}] is not finite")
+    far = np.abs(pts).max(axis=1) > MAX_COORD if pts.size else np.zeros(0, dtype=bool)
+    if far.any():
+        bad = int(np.flatnonzero(far)[0])
+        raise WorldError(where, f"'{key}'[{bad}] = {_xy(pts[bad])} is {_beyond()}")
     # drop consecutive repeats and an explicit closing vertex
     if pts.shape[0]:
         keep = np.ones(pts.shape[0], dtype=bool)
@@ -125,8 +146,13 @@ def load_world(
     except WorldError:
         raise
     except (ValueError, TypeError, KeyError, IndexError, OSError, shapely.errors.ShapelyError) as e:
-        raise WorldError(p, f"cannot be read as a world: {type(e).__name__}: {e}") from e
+        raise WorldError(p, f"cannot be read as a world: {type(e).__name__}: {_one_line(e)}") from e
     raise WorldError(p, f"unknown world suffix '{p.suffix}': expected one of {', '.join(WORLD_SUFFIXES)}")
+
+
+def _one_line(e: BaseException) -> str:
+    """A library's exception message on one line (GEOS messages end with a newline)."""
+    return " ".join(str(e).split())
 
 
 def bundled_world_names() -> list[str]:
@@ -212,7 +238,7 @@ def _load_geojson(p: Path, name: str) -> World:
         raise WorldError(p, "the FeatureCollection has no 'features'")
     free: list[shapely.Geometry] = []
     holes: list[shapely.Geometry] = []
-    glass: list[np.ndarray] = []
+    glass: list[tuple[int, np.ndarray]] = []  # (feature index, (k, 2) points of one line)
     for i, f in enumerate(feats):
         where = f"feature {i}"
         if not isinstance(f, dict) or not isinstance(f.get("geometry"), dict):
@@ -222,11 +248,17 @@ def _load_geojson(p: Path, name: str) -> World:
             raise WorldError(p, f"{where}: 'properties' must be an object")
         role = props.get("role", "free")
         gtype = f["geometry"].get("type")
-        bad = _bad_coordinate(f["geometry"].get("coordinates"))
-        if bad is not None:
-            raise WorldError(p, f"{where}: {gtype} has a coordinate {bad}")
+        geometry = f["geometry"]
+        if gtype in _DEPTH:
+            try:
+                coords = _positions_2d(geometry.get("coordinates"), _DEPTH[gtype], "")
+            except _CoordError as e:
+                raise WorldError(p, f"{where}: {gtype} {e}") from None
+            if gtype == "LineString" and len(coords) == 1:
+                raise WorldError(p, f"{where}: LineString has 1 position, a line needs at least 2")
+            geometry = {"type": gtype, "coordinates": coords}
         try:
-            geom = shapely.geometry.shape(f["geometry"])
+            geom = shapely.geometry.shape(geometry)
         except (
             ValueError,
             TypeError,
@@ -235,7 +267,7 @@ def _load_geojson(p: Path, name: str) -> World:
             AttributeError,
             shapely.errors.ShapelyError,
         ) as e:
-            raise WorldError(p, f"{where}: invalid {gtype} geometry: {e}") from None
+            raise WorldError(p, f"{where}: invalid {gtype} geometry: {_one_line(e)}") from None
         if role in ("free", "obstacle"):
             if gtype not in _POLYGON_TYPES:
                 raise WorldError(p, f"{where}: role '{role}' needs a Polygon or MultiPolygon, got {gtype}")
@@ -251,9 +283,9 @@ def _load_geojson(p: Path, name: str) -> World:
                     p, f"{where}: role 'glass' needs a LineString or MultiLineString, got {gtype}"
                 )
             for line in shapely.get_parts(geom):
-                c = np.asarray(line.coords, dtype=float)[:, :2]
+                c = np.asarray(line.coords, dtype=float).reshape(-1, 2)
                 if c.shape[0] >= 2:
-                    glass.append(np.stack((c[:-1], c[1:]), axis=1))
+                    glass.append((i, c))
         else:
             raise WorldError(p, f"{where}: unknown role '{role}' (expected free, obstacle or glass)")
     if not free:
@@ -265,19 +297,53 @@ def _load_geojson(p: Path, name: str) -> World:
     if space.is_empty or space.area <= 0:
         raise WorldError(p, "the free space is empty after subtracting the obstacles")
     space = shapely.simplify(space, 0.0)  # drop collinear vertices left by the boolean operations
-    g = np.concatenate(glass) if glass else np.zeros((0, 2, 2))
+    for i, c in glass:
+        if not space.intersects(shapely.LineString(c)):
+            raise WorldError(
+                p,
+                f"feature {i}: glass line from {_xy(c[0])} to {_xy(c[-1])} lies entirely outside the free "
+                f"space (bounds {', '.join(f'{b:g}' for b in space.bounds)}): it would block nothing",
+            )
+    segs = [np.stack((c[:-1], c[1:]), axis=1) for _, c in glass]
+    g = np.concatenate(segs) if segs else np.zeros((0, 2, 2))
     info = {"format": "geojson", "obstacles": len(holes), "properties": obj.get("properties", {})}
     return World.from_geometry(name, space, glass=g, source=str(p), info=info)
 
 
-def _bad_coordinate(coords: Any) -> str | None:
-    """What is wrong with a (nested) GeoJSON coordinate list, or None: a value that is not a number (a
-    string, which shapely would convert silently) or not finite (JSON's NaN, Infinity)."""
-    if isinstance(coords, list):
-        return next((b for b in map(_bad_coordinate, coords) if b is not None), None)
-    if isinstance(coords, bool) or not isinstance(coords, int | float):
-        return f"that is not a number: {coords!r}" if coords is not None else None
-    return None if math.isfinite(coords) else f"that is not finite: {coords!r} (NaN or Infinity)"
+# nesting depth of the positions in a geometry's "coordinates" (0: the member is one position)
+_DEPTH = {"Point": 0, "MultiPoint": 1, "LineString": 1, "MultiLineString": 2, "Polygon": 2, "MultiPolygon": 3}
+
+
+class _CoordError(ValueError):
+    """A GeoJSON coordinate list that is not what its geometry type needs (the message says where)."""
+
+
+def _positions_2d(coords: Any, depth: int, at: str) -> Any:
+    """GeoJSON ``coordinates`` of nesting ``depth`` with every position cut to ``[x, y]`` (a z is dropped).
+
+    Raises :class:`_CoordError` naming ``coordinates[i][j]...`` for a member that is not a list, a
+    position with fewer than 2 numbers, a value that is not a number (a string, which shapely would
+    convert silently), not finite (JSON's NaN, Infinity) or beyond :data:`MAX_COORD`."""
+    where = f"coordinates{at}"
+    if depth > 0:
+        if not isinstance(coords, list):
+            raise _CoordError(f"{where} is {_short(coords)}, expected a list of positions")
+        return [_positions_2d(c, depth - 1, f"{at}[{k}]") for k, c in enumerate(coords)]
+    if not isinstance(coords, list) or len(coords) < 2:
+        raise _CoordError(f"{where} is {_short(coords)}, not a position [x, y] or [x, y, z]")
+    for c in coords:
+        if isinstance(c, bool) or not isinstance(c, int | float):
+            raise _CoordError(f"has a coordinate that is not a number: {_short(c)} at {where}")
+        if not math.isfinite(c):
+            raise _CoordError(f"has a coordinate that is not finite: {c!r} (NaN or Infinity) at {where}")
+    if not max(abs(coords[0]), abs(coords[1])) <= MAX_COORD:
+        raise _CoordError(f"position {where} = {_xy(coords)} is {_beyond()}")
+    return [float(coords[0]), float(coords[1])]
+
+
+def _short(v: Any) -> str:
+    r = repr(v)
+    return r if len(r) <= 40 else r[:37] + "..."
 
 
 # -- occupancy images ----------------------------------------------------------------------------------
@@ -290,13 +356,18 @@ def _load_image_world(
         for yml in (p.with_suffix(".yaml"), p.with_suffix(".yml")):
             if yml.is_file():
                 return _load_map_yaml(yml, name, min_area, simplify)
+        _read_image(p, grey=True)  # a file that is no image says so first
         raise WorldError(
             p,
-            "no resolution: pass resolution= (0.05 for the ipa maps) or put a ROS map_server "
-            "YAML with the same stem beside the image",
+            f"an image gives no scale: put a ROS map_server YAML beside it ({p.stem}.yaml with image: "
+            f"{p.name}, resolution in m/pixel, e.g. 0.05 for the ipa maps, and origin: [0, 0, 0]) "
+            "and give that YAML or this image as [world] path (resolution= in Python)",
         )
     if not (isinstance(resolution, int | float) and math.isfinite(resolution) and resolution > 0):
         raise WorldError(p, f"resolution must be a positive number of metres per pixel, got {resolution!r}")
+    lo, hi = RESOLUTION_RANGE
+    if not lo <= resolution <= hi:
+        raise WorldError(p, f"resolution {resolution:g} m/pixel is outside [{lo:g}, {hi:g}]")
     grey = _read_image(p, grey=True)
     mask = grey >= 250  # the ipa rule (ipa_room_segmentation client): grey >= 250 free, else occupied
     free = occupancy_to_free_space(mask, float(resolution), (0.0, 0.0, 0.0), str(p), min_area, simplify)
@@ -337,22 +408,29 @@ def _load_map_yaml(y: Path, name: str, min_area: float | None, simplify: bool) -
             )
     res = meta["resolution"]
     if not (isinstance(res, int | float) and not isinstance(res, bool) and math.isfinite(res) and res > 0):
-        raise WorldError(y, f"'resolution' must be a positive number (m/pixel), got {res!r}")
+        raise WorldError(y, f"{_at(meta, 'resolution')} must be a positive number (m/pixel), got {res!r}")
+    lo, hi = RESOLUTION_RANGE
+    if not lo <= res <= hi:
+        raise WorldError(y, f"{_at(meta, 'resolution')} {res:g} m/pixel is outside [{lo:g}, {hi:g}]")
     origin = meta["origin"]
     if not (
         isinstance(origin, list)
         and len(origin) in (2, 3)
         and all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in origin)
     ):
-        raise WorldError(y, f"'origin' must be [x, y, yaw], got {origin!r}")
+        raise WorldError(y, f"{_at(meta, 'origin')} must be [x, y, yaw], got {origin!r}")
     ox, oy, yaw = (float(v) for v in (*origin, 0.0)[:3])
+    if not max(abs(ox), abs(oy)) <= MAX_COORD:
+        raise WorldError(y, f"{_at(meta, 'origin')} {_xy((ox, oy))} is {_beyond()}")
+    if not abs(yaw) <= 2 * math.pi + 0.01:
+        raise WorldError(y, f"{_at(meta, 'origin')} yaw {yaw:g} is not an angle within a turn (rad)")
     negate = meta.get("negate", 0)
     occ_th = meta.get("occupied_thresh", 0.65)
     free_th = meta.get("free_thresh", 0.196)
     mode = str(meta.get("mode", "trinary"))
     for key, v in (("occupied_thresh", occ_th), ("free_thresh", free_th)):
-        if not (isinstance(v, int | float) and 0.0 <= v <= 1.0):
-            raise WorldError(y, f"'{key}' must be a number in [0, 1], got {v!r}")
+        if not (isinstance(v, int | float) and not isinstance(v, bool) and 0.0 <= v <= 1.0):
+            raise WorldError(y, f"{_at(meta, key)} must be a number in [0, 1], got {v!r}")
     if free_th > occ_th:
         raise WorldError(y, f"'free_thresh' {free_th} is above 'occupied_thresh' {occ_th}")
     if negate not in (0, 1, "0", "1", "true", "false", "True", "False"):  # True == 1, False == 0
@@ -400,7 +478,7 @@ def parse_map_yaml(y: Path) -> dict[str, Any]:
         raise WorldError(y, "not UTF-8 text") from None
     if not text.strip():
         raise WorldError(y, "empty file")
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = _KeyLines()
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = _strip_yaml_comment(raw).rstrip()
         if not line.strip() or line.strip() in ("---", "..."):
@@ -411,8 +489,29 @@ def parse_map_yaml(y: Path) -> dict[str, Any]:
             )
         key, _, val = line.partition(":")
         key = key.strip().strip("'\"")
+        if key in out:
+            raise WorldError(
+                y,
+                f"line {lineno}: duplicate key '{key}' (first at line {out.lines[key]}); a map YAML gives "
+                "each key once",
+            )
         out[key] = _yaml_scalar_or_list(val.strip(), y, lineno)
+        out.lines[key] = lineno
     return out
+
+
+class _KeyLines(dict):
+    """The parsed map YAML; ``lines`` maps each key to its 1-based line."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.lines: dict[str, int] = {}
+
+
+def _at(meta: dict[str, Any], key: str) -> str:
+    """``line N: 'key'`` for a key read from a map YAML (``'key'`` alone for a default)."""
+    line = getattr(meta, "lines", {}).get(key)
+    return f"'{key}'" if line is None else f"line {line}: '{key}'"
 
 
 def _strip_yaml_comment(s: str) -> str:

@@ -24,6 +24,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .tum import MAX_POSITION, planar_pose, refuse_repeated_stamps
+
 __all__ = ["RelationsResult", "evaluate_relations", "read_relations", "read_trajectory"]
 
 Convention = Literal["kummerle", "cartographer"]
@@ -60,7 +62,8 @@ def read_relations(path: str | Path, planar_tol: float = 1e-6) -> np.ndarray:
     """``(n, 5)`` array of ``(t1, t2, x, y, yaw)`` from a ``t1 t2 x y z roll pitch yaw`` relations file.
 
     A relation with ``|z|``, ``|roll|`` or ``|pitch|`` above ``planar_tol`` is refused (the metric is
-    planar); errors name the file and line."""
+    planar), and so is one with ``t1 == t2`` (no motion to score), a translation beyond 1e6 m or a yaw
+    beyond a turn; errors name the file and line."""
     path = Path(path)
     rows = []
     for lineno, f in _data_lines(path):
@@ -71,26 +74,34 @@ def read_relations(path: str | Path, planar_tol: float = 1e-6) -> np.ndarray:
         t1, t2, x, y, z, roll, pitch, yaw = _numbers(f, path, lineno)
         if max(abs(z), abs(roll), abs(pitch)) > planar_tol:
             raise ValueError(f"{path}:{lineno}: not a planar relation (z {z}, roll {roll}, pitch {pitch})")
+        if t1 == t2:
+            raise ValueError(
+                f"{path}:{lineno}: timestamp1 equals timestamp2 ({f[0]}): a relation relates two poses"
+            )
+        if max(abs(x), abs(y)) > MAX_POSITION:
+            raise ValueError(f"{path}:{lineno}: translation ({x:g}, {y:g}) is beyond {MAX_POSITION:g} m")
+        if abs(yaw) > 2 * math.pi + 0.01:
+            raise ValueError(f"{path}:{lineno}: yaw {yaw:g} is not an angle within a turn (rad)")
         rows.append((t1, t2, x, y, yaw))
     return np.array(rows, dtype=float).reshape(-1, 5)
 
 
 def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """``(timestamps, (n, 3) poses)`` from a TUM file (``timestamp x y z qx qy qz qw``; yaw of the
-    normalised quaternion). Errors name the file and line."""
+    normalised quaternion). Errors name the file and line: a position beyond 1e6 m, a quaternion tilted
+    out of the plane (:func:`hybridmap.tum.planar_pose`), a timestamp given two different poses."""
     path = Path(path)
-    ts, poses = [], []
+    ts, poses, lines = [], [], []
     for lineno, f in _data_lines(path):
         if len(f) != 8:
             raise ValueError(f"{path}:{lineno}: {len(f)} fields, expected 8 'timestamp x y z qx qy qz qw'")
         t, x, y, _z, qx, qy, qz, qw = _numbers(f, path, lineno)
-        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        if norm < 1e-12:
-            raise ValueError(f"{path}:{lineno}: zero quaternion")
-        qx, qy, qz, qw = qx / norm, qy / norm, qz / norm, qw / norm
         ts.append(t)
-        poses.append((x, y, math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))))
-    return np.array(ts, dtype=float), np.array(poses, dtype=float).reshape(-1, 3)
+        poses.append(planar_pose(x, y, (qx, qy, qz, qw), f"{path}:{lineno}"))
+        lines.append(lineno)
+    t_arr, p_arr = np.array(ts, dtype=float), np.array(poses, dtype=float).reshape(-1, 3)
+    refuse_repeated_stamps(t_arr, p_arr, lines, path)
+    return t_arr, p_arr
 
 
 def _mean_std(v: np.ndarray) -> tuple[float, float]:

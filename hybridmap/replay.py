@@ -13,7 +13,9 @@ Two ways to localise the keyframes (``[slam] matcher``):
   (better than odometry, which on the Intel log turns by degrees per metre).
 
 Every scan of the log gets a pose in ``trajectory.tum``, with the log's timestamp exactly as written (6
-decimals).
+decimals). A log in which no scan has a return within the sensor's range is an error (a
+:class:`~drivers.log_source.LogError` naming the log): it would give an empty map. So is a live link
+whose server reported that its scan source failed, or that ended on frames it could not read.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from drivers.log_source import detect_format, open_log
+from drivers.log_source import LogError, detect_format, open_log
 from drivers.se2 import between, compose
 from nbv.sensor import SensorModel
 
@@ -65,6 +67,12 @@ def replay_tcp(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
         result = replay_records(
             cfg, client.records(idle_timeout=c.idle_timeout_s), f"tcp://{c.host}:{c.port}", on_step, t_start
         )
+        broken = client.broken
+        if broken is not None and not client.finished and result.report["termination"] == "end of log":
+            # the link went quiet after a frame it could not read: the stream is cut, not complete
+            raise type(broken)(
+                f"{broken}; no scan followed in {c.idle_timeout_s:g} s ({client.received} received)"
+            )
         result.report["mode"] = "tcp"
         result.report["tcp"] = {
             "received": client.received,
@@ -95,9 +103,11 @@ def replay_records(cfg: Config, reader, path, on_step: Callable | None, t_start:
     last_kf_odom = None
     steps: list[ExplorationStep] = []
     kf_step = (cfg.log.keyframe_distance, float(np.deg2rad(cfg.log.keyframe_turn_deg)))
+    returns = _Returns()
     for rec in reader:
         if mapper is None:
             mapper = _mapper_for(cfg, rec)
+        returns.count(rec, mapper)
         is_kf = last_kf_odom is None or _far(last_kf_odom, rec.odom_pose, kf_step)
         if is_kf and mapper.n < cfg.run.max_views:
             mapper.add(rec.scan, rec.odom_pose)
@@ -114,6 +124,7 @@ def replay_records(cfg: Config, reader, path, on_step: Callable | None, t_start:
             break
     if mapper is None:
         raise ConfigError(f"{cfg.source}: {_where(path)}: '{path}' holds no scan")
+    returns.refuse_none(path, mapper)
     poses = mapper.poses
     traj = np.array(
         [
@@ -204,10 +215,12 @@ def _replay_points(cfg: Config, reader, path, t_start: float, on_step) -> Replay
     steps: list[ExplorationStep] = []
     termination = "end of log"
     tracking = 0.0
+    returns = _Returns()
     for rec in reader:
         if mapper is None:
             mapper = _mapper_for(cfg, rec)
             graph = ScanGraph(params)
+        returns.count(rec, mapper)
         t0 = time.perf_counter()
         est = graph.add_scan(scan_points(rec.scan, max_range=mapper.sensor.r_max), rec.odom_pose)
         tracking += time.perf_counter() - t0
@@ -232,6 +245,7 @@ def _replay_points(cfg: Config, reader, path, t_start: float, on_step) -> Replay
             break
     if mapper is None:
         raise ConfigError(f"{cfg.source}: {_where(path)}: '{path}' holds no scan")
+    returns.refuse_none(path, mapper)
     mapper.set_poses(graph.keyframe_poses[map_nodes])
     traj = np.array([graph.scan_pose(e) for e in estimates])
     counts = graph.graph.factor_counts()
@@ -239,6 +253,32 @@ def _replay_points(cfg: Config, reader, path, t_start: float, on_step) -> Replay
     done = _Replayed(mapper, stamps, stamp_text, traj, steps, termination, loops, counts, failed)
     done.extra_timings["tracking_and_graph"] = tracking
     return _result(cfg, reader, path, t_start, done)
+
+
+class _Returns:
+    """Whether any scan had a return the mapper uses (within its ``r_max``): a log without one maps
+    nothing, and an empty map must not pass for a result."""
+
+    def __init__(self) -> None:
+        self.scans = 0
+        self.seen = False
+        self.laser_max = 0.0
+
+    def count(self, rec, mapper: Mapper) -> None:
+        self.scans += 1
+        if not self.seen:
+            self.laser_max = max(self.laser_max, float(rec.scan.range_max))
+            self.seen = bool(np.any(rec.scan.valid & (rec.scan.ranges <= mapper.sensor.r_max)))
+
+    def refuse_none(self, path, mapper: Mapper) -> None:
+        """LogError naming the log when none of the scans read has a return."""
+        if not self.seen:
+            raise LogError(
+                f"none of the {self.scans} scans read has a return within {mapper.sensor.r_max:g} m: every "
+                f"reading is at or beyond the laser's maximum range ({self.laser_max:g} m) or [sensor] "
+                "r_max, or invalid; the map would be empty",
+                path,
+            )
 
 
 def _far(a: np.ndarray, b: np.ndarray, step: tuple[float, float]) -> bool:

@@ -10,6 +10,7 @@ import bz2
 import gzip
 import itertools
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -453,3 +454,167 @@ def test_full_intel_log():
     head = HEAD.read_text().splitlines()[2:]
     with open(FULL) as fh:
         assert [next(fh).rstrip("\n") for _ in head] == head
+
+
+# -- bad input through the command line: one line naming the file and line, exit status 2 ----------------
+
+
+def _edit_head(tmp_path: Path, edit, name: str = "bad.clf") -> Path:
+    """The excerpt with ``edit(lines)`` applied (the 6th FLASER is line 29, its odom_x is field 186)."""
+    lines = HEAD.read_text(encoding="utf-8").splitlines()
+    edit(lines)
+    p = tmp_path / name
+    p.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return p
+
+
+def _set_field(lines: list[str], lineno: int, field: int, value: str) -> None:
+    f = lines[lineno - 1].split()
+    f[field - 1] = value
+    lines[lineno - 1] = " ".join(f)
+
+
+def _run_log(tmp_path: Path, capsys, log: Path, extra: str = "") -> tuple[int, list[str]]:
+    from hybridmap.cli import main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(
+        f"[run]\nmode = 'log'\ntime_budget_s = 60\n[log]\npath = '{log}'\n[sensor]\nr_max = 25.0\n"
+        f"tau_deg = 80.0\n{extra}",
+        encoding="utf-8",
+    )
+    code = main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"])
+    return code, capsys.readouterr().err.strip().splitlines()
+
+
+def _assert_one_line(code: int, err: list[str], where: str, needle: str) -> None:
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"hybridmap: error: {where}: "), err[0]
+    assert needle in err[0], err[0]
+
+
+def _param_line(value: str):
+    def edit(lines: list[str]) -> None:
+        assert lines[11].startswith("PARAM robot_frontlaser_offset")
+        _set_field(lines, 12, 3, value)
+
+    return edit
+
+
+@pytest.mark.parametrize(
+    ("edit", "where", "needle"),
+    [
+        (  # OverflowError in the motion model's variances
+            lambda ls: _set_field(ls, 29, 186, "1e300"),
+            ":29",
+            "FLASER odom_x (field 186) is 1e+300, beyond the 1e+06 m an odometry pose can reach",
+        ),
+        (  # accepted: the map changed (6 -> 9 keyframes)
+            lambda ls: _set_field(ls, 29, 188, "1e300"),
+            ":29",
+            "FLASER odom_theta (field 188) is 1e+300, beyond the 1e+06 rad",
+        ),
+        (  # 11 GB and climbing, past the time budget
+            lambda ls: _set_field(ls, 29, 186, "100000"),
+            ":29",
+            "FLASER odometry moves 100000 m in 0.207 s since line 26 (4.83e+05 m/s): more than the 20 m/s "
+            "over more than 1 m a robot can move",
+        ),
+        (  # OverflowError
+            _param_line("1e300"),
+            ":12",
+            "PARAM robot_frontlaser_offset: laser offset 1e+300 m: a laser sits at most 10 m from the "
+            "robot's origin",
+        ),
+        (_param_line("1000"), ":12", "laser offset 1000 m: a laser sits at most 10 m"),  # a 150 MB map
+        (_param_line("-12"), ":12", "laser offset -12 m: a laser sits at most 10 m"),
+    ],
+    ids=["odom-x-1e300", "odom-theta-1e300", "odom-jump-100km", "offset-1e300", "offset-1000", "offset-neg"],
+)
+def test_impossible_odometry_is_one_line_naming_the_line(tmp_path, capsys, edit, where, needle):
+    log = _edit_head(tmp_path, edit)
+    code, err = _run_log(tmp_path, capsys, log)
+    _assert_one_line(code, err, f"{log}{where}", needle)
+
+
+def test_plausible_odometry_and_offset_still_read(tmp_path):
+    """A 10 m offset and a 0.9 m step between scans (fast but possible) are read as before."""
+    log = _edit_head(tmp_path, _param_line("10"))
+    reader = CarmenReader(log)
+    assert len(list(reader)) == len(list(CarmenReader(HEAD))) and reader.laser_offset[0] == 10.0
+    lines = [flaser([1.0] * 4, odom=(0.9 * k, 0, 0), t=f"{100 + 0.1 * k:.6f}") for k in range(5)]
+    assert len(list(CarmenReader(write_log(tmp_path, *lines)))) == 5
+    lines[3] = flaser([1.0] * 4, odom=(50.0, 0, 0), t="100.300000")  # 48 m in 0.1 s
+    with pytest.raises(LogError, match=r"t\.clf:5: FLASER odometry moves 48.2 m in 0\.100 s since line 4"):
+        list(CarmenReader(write_log(tmp_path, *lines)))
+    # skipped as a malformed line, the next ones are measured from the last good one
+    with pytest.warns(LogWarning, match="odometry moves"):
+        reader = CarmenReader(write_log(tmp_path, *lines), on_error="skip")
+        assert len(list(reader)) == 4 and reader.skipped_lines == [5]
+    with pytest.raises(ValueError, match="laser offset 11 m: a laser sits at most 10 m"):
+        CarmenReader(HEAD, laser_offset=11.0)
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "needle"),
+    [
+        ("notgz.clf.gz", None, "not gz-compressed data at the start (Not a gzipped file"),
+        ("notbz.clf.bz2", None, "not bz2-compressed data at the start (Invalid data stream)"),
+        ("cut.clf.gz", "truncated", "the compressed data ends early, after line "),
+    ],
+)
+def test_fake_or_truncated_compressed_log_is_a_log_error(tmp_path, capsys, name, content, needle):
+    """Plain text named .gz / .bz2 and a gzip cut in half: tracebacks (BadGzipFile, OSError, EOFError)."""
+    p = tmp_path / name
+    text = HEAD.read_bytes()
+    p.write_bytes(text if content is None else gzip.compress(text)[: len(gzip.compress(text)) // 2])
+    with pytest.raises(LogError, match=re.escape(needle)) as e:
+        list(CarmenReader(p))
+    assert str(e.value).startswith(f"{p}: ")
+    with pytest.raises(LogError, match=re.escape(needle)):
+        read_carmen_odometry(p)
+    code, err = _run_log(tmp_path, capsys, p)
+    _assert_one_line(code, err, str(p), needle)
+
+
+RL = (
+    "ROBOTLASER1 0 -1.5708 {fov} {res} 81.9 0.01 0 180 "
+    + " ".join(["2.0"] * 180)
+    + " 0 "
+    + " ".join(["0"] * 11)
+    + " 100.0 host 100.0"
+)
+
+
+@pytest.mark.parametrize(
+    ("fov", "res", "needle"),
+    [
+        ("nan", "0.0175", "ROBOTLASER1 fov is nan, not a field of view in (0, 2 pi + 0.01] rad"),
+        ("7", "0.0175", "ROBOTLASER1 fov is 7, not a field of view"),
+        ("3.1416", "1e-300", "ROBOTLASER1 angular_resolution is 1e-300 rad, below the 0.0001 rad"),
+        # the file:line was printed twice (the scan's source inside the message)
+        ("3.1416", "10", "ROBOTLASER1 180 beams 10.0 rad apart span 1790.0000 rad, more than a full turn"),
+    ],
+)
+def test_robotlaser1_bad_fov_and_resolution(tmp_path, capsys, fov, res, needle):
+    log = write_log(tmp_path, RL.format(fov=fov, res=res))
+    code, err = _run_log(tmp_path, capsys, log)
+    _assert_one_line(code, err, f"{log}:2", needle)
+    assert err[0].count(str(log)) == 1
+    assert len(list(CarmenReader(write_log(tmp_path, RL.format(fov="3.1416", res="0.0175"))))) == 1
+
+
+def test_reorder_hint_names_no_missing_config_key(tmp_path, capsys):
+    """'(increase reorder_window)' named an option the [log] config does not have."""
+
+    def back(lines: list[str]) -> None:
+        k = [i for i, ln in enumerate(lines) if ln.startswith("FLASER")][50]
+        f = lines[k].split()
+        f[188] = f"{float(f[188]) - 100:.6f}"
+        lines[k] = " ".join(f)
+
+    log = _edit_head(tmp_path, back)
+    code, err = _run_log(tmp_path, capsys, log)
+    assert code == 2 and len(err) == 1, err
+    assert "later than the reorder window of 2.0 s allows: the log is not in time order" in err[0]
+    assert "sort its messages by timestamp" in err[0] and "increase reorder_window" not in err[0]

@@ -6,6 +6,7 @@ against intel.relations; they are skipped when those files are absent."""
 from __future__ import annotations
 
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,7 @@ import pytest
 from drivers.carmen import CarmenReader
 from drivers.se2 import between, compose
 from hybridmap.relations import evaluate_relations, main, read_relations, read_trajectory
+from hybridmap.tum import read_tum
 
 REAL = Path("/work/shared/data/real")
 INTEL_CLF, INTEL_REL = REAL / "intel.clf", REAL / "intel.relations"
@@ -214,3 +216,72 @@ def test_relations_that_match_no_pose_are_an_error_naming_both_files(tmp_path, c
     )
     assert cli_main(["eval", "relations", str(rel), str(traj), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["matched"] == 2
+
+
+# -- bad trajectories and relations through ``hybridmap eval relations``: one line, file:line, exit 2 -------
+
+
+def _tum_line(t: str, x: float = 0.0, y: float = 0.0, q=(0.0, 0.0, 0.0, 1.0)) -> str:
+    return f"{t} {x} {y} 0 {q[0]} {q[1]} {q[2]} {q[3]}"
+
+
+TRAJ = [_tum_line(f"{10 + k}.000000", 0.1 * k) for k in range(4)]
+RELS = ["10.000000 11.000000 0.1 0 0 0 0 0", "11.000000 12.000000 0.1 0 0 0 0 0"]
+
+
+@pytest.mark.parametrize(
+    ("traj", "rels", "where", "needle"),
+    [
+        (  # scored without complaint: which pose of the two?
+            [*TRAJ, _tum_line("11.000000", 100.0)],
+            RELS,
+            "t.tum:5",
+            "timestamp 11.000000 has a pose at line 2 already, a different one ([0.1, 0.0, 0.0] and "
+            "[100.0, 0.0, 0.0]): one pose per timestamp",
+        ),
+        (  # roll 90 deg was projected to yaw silently
+            [TRAJ[0], _tum_line("11.000000", 0.1, q=(0.7071, 0.0, 0.0, 0.7071)), *TRAJ[2:]],
+            RELS,
+            "t.tum:2",
+            "quaternion (0.7071, 0, 0, 0.7071) tilts the pose 90.00 deg out of the plane",
+        ),
+        (  # printed a 300-digit error "+/- inf" with numpy RuntimeWarnings
+            [_tum_line("10.000000", 1e308), *TRAJ[1:]],
+            RELS,
+            "t.tum:1",
+            "position (1e+308, 0) is beyond 1e+06 m",
+        ),
+        (TRAJ, ["10.000000 10.000000 0.1 0 0 0 0 0"], "r.relations:1", "timestamp1 equals timestamp2"),
+        (TRAJ, ["10.000000 11.000000 1e308 0 0 0 0 0"], "r.relations:1", "translation (1e+308, 0) is beyond"),
+        (TRAJ, ["10.000000 11.000000 0.1 0 0 0 0 1e300"], "r.relations:1", "yaw 1e+300 is not an angle"),
+    ],
+    ids=["repeated-stamp", "roll-90", "x-1e308", "t1-eq-t2", "rel-x-1e308", "rel-yaw-1e300"],
+)
+def test_bad_input_to_eval_relations_is_one_line(tmp_path, capsys, traj, rels, where, needle):
+    from hybridmap.cli import main
+
+    (tmp_path / "t.tum").write_text("\n".join(traj) + "\n", encoding="utf-8")
+    (tmp_path / "r.relations").write_text("\n".join(rels) + "\n", encoding="utf-8")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no numpy RuntimeWarning reaches the user
+        code = main(["eval", "relations", str(tmp_path / "r.relations"), str(tmp_path / "t.tum")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"hybridmap: error: {tmp_path / where}: {needle}"), err[0]
+
+
+def test_exact_repeats_and_small_tilts_are_accepted(tmp_path, capsys):
+    """A pose logged twice unchanged, and a tilt of 0.1 deg (float noise of a 3-D tool), still score."""
+    from hybridmap.cli import main
+
+    half = math.radians(0.1) / 2
+    traj = [TRAJ[0], TRAJ[1], TRAJ[1], _tum_line("12.000000", 0.2, q=(math.sin(half), 0, 0, math.cos(half)))]
+    (tmp_path / "t.tum").write_text("\n".join(traj) + "\n", encoding="utf-8")
+    (tmp_path / "r.relations").write_text("\n".join(RELS) + "\n", encoding="utf-8")
+    assert main(["eval", "relations", str(tmp_path / "r.relations"), str(tmp_path / "t.tum")]) == 0
+    assert "relations matched 2 of 2" in capsys.readouterr().out
+    t, _ = read_tum(tmp_path / "t.tum")  # hybridmap.tum's reader applies the same rules
+    assert t.size == 4
+    (tmp_path / "d.tum").write_text("\n".join([*TRAJ, _tum_line("11.000000", 5.0)]) + "\n", encoding="utf-8")
+    with pytest.raises(ValueError, match=r"d\.tum:5: timestamp 11\.000000 has a pose at line 2 already"):
+        read_tum(tmp_path / "d.tum")

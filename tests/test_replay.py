@@ -94,3 +94,32 @@ def test_point_matcher_replay_is_accurate_on_real_scans(tmp_path):
     # odometry's error over these short relations is mostly its heading (1.5 deg here)
     assert ours.abs_translational[0] < odo.abs_translational[0], (ours.summary(), odo.summary())
     assert ours.abs_rotational[0] < 0.5 * odo.abs_rotational[0], (ours.summary(), odo.summary())
+
+
+@pytest.mark.parametrize("matcher", ["points", "segments"])
+def test_log_whose_scans_have_no_return_is_an_error(tmp_path, capsys, matcher):
+    """Every reading at the laser's maximum (81.9 m, no return): exit 0, status ok and an empty map
+    (safe_area_m2 0.0, every alignment failed) before; now one line naming the log, exit status 2."""
+    lines = EXCERPT.read_text(encoding="utf-8").splitlines()
+    for i, ln in enumerate(lines):
+        if ln.startswith("FLASER"):
+            f = ln.split()
+            lines[i] = " ".join(f[:2] + ["81.9"] * int(f[1]) + f[2 + int(f[1]) :])
+    log = tmp_path / "allmax.clf"
+    log.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(
+        f"[run]\nmode = 'log'\n[log]\npath = '{log.name}'\n[sensor]\nr_max = 25.0\n"
+        f"[slam]\nmatcher = '{matcher}'\n",
+        encoding="utf-8",
+    )
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith(
+        f"hybridmap: error: {log}: none of the 199 scans read has a return within 25 m: every reading is at "
+        "or beyond the laser's maximum range (80 m)"
+    ), err[0]
+    assert json.loads((out / "report.json").read_text())["status"] == "failed"
+    assert not (out / "map.geojson").exists()

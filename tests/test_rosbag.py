@@ -531,3 +531,69 @@ def test_bad_bag_is_one_line_from_the_cli(tmp_path, capsys, write, what):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1, err
     assert err[0].startswith(f"hybridmap: error: {tmp_path / 'b.bag'}") and what in err[0]
+
+
+# -- impossible odometry and empty scans through the command line: one line naming the bag and message -----
+
+
+def _head_bag(tmp_path: Path, name: str, pose_of=None, ranges_of=None) -> Path:
+    """The excerpt's first 40 records as a ROS 1 bag, with record k's pose / ranges replaced."""
+    from drivers.log_source import LogRecord
+    from drivers.scan import Scan
+
+    recs = []
+    for k, r in enumerate(itertools.islice(CarmenReader(HEAD), 40)):
+        pose = r.odom_pose if pose_of is None else pose_of(k, r.odom_pose)
+        s = r.scan
+        ranges = s.ranges if ranges_of is None else ranges_of(k, s.ranges)
+        scan = Scan(ranges, s.angle_min, s.angle_increment, s.range_max, s.timestamp, s.source)
+        recs.append(LogRecord(r.timestamp, scan, pose, r.stamp_text))
+    return write_rosbag(tmp_path / name, recs, ros_version=1)
+
+
+def _run_bag(tmp_path: Path, capsys, bag: Path) -> tuple[int, list[str]]:
+    from hybridmap.cli import main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(
+        f"[run]\nmode = 'log'\ntime_budget_s = 60\n[log]\npath = '{bag}'\n[sensor]\nr_max = 25.0\n",
+        encoding="utf-8",
+    )
+    code = main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"])
+    return code, capsys.readouterr().err.strip().splitlines()
+
+
+@pytest.mark.parametrize(
+    ("pose_of", "needle"),
+    [
+        (  # OverflowError in the motion model (the 6th odometry message's x = 1e300)
+            lambda k, p: np.array([1e300, p[1], p[2]]) if k == 5 else p,
+            "message 5 on /odom (t=976052858.109126000): position (1e+300, 0) is beyond the "
+            "1e+06 m an odometry pose can reach",
+        ),
+        (
+            lambda k, p: p + np.array([100.0, 0.0, 0.0]) if k == 5 else p,
+            "message 5 on /odom (t=976052858.109126): odometry moves 100 m in 0.207 s since message 4 "
+            "(483 m/s): more than the 20 m/s over more than 1 m",
+        ),
+    ],
+    ids=["x-1e300", "jump-100m"],
+)
+def test_impossible_bag_odometry_is_one_line(tmp_path, capsys, pose_of, needle):
+    bag = _head_bag(tmp_path, "o.bag", pose_of=pose_of)
+    code, err = _run_bag(tmp_path, capsys, bag)
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"hybridmap: error: {bag}: {needle}"), err[0]
+
+
+def test_bag_whose_scans_have_no_return_is_an_error(tmp_path, capsys):
+    """All +inf ranges: exit 0 with an empty map (safe_area_m2 0) before."""
+    bag = _head_bag(tmp_path, "inf.bag", ranges_of=lambda k, r: np.full_like(r, np.inf))
+    code, err = _run_bag(tmp_path, capsys, bag)
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"hybridmap: error: {bag}: none of the 40 scans read has a return within 25 m")
+
+
+def test_laser_offset_option_bounded(tmp_path):
+    with pytest.raises(ValueError, match="laser_offset must be finite and at most 10 m"):
+        RosbagReader(HEAD, laser_offset=(1000.0, 0.0, 0.0))

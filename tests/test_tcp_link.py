@@ -566,3 +566,124 @@ def test_only_a_record_number_resumes_a_stream():
             with a, b:
                 a.sendall(encode_frame(SUBSCRIBE, f'{{"stream_id": "s", "resume_after": {value}}}'.encode()))
                 assert server._read_subscribe(b) == expected, value
+
+
+# -- a failing source, impossible odometry, a bad log to serve: the reason reaches the client's user -------
+
+
+def _bad_log(tmp_path: Path, k: int, field: int, value: str) -> tuple[Path, int]:
+    """The excerpt with field ``field`` (1-based) of its FLASER number ``k`` set to ``value``; the line."""
+    lines = HEAD.read_text(encoding="utf-8").splitlines()
+    i = [j for j, ln in enumerate(lines) if ln.startswith("FLASER")][k]
+    f = lines[i].split()
+    f[field - 1] = value
+    lines[i] = " ".join(f)
+    p = tmp_path / "bad.clf"
+    p.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return p, i + 1
+
+
+def test_source_failure_reaches_the_client_as_an_error_frame(tmp_path):
+    """A source that fails mid-stream ended with a normal END: the client took 139 of 199 scans for the
+    whole log. Now ERROR (type 6) precedes END; the client delivers what came and then raises its reason;
+    a client joining after the failure gets the same."""
+    from drivers.tcp_link import SourceFailed
+
+    log, line = _bad_log(tmp_path, 40, 10, "-1")
+    reason = rf"{re.escape(str(log))}:{line}: FLASER reading 7 is -1\.0: ranges must be > 0"
+    with ScanServer(CarmenReader(log), HOST, 0) as server:
+        with ScanClient(HOST, server.port) as client:
+            got = []
+            with pytest.raises(
+                SourceFailed,
+                match=rf"^tcp://127\.0\.0\.1:{server.port}: the server's scan source failed after (\d+) "
+                rf"records: {reason}",
+            ):
+                while (rec := client.get(timeout=5)) is not None:
+                    got.append(rec)
+            assert client.finished and client.reconnects == 0
+            assert len(got) == server.total == client.received and 20 <= len(got) < 40
+        with ScanClient(HOST, server.port) as late, pytest.raises(SourceFailed, match=reason):
+            late.get(timeout=5)
+
+
+def test_hybridmap_run_ends_with_the_servers_reason(servers, tmp_path, capsys):
+    """The report's case: exit 0, status ok, termination "end of log" from part of the log; and, when the
+    source fails before any record, only "holds no scan" without the server's reason."""
+    from hybridmap.cli import main
+
+    for k, field, value, what in (
+        (40, 10, "-1", "FLASER reading 7 is -1.0"),
+        (0, 186, "nan", "FLASER odom_x (field 186) is nan"),
+    ):
+        log, line = _bad_log(tmp_path, k, field, value)
+        server = servers(log)
+        args = ["run", str(REPO / "configs" / "intel_log.toml"), "--out", str(tmp_path / "o"), "--quiet"]
+        for o in ("run.mode=tcp", 'log.path=""', f"tcp.port={server.port}", "tcp.idle_timeout_s=5"):
+            args += ["--set", o]
+        assert main(args) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1, err
+        assert err[0].startswith(
+            f"hybridmap: error: tcp://127.0.0.1:{server.port}: the server's scan source failed after "
+        ), err[0]
+        assert f"records: {log}:{line}: {what}" in err[0]
+        report = json.loads((tmp_path / "o" / "report.json").read_text())
+        assert report["status"] == "failed"
+
+
+def _scan_with_pose(seq: int, x: float, theta: float = 0.0) -> bytes:
+    r = np.full(3, 2.0, "<f4")
+    fixed = SCAN_FIXED.pack(seq, 10.0 + seq, x, 0.0, theta, -0.5, 0.25, 5.0, r.size, 0)
+    return encode_frame(SCAN, fixed + r.tobytes())
+
+
+def test_scan_with_impossible_odometry_is_refused_and_ends_the_run(tmp_path, capsys):
+    """SCAN 1 with pose x = 1e300: OverflowError in the mapper before; now the frame is refused naming the
+    SCAN, and a run whose link then goes quiet ends with that error, not a map of SCAN 0 alone."""
+    from hybridmap.cli import main
+
+    with pytest.raises(LinkError, match=r"SCAN 1: odometry x is 1e\+300, beyond the 1e\+06 m"):
+        decode_scan(_scan_with_pose(1, 1e300)[16:])
+    with pytest.raises(LinkError, match=r"SCAN 2: odometry theta is 1e\+300, beyond the 1e\+06 rad"):
+        decode_scan(_scan_with_pose(2, 0.0, 1e300)[16:])
+    assert decode_scan(_scan_with_pose(3, 1e5)[16:])[1].odom_pose[0] == 1e5
+    blob = hello_frame() + _scan_with_pose(0, 0.0) + _scan_with_pose(1, 1e300) + _scan_with_pose(2, 0.0)
+    with FakeServer(blob) as server:
+        args = ["run", str(REPO / "configs" / "intel_log.toml"), "--out", str(tmp_path / "o"), "--quiet"]
+        for o in ("run.mode=tcp", 'log.path=""', f"tcp.port={server.port}", "tcp.idle_timeout_s=1"):
+            args += ["--set", o]
+        code = main(args)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert err[-1].startswith(
+        f"hybridmap: error: tcp://127.0.0.1:{server.port} frame 3 (after SCAN 0): SCAN 1: odometry x is "
+        "1e+300"
+    ), err
+    assert err[-1].endswith("; no scan followed in 1 s (1 received)")
+    # the same bad frame on every reconnection is warned about once
+    assert sum("; reconnecting" in e for e in err) <= 1, err
+
+
+def test_serve_a_missing_or_unknown_log_is_one_line(tmp_path, capsys):
+    """A raw traceback ending in LogError before."""
+    from drivers.tcp_link import main
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "drivers.tcp_link", "serve", str(tmp_path / "none.clf")],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        f"python -m drivers.tcp_link: error: {tmp_path / 'none.clf'}: no such file or directory"
+    ]
+    (tmp_path / "notes.txt").write_text("hello\n")
+    assert main(["serve", str(tmp_path / "notes.txt")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [
+        f"python -m drivers.tcp_link: error: {tmp_path / 'notes.txt'}: unknown log format (expected a "
+        "CARMEN .clf/.log, a ROS 1 .bag or a ROS 2 bag)"
+    ]

@@ -449,7 +449,7 @@ def test_bad_files_and_images(tmp_path) -> None:
     (tmp_path / "w.txt").write_text("hello")
     cases.append((tmp_path / "w.txt", "unknown world suffix '.txt'"))
     (tmp_path / "noyaml.png").write_bytes(cv2.imencode(".png", np.full((4, 4), 255, np.uint8))[1].tobytes())
-    cases.append((tmp_path / "noyaml.png", "no resolution"))
+    cases.append((tmp_path / "noyaml.png", "an image gives no scale: put a ROS map_server YAML beside it"))
     (tmp_path / "corrupt.yaml").write_text("image: corrupt.png\nresolution: 0.05\norigin: [0, 0, 0]\n")
     (tmp_path / "corrupt.png").write_bytes(b"not a png at all")
     cases.append((tmp_path / "corrupt.yaml", "not a readable PNG/PGM"))
@@ -517,3 +517,155 @@ def test_generated_worlds_are_reproducible() -> None:
     spec.loader.exec_module(mod)
     for fname, make in mod.WORLDS.items():
         assert make() == (WORLDS_DIR / fname).read_text(encoding="utf-8"), fname
+
+
+# -- bad world files through the command line: one line naming the file and the vertex / key ------------
+
+
+def _run_world(tmp_path, capsys, world: str) -> tuple[int, list[str]]:
+    """Run ``hybridmap run`` on a config whose ``[world] path`` is ``world``; (exit status, stderr lines).
+    Warnings are errors here: a library's RuntimeWarning must not reach the user."""
+    import warnings
+
+    from hybridmap.cli import main
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(f"[run]\nmax_views = 1\n[world]\npath = '{world}'\n", encoding="utf-8")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        code = main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"])
+    return code, capsys.readouterr().err.strip().splitlines()
+
+
+def _room_png(path) -> None:
+    img = np.zeros((40, 40), np.uint8)
+    img[5:35, 5:35] = 255
+    path.write_bytes(cv2.imencode(".png", img)[1].tobytes())
+
+
+ROOM_YAML = "image: room.png\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\nnegate: 0\noccupied_thresh: 0.65\n"
+HUGE_SQUARE = [[0, 0], [1e300, 0], [1e300, 1e300], [0, 1e300]]
+
+
+@pytest.mark.parametrize(
+    ("fname", "text", "needle"),
+    [
+        (
+            "huge.json",
+            json.dumps({"verts": HUGE_SQUARE}),
+            "'verts'[1] = [1e+300, 0] is beyond 1e+06 m from (0, 0)",
+        ),
+        (
+            "far.json",
+            json.dumps({"verts": [[1e9, 1e9], [1e9 + 5, 1e9], [1e9 + 5, 1e9 + 5]]}),
+            "'verts'[0] = [1e+09, 1e+09] is beyond 1e+06 m",
+        ),
+        (
+            "g_huge.geojson",
+            _fc(({}, _poly(*HUGE_SQUARE, (0, 0)))),
+            "feature 0: Polygon position coordinates[0][1] = [1e+300, 0] is beyond 1e+06 m",
+        ),
+        (
+            "g_glass_far.geojson",
+            _fc(
+                ({}, _poly((0, 0), (5, 0), (5, 5), (0, 5), (0, 0))),
+                ({"role": "glass"}, {"type": "LineString", "coordinates": [[1, 1], [1, -2e6]]}),
+            ),
+            "feature 1: LineString position coordinates[1] = [1, -2e+06] is beyond",
+        ),
+        (
+            "g_glass_point.geojson",
+            _fc(
+                ({}, _poly((0, 0), (5, 0), (5, 5), (0, 5), (0, 0))),
+                ({"role": "glass"}, {"type": "LineString", "coordinates": [[1, 1]]}),
+            ),
+            "feature 1: LineString has 1 position, a line needs at least 2",
+        ),
+        (
+            "g_glass_outside.geojson",
+            _fc(
+                ({}, _poly((0, 0), (5, 0), (5, 5), (0, 5), (0, 0))),
+                ({"role": "glass"}, {"type": "LineString", "coordinates": [[100, 100], [200, 200]]}),
+            ),
+            "feature 1: glass line from [100, 100] to [200, 200] lies entirely outside the free space",
+        ),
+        (
+            "g_nested.geojson",
+            _fc(({}, {"type": "Polygon", "coordinates": [0, 1, 2]})),
+            "feature 0: Polygon coordinates[0] is 0, expected a list of positions",
+        ),
+        (
+            "g_short.geojson",
+            _fc(({}, {"type": "Polygon", "coordinates": [[[0, 0], [1], [1, 1], [0, 0]]]})),
+            "feature 0: Polygon coordinates[0][1] is [1], not a position [x, y] or [x, y, z]",
+        ),
+        ("y_dup.yaml", ROOM_YAML + "resolution: 5\n", "line 6: duplicate key 'resolution' (first at line 2)"),
+        (
+            "y_reshuge.yaml",
+            ROOM_YAML.replace("0.1", "1e300", 1),
+            "line 2: 'resolution' 1e+300 m/pixel is outside [0.0001, 100]",
+        ),
+        (
+            "y_restiny.yaml",
+            ROOM_YAML.replace("0.1", "1e-300", 1),
+            "line 2: 'resolution' 1e-300 m/pixel is outside [0.0001, 100]",
+        ),
+        (
+            "y_origin.yaml",
+            ROOM_YAML.replace("[0.0, 0.0, 0.0]", "[1e300, 0, 0]"),
+            "line 3: 'origin' [1e+300, 0] is beyond 1e+06 m",
+        ),
+        (
+            "y_yaw.yaml",
+            ROOM_YAML.replace("[0.0, 0.0, 0.0]", "[0, 0, 1e300]"),
+            "line 3: 'origin' yaw 1e+300 is not an angle",
+        ),
+        (
+            "y_bool.yaml",
+            ROOM_YAML + "free_thresh: true\n",
+            "line 6: 'free_thresh' must be a number in [0, 1], got True",
+        ),
+        ("notpng.png", "not an image", "not a readable PNG/PGM image"),
+    ],
+)
+def test_bad_world_through_cli_is_one_line(tmp_path, capsys, fname: str, text: str, needle: str) -> None:
+    """Huge coordinates, 1-point glass, glass outside the world, a repeated YAML key, an absurd resolution
+    or origin, a boolean threshold: exit 2 and one line naming the file and the vertex / line."""
+    _room_png(tmp_path / "room.png")
+    (tmp_path / fname).write_text(text, encoding="utf-8")
+    code, err = _run_world(tmp_path, capsys, fname)
+    assert code == 2 and len(err) == 1, err
+    assert str(tmp_path / fname) in err[0] and needle in err[0], err[0]
+
+
+def test_image_without_yaml_names_what_a_config_can_do(tmp_path, capsys) -> None:
+    _room_png(tmp_path / "room.png")
+    code, err = _run_world(tmp_path, capsys, "room.png")
+    assert code == 2 and len(err) == 1, err
+    assert "room.png: an image gives no scale: put a ROS map_server YAML beside it (room.yaml" in err[0]
+    assert "[world] path" in err[0] and "pass resolution=" not in err[0]
+    (tmp_path / "room.yaml").write_text(ROOM_YAML, encoding="utf-8")  # the fix the message names
+    assert load_world(tmp_path / "room.png").area == pytest.approx(9.0)
+
+
+def test_geojson_3d_positions_and_unclosed_rings_are_read(tmp_path, capsys) -> None:
+    """RFC 7946 positions [x, y, z] (z dropped, also mixed with [x, y]) and rings left open (closed, as
+    GDAL and shapely read them) give the same world as the plain closed 2-D square."""
+    ring = [(0, 0), (5, 0), (5, 5), (0, 5), (0, 0)]
+    variants = {
+        "plain.geojson": _poly(*ring),
+        "z.geojson": _poly(*[(x, y, 1.5) for x, y in ring]),
+        "mixed.geojson": _poly((0, 0), (5, 0, 1), (5, 5), (0, 5, 2), (0, 0)),
+        "open.geojson": _poly(*ring[:-1]),
+    }
+    glass = {"type": "LineString", "coordinates": [[1, 2.5, 0.0], [4, 2.5, 3.0]]}
+    worlds = {}
+    for name, geom in variants.items():
+        (tmp_path / name).write_text(_fc(({}, geom), ({"role": "glass"}, glass)), encoding="utf-8")
+        worlds[name] = load_world(tmp_path / name)
+    for w in worlds.values():
+        assert w.area == pytest.approx(25.0)
+        assert w.free.equals(worlds["plain.geojson"].free)
+        np.testing.assert_array_equal(w.glass, [[[1, 2.5], [4, 2.5]]])
+    code, err = _run_world(tmp_path, capsys, "z.geojson")
+    assert code == 0, err
