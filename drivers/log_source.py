@@ -222,8 +222,9 @@ class ReorderBuffer(Generic[T]):
             raise LogError(
                 f"message at t={key:.6f} arrives {self.newest - key:.3f} s after a message at "
                 f"t={self.newest:.6f}, later than the reorder window of {self.window} s allows: the "
-                "log is not in time order (a clock jump?); sort its messages by timestamp (in Python, "
-                "the reader's reorder_window= option widens the window)",
+                "log is not in time order (a clock jump?); sort its messages by timestamp, or widen the "
+                "window ([log] reorder_window_s in a config, inf for the whole log; the reader's "
+                "reorder_window= in Python)",
                 path,
                 line,
             )

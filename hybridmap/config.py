@@ -261,6 +261,9 @@ class LogConfig:
     # a CARMEN reading that is zero, negative or NaN: "error" (the run stops, naming the line) or
     # "no_return" (read as no return, counted in the report)
     invalid_readings: str = "error"
+    # s: how far a log's messages may run out of time order (they are sorted through a window this wide);
+    # inf: sort the whole log
+    reorder_window_s: float = 2.0
 
 
 @dataclass
@@ -338,6 +341,7 @@ _POSITIVE = {
     ("occupancy", "resolution"),
     ("run", "max_views"),
     ("log", "keyframe_distance"),
+    ("log", "reorder_window_s"),
     ("run", "time_budget_s"),
     ("run", "max_leg_m"),
     ("tcp", "idle_timeout_s"),
@@ -406,7 +410,7 @@ _RANGES = {
     ("tcp", "queue"): (1, 10_000_000),
 }
 # floats that may be inf (every other float, and every NaN, is refused): no gap limit, no time limit
-_INFINITE_OK = {("mapping", "max_point_gap"), ("run", "time_budget_s")}
+_INFINITE_OK = {("mapping", "max_point_gap"), ("run", "time_budget_s"), ("log", "reorder_window_s")}
 
 
 def _type_name(t) -> str:

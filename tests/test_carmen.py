@@ -604,8 +604,9 @@ def test_robotlaser1_bad_fov_and_resolution(tmp_path, capsys, fov, res, needle):
     assert len(list(CarmenReader(write_log(tmp_path, RL.format(fov="3.1416", res="0.0175"))))) == 1
 
 
-def test_reorder_hint_names_no_missing_config_key(tmp_path, capsys):
-    """'(increase reorder_window)' named an option the [log] config does not have."""
+def test_reorder_hint_names_the_config_key_that_widens_the_window(tmp_path, capsys):
+    """'(increase reorder_window)' named an option the [log] config did not have: the message names
+    ``[log] reorder_window_s``, and that key, set to inf, sorts the whole log (the run goes through)."""
 
     def back(lines: list[str]) -> None:
         k = [i for i, ln in enumerate(lines) if ln.startswith("FLASER")][50]
@@ -617,4 +618,9 @@ def test_reorder_hint_names_no_missing_config_key(tmp_path, capsys):
     code, err = _run_log(tmp_path, capsys, log)
     assert code == 2 and len(err) == 1, err
     assert "later than the reorder window of 2.0 s allows: the log is not in time order" in err[0]
-    assert "sort its messages by timestamp" in err[0] and "increase reorder_window" not in err[0]
+    assert "sort its messages by timestamp" in err[0] and "[log] reorder_window_s" in err[0]
+    from hybridmap.cli import main
+
+    cfg = tmp_path / "c.toml"
+    out = tmp_path / "out_sorted"
+    assert main(["run", str(cfg), "--out", str(out), "--quiet", "--set", "log.reorder_window_s=inf"]) == 0
