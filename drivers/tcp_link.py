@@ -652,7 +652,8 @@ class ScanClient:
                     delay = self.backoff[0]
             except ProtocolMismatch as err:
                 self.error = self.fatal = self._located(err)
-                log.error("%s; giving up", self.fatal)
+                # info: the caller raises self.fatal (hybridmap run prints it as its one error line)
+                log.info("%s; giving up", self.fatal)
                 break
             except LinkError as err:  # a corrupted frame: reconnect
                 again = self.broken is not None and str(self.broken) == str(self._located(err))

@@ -687,3 +687,21 @@ def test_serve_a_missing_or_unknown_log_is_one_line(tmp_path, capsys):
         f"python -m drivers.tcp_link: error: {tmp_path / 'notes.txt'}: unknown log format (expected a "
         "CARMEN .clf/.log, a ROS 1 .bag or a ROS 2 bag)"
     ]
+
+
+def test_a_protocol_mismatch_is_one_line_under_quiet(tmp_path):
+    """``hybridmap run --quiet`` against a server that does not speak the protocol: one error line on
+    stderr, exit 2 (the client's 'giving up' log line came first, at error level). In a process of its
+    own: pytest's log capture would hide a log line."""
+    import subprocess
+    import sys
+
+    cfg = tmp_path / "c.toml"
+    with FakeServer(encode_frame(HELLO, b"{not json")) as server:
+        cfg.write_text(f"[run]\nmode = 'tcp'\n[tcp]\nport = {server.port}\nidle_timeout_s = 2\n")
+        out = str(tmp_path / "o")
+        args = [sys.executable, "-m", "hybridmap.cli", "run", str(cfg), "--out", out, "--quiet"]
+        done = subprocess.run(args, capture_output=True, text=True, timeout=120)
+    err = [ln for ln in done.stderr.strip().splitlines() if ln]
+    assert done.returncode == 2 and len(err) == 1, err
+    assert "HELLO is not JSON" in err[0]
