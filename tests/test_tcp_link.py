@@ -473,11 +473,15 @@ def test_bad_frame_logged_naming_peer_and_frame(caplog):
     naming the server, the frame and the last good SCAN; only SCAN 0 reaches the queue."""
     blob = hello_frame() + scan_frame(0) + scan_frame(1, ranges=(1.0, np.nan, 2.0))
     with FakeServer(blob) as server, ScanClient(HOST, server.port, backoff=(5.0, 5.0)) as client:
+        expected = rf"tcp://127\.0\.0\.1:{server.port} frame 3 \(after SCAN 0\): SCAN 1: NaN range at beam 1"
+
+        def logged() -> bool:  # the receiver thread logs just after it sets the error (a race under load)
+            return any(re.match(expected + r".*; reconnecting$", r.getMessage()) for r in caplog.records)
+
         with caplog.at_level("WARNING", logger="drivers.tcp_link"):
             assert wait_until(lambda: client.error is not None, 5)
-        expected = rf"tcp://127\.0\.0\.1:{server.port} frame 3 \(after SCAN 0\): SCAN 1: NaN range at beam 1"
+            assert wait_until(logged, 5)
         assert isinstance(client.error, LinkError) and re.match(expected, str(client.error))
-        assert any(re.match(expected + r".*; reconnecting$", r.getMessage()) for r in caplog.records)
         assert client.received == 1 and client.get(timeout=0).scan.n == 3 and client.get(timeout=0) is None
 
 
