@@ -41,10 +41,11 @@ exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 6 --max-views 300 --strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_gtol0,frontier_gtol0,nbv_pg_reanchor,frontier_reanchor,nbv_pg_dense,nbv_pg_approach,nbv_pg_nearstart,frontier_nearstart,nbv_pg_relink,nbv_pg_signed,nbv_pg_tour,nbv_pg_rate,nbv_pg_look,nbv_pg_oracle,nbv_pg_oracle2,nbv_pg_lam025_tol,nbv_pg_lam1_tol,\
 	nbv_pg_legview,frontier_legview,nbv_pg_clear,frontier_clear,nbv_pg_gate,frontier_gate,\
 	nbv_pg_spiral,frontier_spiral,nbv_spiral,nbv_no_overlap_spiral,nbv_notrack,nbv_pg_notrack,frontier_notrack,nbv_no_overlap_notrack,\
-	nbv_pg_spiralguard,frontier_spiralguard,nbv_pg_relocgate,frontier_relocgate,nbv_pg_relocxy,frontier_relocxy,nbv_pg_spiralgain,nbv_spiralgain \
+	nbv_pg_spiralguard,frontier_spiralguard,nbv_pg_relocgate,frontier_relocgate,nbv_pg_relocxy,frontier_relocxy,nbv_pg_spiralgain,nbv_spiralgain,\
+	nbv_pg_linkcov1,frontier_linkcov1,nbv_pg_linkcov4,frontier_linkcov4 \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
-		--strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_gtol0,frontier_gtol0,nbv_notrack,nbv_pg_notrack,frontier_notrack,nbv_no_overlap_notrack,nbv_pg_relocgate,frontier_relocgate,nbv_pg_relocxy,frontier_relocxy,nbv_pg_spiralgain,nbv_spiralgain \
+		--strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_gtol0,frontier_gtol0,nbv_notrack,nbv_pg_notrack,frontier_notrack,nbv_no_overlap_notrack,nbv_pg_relocgate,frontier_relocgate,nbv_pg_relocxy,frontier_relocxy,nbv_pg_spiralgain,nbv_spiralgain,nbv_pg_linkcov1,frontier_linkcov1,nbv_pg_linkcov4,frontier_linkcov4 \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
 		--strategies $(VARIANTS) --csv $(EXPLORATION_CSV)

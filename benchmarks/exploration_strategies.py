@@ -265,6 +265,8 @@ PAIRED.update({variant: NOTRACK[base] for variant, base in PAIRED_SINCE_GUARD_TO
 PAIRED_SINCE_S27 = {name: NOTRACK[base] for base, name in SPIRAL.items()}
 for _family in [*TODAY_FAMILIES, SPIRAL_GAIN]:
     PAIRED_SINCE_S27.update({name: base for base, name in _family.items()})
+#: the scan links' covariance scale 1 against the default's 4 made with it, on the same machine and code
+PAIRED_SINCE_S27.update({LINK_COV1[base]: LINK_COV4[base] for base in LINK_COV1})
 PAIRED.update(PAIRED_SINCE_S27)
 #: and the guard on the tracking scans itself: the bases without it against the bases
 PAIRED.update({old: base for base, old in NOTRACK.items()})
@@ -388,14 +390,13 @@ VARIANT_NOTES = {
     "_linkcov1": (
         "`slam.scan_link_covariance_scale` 1 instead of 4 (the scan links' covariance is ICP's "
         "Gauss-Newton one, plus the floor: at 4 their bulk was over-conservative, median d2 0.45 against "
-        "the chi-square 2.37; session 30, against today's bases, re-made on the same machine, and "
-        "`frontier_linkcov1`)"
+        "the chi-square 2.37; session 30, against `_linkcov4`, the default made on the same machine and "
+        "code, and `frontier_linkcov1`)"
     ),
     "_linkcov4": (
         "`slam.scan_link_covariance_scale` 4, the default, set explicitly: today's bases made again on "
         "session 30's machine and code (the collinear fusion's hole fix), against which `_linkcov1` is "
-        "measured in docs/benchmarks.md's text; against `nbv_pg` and `frontier` themselves it measures "
-        "another machine and that fix"
+        "paired; against `nbv_pg` and `frontier` themselves it measures another machine and that fix"
     ),
     "_spiralgain": (
         "`planner.spiral_gain` (the gain's rays into unexplored space stop where the view's own safe "

@@ -176,6 +176,11 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
     today.update({v: bench.SPIRAL_GAIN_OPTION for v in bench.SPIRAL_GAIN.values()})
     for variant, base in bench.PAIRED.items():
         options = bench.STRATEGIES_ALL[variant]
+        if variant in ("nbv_pg_linkcov1", "frontier_linkcov1"):  # against the default made beside it
+            assert base == variant.replace("linkcov1", "linkcov4")
+            base_options = bench.STRATEGIES_ALL[base]
+            assert options[:-1] == base_options[:-1] and options[-1] != base_options[-1]
+            continue
         if variant in today:  # measured with today's defaults: against today's bases, one option apart
             assert base in bench.STRATEGIES and options == [*bench.STRATEGIES[base], today[variant]]
             continue
