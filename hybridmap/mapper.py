@@ -74,7 +74,11 @@ class MapperSettings:
     align_window: int = 0
     scan_links: int = 0  # pose graph: ICP links of each new scan to this many nearby earlier scans
     # factor on the links' ICP Gauss-Newton covariance (slam.scan_links.ScanLinkParams.covariance_scale;
-    # ICP's own is optimistic, Censi 2007)
+    # ICP's own is optimistic, Censi 2007). At 4 the links' bulk is conservative (median d2 0.45 against
+    # the chi-square 2.37, docs/factor_calibration.md); at 1 it is 0.94, its tail heavier (0.56 % beyond
+    # the 99.99 % bound, against 0.09 %). Measured at 1, on one machine (session 30): 42 calibration runs,
+    # 20 maps better after the fit, 22 worse; 78 nbv_pg runs, path to 95 % 1.04x, over 0.5 % after the
+    # fit 12 -> 9; 78 frontier runs 1.00x, 17 -> 19 (docs/benchmarks.md): no measured effect, kept 4
     scan_link_covariance_scale: float = 4.0
     # pose graph, a keyframe that no scan link holds: "pose" gives it ALIGN's factor relative to the
     # nearest earlier keyframe; but ALIGN matched the whole model, whose walls near the view may come from
