@@ -60,14 +60,14 @@ def _input_errors() -> tuple[type[BaseException], ...]:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .config import corner_assumption_warnings, load_config
+    from .config import load_config, sensor_warnings
 
     try:
         cfg = load_config(args.config, args.overrides)
     except _input_errors() as e:
         print(f"hybridmap: error: {e}", file=sys.stderr)
         return EXIT_INPUT
-    for warning in corner_assumption_warnings(cfg):
+    for warning in sensor_warnings(cfg):
         print(f"hybridmap: warning: {warning}", file=sys.stderr)
     out = args.out or Path("out") / args.config.stem
     try:

@@ -515,6 +515,22 @@ def corner_assumption_warnings(cfg: Config) -> list[str]:
     ]
 
 
+def sensor_warnings(cfg: Config) -> list[str]:
+    """The lines ``hybridmap run`` warns with (and ``report.json``'s ``sensor_warnings``):
+    :func:`corner_assumption_warnings`, and, for an exploration, a field of view under 360 deg sensed in
+    one scan: the planner credits every view with what a sensing operation all round would see
+    (``nbv.SensorModel``: the paper's robot scans in quarters, ``[sensor] quarters``)."""
+    out = corner_assumption_warnings(cfg)
+    s = cfg.sensor
+    if cfg.run.mode == "explore" and s.fov_deg < 360 and not s.quarters:
+        out.append(
+            f"{cfg.where('sensor', 'fov_deg')}: {s.fov_deg:g} deg in one scan, but the planner rates each "
+            "view by what it would see all round: set [sensor] quarters = true (four scans, turning) or "
+            "expect views that add less than planned"
+        )
+    return out
+
+
 def _validate(cfg: Config) -> None:
     """Checks across keys (and of values whose type alone says too little); each error names the key and
     where its value came from (``Config.where``)."""

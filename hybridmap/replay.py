@@ -30,7 +30,7 @@ from drivers.log_source import LogError, detect_format, open_log
 from drivers.se2 import between, compose
 from nbv.sensor import SensorModel
 
-from .config import Config, ConfigError, corner_assumption_warnings
+from .config import Config, ConfigError, sensor_warnings
 from .explore import ExplorationResult, ExplorationStep, build_mapper_for
 from .mapper import Mapper
 
@@ -168,7 +168,7 @@ def _result(cfg, reader, path, t_start: float, r: _Replayed) -> ReplayResult:
         "mode": "log",
         "matcher": cfg.slam.matcher,
         "log": str(path),
-        "sensor_warnings": corner_assumption_warnings(cfg),
+        "sensor_warnings": sensor_warnings(cfg),
         "scans": len(r.stamps),
         "sensing_operations": mapper.n,
         "keyframes": mapper.n,

@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike
 from drivers.se2 import transform_points
 from drivers.world import World
 
-from .config import corner_assumption_warnings
+from .config import sensor_warnings
 from .metrics import loop_mismatch, rigid_alignment, trajectory_error
 
 if TYPE_CHECKING:
@@ -82,7 +82,7 @@ def run_report(
         "strategy": cfg.planner.strategy,
         "pose_graph": cfg.slam.pose_graph,
         # where the sensor breaks Section 3.2's assumption, so the safe region is not guaranteed
-        "sensor_warnings": corner_assumption_warnings(cfg),
+        "sensor_warnings": sensor_warnings(cfg),
         "sensing_operations": mapper.n,
         "path_length_m": float(travelled),
         "termination": reason,

@@ -224,7 +224,10 @@ def prepare(
             timer.done(),
             {"free_curves": len(curves), "qualifying_curves": int(qualifying.size)},
             notes=[
-                f"robot at ({robot[0]:.3f}, {robot[1]:.3f}) is farther than "
+                f"the safe region shrunk by the robot radius {robot_radius:.3g} m is empty: no room for the "
+                "robot anywhere in the map"
+                if space.shrunk.is_empty
+                else f"robot at ({robot[0]:.3f}, {robot[1]:.3f}) is farther than "
                 f"{max_offset:.3g} m from the shrunk safe region"
             ],
         )
@@ -316,7 +319,23 @@ class NBVPlanner:
         robot_radius: float,
         blacklist: Blacklist | None = None,
     ) -> PlanResult:
-        """Choose the next sensing position ``q_{k+1}`` from the robot at ``pose``."""
+        """Choose the next sensing position ``q_{k+1}`` (Section 4.2) from the robot at ``pose``.
+
+        Args:
+            snapshot: the map (safe region, solid and free edges), map frame, metres.
+            pose: the robot's ``(x, y, theta)`` in the map frame (m, m, rad).
+            sensor: Definition 2.1's model; the planner rates views all round (see ``SensorModel``).
+            robot_radius: the disc the paths keep clear (m), with any safety margin in it.
+            blacklist: goals refused before (e.g. legs the robot could not drive).
+
+        Returns:
+            A :class:`PlanResult`: ``goal`` and ``path`` (map frame, m) with the ranked ``candidates``
+            (the goal is ``candidates[0]``, with its gain ``A``, overlap ``zeta``, path length ``L`` and
+            score ``g``), or ``goal`` None and a ``stop_reason`` (exploration complete: no free edge
+            longer than ``config.free_edge_threshold``; the robot outside the map; no reachable
+            candidate). Malformed input (an empty or invalid region, NaN coordinates, edges off the
+            region's boundary) raises ``ValueError`` instead.
+        """
         cfg = self.config
         timer = Timer()
         ctx = prepare(snapshot, pose, sensor, robot_radius, cfg, timer, self.name)

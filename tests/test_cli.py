@@ -11,7 +11,13 @@ from pathlib import Path
 import pytest
 
 from hybridmap.cli import main
-from hybridmap.config import ConfigError, corner_assumption_warnings, load_config, parse_override
+from hybridmap.config import (
+    ConfigError,
+    corner_assumption_warnings,
+    load_config,
+    parse_override,
+    sensor_warnings,
+)
 
 
 def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
@@ -308,10 +314,27 @@ def test_a_sensor_outside_section_3_2_s_assumption_is_warned_of(tmp_path, text, 
     assert len(warnings) == 1 and needle in warnings[0] and str(cfg.source) in warnings[0]
 
 
+def test_a_partial_view_sensed_in_one_scan_is_warned_of(tmp_path):
+    """The planner rates a view by what it would see all round (nbv.SensorModel): exploring with a
+    180-deg sensor in one scan gets a warning naming [sensor] fov_deg; in quarters (Figure 10), or
+    replaying a log (no planning), none."""
+    cfg = load_config(_write(tmp_path, "[sensor]\nfov_deg = 180\nn_beams = 181\n"))
+    (warning,) = sensor_warnings(cfg)
+    assert f"{cfg.source}: [sensor] fov_deg: 180 deg in one scan" in warning and "quarters = true" in warning
+    assert (
+        sensor_warnings(
+            load_config(None, ["sensor.fov_deg=180", "sensor.n_beams=181", "sensor.quarters=true"])
+        )
+        == []
+    )
+    log = ["sensor.fov_deg=180", "sensor.n_beams=181", "run.mode='log'", "log.path='x.clf'"]
+    assert sensor_warnings(load_config(None, log)) == []
+
+
 def test_the_bundled_sensors_meet_section_3_2_s_assumption(tmp_path, capsys):
     configs = Path(__file__).resolve().parents[1] / "configs"
     for name in ("default", "fig13", "fig14", "small_obstacles", "glass_door", "fig18_loop", "intel_log"):
-        assert corner_assumption_warnings(load_config(configs / f"{name}.toml")) == [], name
+        assert sensor_warnings(load_config(configs / f"{name}.toml")) == [], name
     # the warning reaches the command line's standard error, and the run goes on
     args = ["--set", "sensor.tau_deg=40", "--set", "run.max_views=1", "--set", "world.path=apartment"]
     code = main(["run", str(configs / "default.toml"), "--out", str(tmp_path / "out"), "--quiet", *args])

@@ -250,6 +250,11 @@ def test_robot_slightly_outside_shrunk_region_is_connected_first():
 def test_robot_far_outside_the_region_stops_with_a_reason():
     res = nbv.make_planner("nbv").plan(l_corridor(), (-3.0, -3.0, 0.0), SENSOR, R)
     assert res.goal is None and res.stop_reason == nbv.StopReason.ROBOT_OUTSIDE
+    assert any("farther than" in n for n in res.notes), res.notes
+    # a robot wider than every passage of the map: the note says there is no room for it at all
+    res = nbv.make_planner("nbv").plan(l_corridor(), (1.0, 1.0, 0.0), SENSOR, 5.0)
+    assert res.goal is None and res.stop_reason == nbv.StopReason.ROBOT_OUTSIDE
+    assert any("shrunk by the robot radius 5 m is empty" in n for n in res.notes), res.notes
 
 
 def two_rooms_across_unknown() -> nbv.MapSnapshot:
