@@ -102,7 +102,7 @@ def validate_goal(
     if blacklist is not None and goal in blacklist:
         raise GoalRefused(GoalRefusal.BLACKLISTED, xy)
     max_offset = robot_radius if cfg.max_start_offset is None else cfg.max_start_offset
-    start = locate_start(space, robot, max_offset)
+    start = locate_start(space, robot, max_offset, snapshot.solid)
     if start is None:
         raise GoalRefused(GoalRefusal.ROBOT_OUTSIDE, f"robot at ({robot[0]:.3f}, {robot[1]:.3f})")
     if part != start.part:

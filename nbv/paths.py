@@ -309,8 +309,12 @@ class Start:
     part: int
 
 
-def locate_start(space: FreeSpace, robot: Array, max_offset: float) -> Start | None:
-    """Where planning starts: the robot, or its nearest point in the shrunk region within ``max_offset``."""
+def locate_start(
+    space: FreeSpace, robot: Array, max_offset: float, walls: Array | None = None
+) -> Start | None:
+    """Where planning starts: the robot, or its nearest point in the shrunk region within ``max_offset``.
+    With the solid edges ``walls`` (n, 2, 2) given, only a point whose straight join to the robot crosses
+    none of them (the shrunk region may lie nearer behind a wall)."""
     xy = np.asarray(robot, dtype=float).reshape(2)
     if not space.parts:
         return None
@@ -319,11 +323,16 @@ def locate_start(space: FreeSpace, robot: Array, max_offset: float) -> Start | N
         return Start((xy[0], xy[1]), (xy[0], xy[1]), False, 0.0, part)
     pt = shapely.Point(xy)
     dists = shapely.distance(np.asarray(space.parts, dtype=object), pt)
-    part = int(np.argmin(dists))
-    if dists[part] > max_offset:
-        return None
-    near = shapely.get_coordinates(shapely.shortest_line(space.parts[part], pt))[0]
-    return Start((xy[0], xy[1]), (near[0], near[1]), True, float(dists[part]), part)
+    blocking = None if walls is None or len(walls) == 0 else shapely.linestrings(np.asarray(walls))
+    for part in np.argsort(dists, kind="stable"):
+        if dists[part] > max_offset:
+            return None
+        join = shapely.shortest_line(space.parts[part], pt)
+        if blocking is not None and shapely.intersects(join, blocking).any():
+            continue
+        near = shapely.get_coordinates(join)[0]
+        return Start((xy[0], xy[1]), (near[0], near[1]), True, float(dists[part]), int(part))
+    return None
 
 
 @dataclass(frozen=True, eq=False)

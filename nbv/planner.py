@@ -213,7 +213,7 @@ def prepare(
     with timer.step("free_space"):
         space = free_space(snapshot, robot_radius)
         max_offset = robot_radius if config.max_start_offset is None else config.max_start_offset
-        start = locate_start(space, robot, max_offset)
+        start = locate_start(space, robot, max_offset, snapshot.solid)
     if start is None:
         return PlanResult(
             None,

@@ -257,6 +257,17 @@ def test_robot_far_outside_the_region_stops_with_a_reason():
     assert any("shrunk by the robot radius 5 m is empty" in n for n in res.notes), res.notes
 
 
+def test_a_robot_behind_a_wall_is_not_joined_to_the_map_through_it():
+    """With a wide ``max_start_offset`` (1 m) a robot 0.3 m south of the corridor's south wall (outside
+    the map, behind a solid edge) had its first leg joined through the wall; now no start is found, while
+    a robot the same distance outside across open space (a free edge) is still joined."""
+    cfg = nbv.PlannerConfig(seed=1, max_start_offset=1.0)
+    res = nbv.make_planner("nbv", cfg).plan(l_corridor(), (5.0, -0.3, 0.0), SENSOR, R)
+    assert res.goal is None and res.stop_reason == nbv.StopReason.ROBOT_OUTSIDE
+    res = nbv.make_planner("nbv", cfg).plan(l_corridor(), (11.0, 12.3, 0.0), SENSOR, R)  # past the frontier
+    assert res.start is not None and res.start.snapped and 0.3 < res.start.offset < 1.0
+
+
 def two_rooms_across_unknown() -> nbv.MapSnapshot:
     """Room A (west) with a frontier as east wall; 2 m of unknown; room B (east), all walls solid."""
     a = [(0, 0), (4, 0), (4, 4), (0, 4)]
