@@ -149,7 +149,7 @@ class CarmenReader(StreamingReader):
             either way, as PARAM's.
         max_warnings: how many skipped lines are warned about one by one (then one summary at the end).
 
-    Odometry is checked in time order (:class:`~drivers.log_source.OdometryJumps`): a pose beyond 1e6 m
+    Odometry is checked in time order (:class:`~drivers.log_source.OdometryJumps`): a pose beyond 1e7 m
     or rad, or a step of more than 1 m at more than 20 m/s since the scan before, is a malformed line
     (``on_error``), naming the line and the bound.
 

@@ -9,7 +9,7 @@ order; a scan later than that window allows, or with the timestamp of another, i
 raises :class:`LogError`, which names the file and the line.
 
 Odometry no real robot produces is bad input too (:func:`odometry_problem`, :class:`OdometryJumps`): a
-coordinate beyond :data:`MAX_ODOMETRY` (1e6 m or rad; 1e300 overflowed in the motion model), or a step
+coordinate beyond :data:`MAX_ODOMETRY` (1e7 m or rad; 1e300 overflowed in the motion model), or a step
 between consecutive scans of more than :data:`JUMP_MIN_STEP` (1 m) at more than :data:`MAX_SPEED`
 (20 m/s), an outlier or a corrupted field that made the mapper allocate gigabytes.
 """
@@ -47,7 +47,7 @@ T = TypeVar("T")
 
 # |x|, |y| (m) and |theta| (rad) an odometry pose may reach: 1000 km, 160000 turns. Beyond, the log is
 # corrupt (1e300 overflows the motion model's variances; float64 keeps no millimetres at 1e12 m).
-MAX_ODOMETRY = 1e6
+MAX_ODOMETRY = 1e7  # m, or rad: UTM northings reach 1e7 m
 # An odometry step between consecutive scans longer than JUMP_MIN_STEP (m) at more than MAX_SPEED (m/s) is
 # no robot's motion (wheeled and legged robots: < 5 m/s): an outlier or a corrupted field.
 MAX_SPEED = 20.0
@@ -182,12 +182,13 @@ class ReorderBuffer(Generic[T]):
     seen cannot be placed any more: :meth:`push` raises :class:`LogError`. With ``unique=True`` so does
     an item whose key equals one pushed before (the log readers: two scans of one sensor never share a
     timestamp, and ``trajectory.tum`` must increase); the error names where the first came from.
-    ``window=None`` passes items through unsorted and unchecked.
+    ``window=inf`` holds everything until :meth:`flush` (sorts the whole stream); ``window=None`` passes
+    items through unsorted and unchecked.
     """
 
     def __init__(self, window: float | None, *, unique: bool = False) -> None:
-        if window is not None and not (np.isfinite(window) and window >= 0):
-            raise ValueError(f"reorder window must be >= 0 seconds or None, got {window}")
+        if window is not None and not window >= 0:  # NaN fails too
+            raise ValueError(f"reorder window must be >= 0 seconds (inf: all) or None, got {window}")
         self.window = window
         self.unique = unique
         self.newest = -np.inf

@@ -21,7 +21,7 @@ the message index: non-finite angles or ones beyond a turn (``|angle_min|``, ``|
 0.01 rad), unusable ``range_min`` / ``range_max``, ranges whose count disagrees with ``angle_min`` /
 ``angle_max`` / ``angle_increment`` by more than one beam, beams spanning more than a turn, a header stamp
 that is not a time (``nanosec >= 1e9``), a scan stamped like another scan or later than the reorder
-window allows, a non-finite odometry position or one beyond 1e6 m, an odometry step of more than 1 m at more
+window allows, a non-finite odometry position or one beyond 1e7 m, an odometry step of more than 1 m at more
 than 20 m/s (:class:`~drivers.log_source.OdometryJumps`), an odometry quaternion that is not a rotation (tf2's
 rule: ``| |q|^2 - 1 | < 0.01``, normalised within it; zero and non-finite ones refused), two odometry
 messages with one stamp and different poses. So does a bag in which no scan has odometry (an empty

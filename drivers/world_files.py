@@ -227,6 +227,10 @@ _POLYGON_TYPES = ("Polygon", "MultiPolygon")
 _LINE_TYPES = ("LineString", "MultiLineString")
 
 
+#: m: glass farther than this from the free space is off the building (a wall is thinner)
+GLASS_REACH = 1.0
+
+
 def _load_geojson(p: Path, name: str) -> World:
     """GeoJSON FeatureCollection in local metres: free polygons minus ``obstacle`` polygons; ``glass``
     line strings block motion only."""
@@ -297,12 +301,14 @@ def _load_geojson(p: Path, name: str) -> World:
     if space.is_empty or space.area <= 0:
         raise WorldError(p, "the free space is empty after subtracting the obstacles")
     space = shapely.simplify(space, 0.0)  # drop collinear vertices left by the boolean operations
+    # glass within a wall (a window drawn in it) is harmless; glass off the building is a mistake
     for i, c in glass:
-        if not space.intersects(shapely.LineString(c)):
+        if space.distance(shapely.LineString(c)) > GLASS_REACH:
             raise WorldError(
                 p,
-                f"feature {i}: glass line from {_xy(c[0])} to {_xy(c[-1])} lies entirely outside the free "
-                f"space (bounds {', '.join(f'{b:g}' for b in space.bounds)}): it would block nothing",
+                f"feature {i}: glass line from {_xy(c[0])} to {_xy(c[-1])} lies entirely outside the world, "
+                f"more than {GLASS_REACH:g} m from its free space (bounds "
+                f"{', '.join(f'{b:g}' for b in space.bounds)}): it would block nothing",
             )
     segs = [np.stack((c[:-1], c[1:]), axis=1) for _, c in glass]
     g = np.concatenate(segs) if segs else np.zeros((0, 2, 2))

@@ -521,6 +521,8 @@ def sensor_warnings(cfg: Config) -> list[str]:
     one scan: the planner credits every view with what a sensing operation all round would see
     (``nbv.SensorModel``: the paper's robot scans in quarters, ``[sensor] quarters``)."""
     out = corner_assumption_warnings(cfg)
+    if cfg.run.mode != "route" and cfg.route.waypoints:  # configs/fig18_loop.toml --set run.mode=explore
+        out.append(f"{cfg.where('run', 'mode')}: '{cfg.run.mode}': the [route] waypoints are not driven")
     s = cfg.sensor
     if cfg.run.mode == "explore" and s.fov_deg < 360 and not s.quarters:
         out.append(
@@ -582,10 +584,6 @@ def _validate(cfg: Config) -> None:
         raise ConfigError(f"{w('route', 'waypoints')}: every waypoint is [x, y]")
     if any(abs(c) > 1e6 for p in cfg.route.waypoints for c in p):
         raise ConfigError(f"{w('route', 'waypoints')}: coordinates beyond 1e6 m")
-    if cfg.run.mode != "route" and cfg.route.waypoints:
-        raise ConfigError(
-            f"{w('route', 'waypoints')}: given, but [run] mode = '{cfg.run.mode}' (use mode = 'route')"
-        )
     if cfg.run.mode in ("explore", "route") and cfg.log.path:
         raise ConfigError(f"{w('log', 'path')}: given, but [run] mode = '{cfg.run.mode}' (use mode = 'log')")
     if cfg.run.mode == "tcp" and not 0 < cfg.tcp.port < 65536:

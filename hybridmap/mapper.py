@@ -209,7 +209,10 @@ def safe_beam_lengths(local: LocalModel) -> np.ndarray:
         denom = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
         t = (a[..., 0] * e[..., 1] - a[..., 1] * e[..., 0]) / denom  # along the beam
         u = (a[..., 0] * d[..., 1] - a[..., 1] * d[..., 0]) / denom  # along the edge
-        t = np.where((u >= 0.0) & (u <= 1.0) & (t > 0.0), t, np.inf)
+        # an edge along the beam (|denom| at rounding level) crosses it at its end vertices, which the
+        # neighbouring edges give; u is widened by a hair so a beam through a vertex meets one of them
+        across = np.abs(denom) > 1e-12 * np.hypot(e[..., 0], e[..., 1])
+        t = np.where(across & (u >= -1e-9) & (u <= 1.0 + 1e-9) & (t > 0.0), t, np.inf)
     first = t.min(axis=1)
     return np.where(np.isfinite(first), first, 0.0)
 
@@ -547,8 +550,16 @@ class Mapper:
             after_cov[2, 2] = turn.sigma**2
         self.tracker.reset(self._poses[-1], np.zeros((3, 3)) if kf.align_ok else after_cov)
         self._mark_tracked(scan)
+        self._end_tracked_leg()
         self._settle()
         return kf
+
+    def _end_tracked_leg(self) -> None:
+        """The new keyframe is where the tracker's last pose of the leg was: that prediction leaves the
+        driven path (the keyframe's estimate takes its place; it left a spike of up to 6 cm there)."""
+        points = self._tracked.get(len(self._poses) - 2)
+        if points:
+            points.pop()
 
     def _relocalisation_agrees(self, reloc, prior, prior_cov: np.ndarray) -> bool:
         """Whether a relocalisation's correction of ``prior`` lies within ``relocalise_gate_sigma``
@@ -719,6 +730,7 @@ class Mapper:
         self.keyframes.append(kf)
         self._anchored.append(True)  # the outside estimator's pose
         self._poses = np.vstack((self._poses, np.asarray(pose, dtype=float)))
+        self._end_tracked_leg()
         self._invalidate()
         return kf
 

@@ -51,8 +51,7 @@ def replay_log(cfg: Config, on_step: Callable | None = None) -> ReplayResult:
     if not path.exists():
         raise ConfigError(f"{cfg.source}: [log] path: no such file '{path}'")
     options = {"invalid": cfg.log.invalid_readings} if detect_format(path) == "carmen" else {}
-    window = cfg.log.reorder_window_s
-    options["reorder_window"] = None if np.isinf(window) else window
+    options["reorder_window"] = cfg.log.reorder_window_s  # inf: the whole log sorted
     return replay_records(cfg, open_log(path, **options), path, on_step, t_start)
 
 

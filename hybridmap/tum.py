@@ -15,8 +15,10 @@ import numpy as np
 
 __all__ = ["MAX_POSITION", "MAX_TILT", "planar_pose", "read_tum", "refuse_repeated_stamps", "write_tum"]
 
-MAX_POSITION = 1e6  # m: |x|, |y| of a planar trajectory (1e308 overflowed the statistics)
-MAX_TILT = 0.01  # rad (0.57 deg): the roll / pitch a planar pose's quaternion may carry
+MAX_POSITION = 1e7  # m: |x|, |y| of a planar trajectory (UTM reaches 1e7; 1e308 overflowed the statistics)
+# rad (15 deg): the roll / pitch a planar pose's quaternion may carry (a ground robot's 3-D estimate on a
+# ramp; a pose rolled over is no planar pose)
+MAX_TILT = float(np.deg2rad(15.0))
 
 
 def write_tum(path: str | Path, timestamps, poses, stamp_text=None) -> Path:

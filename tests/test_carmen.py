@@ -507,12 +507,12 @@ def _param_line(value: str):
         (  # OverflowError in the motion model's variances
             lambda ls: _set_field(ls, 29, 186, "1e300"),
             ":29",
-            "FLASER odom_x (field 186) is 1e+300, beyond the 1e+06 m an odometry pose can reach",
+            "FLASER odom_x (field 186) is 1e+300, beyond the 1e+07 m an odometry pose can reach",
         ),
         (  # accepted: the map changed (6 -> 9 keyframes)
             lambda ls: _set_field(ls, 29, 188, "1e300"),
             ":29",
-            "FLASER odom_theta (field 188) is 1e+300, beyond the 1e+06 rad",
+            "FLASER odom_theta (field 188) is 1e+300, beyond the 1e+07 rad",
         ),
         (  # 11 GB and climbing, past the time budget
             lambda ls: _set_field(ls, 29, 186, "100000"),
@@ -624,3 +624,7 @@ def test_reorder_hint_names_the_config_key_that_widens_the_window(tmp_path, caps
     cfg = tmp_path / "c.toml"
     out = tmp_path / "out_sorted"
     assert main(["run", str(cfg), "--out", str(out), "--quiet", "--set", "log.reorder_window_s=inf"]) == 0
+    from hybridmap.tum import read_tum
+
+    t, _ = read_tum(out / "trajectory.tum")  # sorted, not passed through in file order
+    assert len(t) > 100 and np.all(np.diff(t) > 0)

@@ -75,7 +75,6 @@ def _write(tmp_path: Path, text: str, name: str = "c.toml") -> Path:
         ("[world]\nstart = [1, 1, 1e300]\n", "[world] start: |x|, |y| <= 1e6 m and |heading_deg| <= 360"),
         ("[output]\ndatum = [45, 9, 1e300]\n", "[output] datum: expected [latitude, longitude, heading_deg]"),
         ("[tcp]\nport = 70000\n", "[tcp] port: must be in [0, 65535]"),
-        ("[route]\nwaypoints = [[1, 1], [2, 2]]\n", "[route] waypoints: given, but [run] mode = 'explore'"),
         ("[run]\nmode = 'route'\n[route]\nwaypoints = [[1, 1], [1e300, 0]]\n", "coordinates beyond 1e6 m"),
     ],
 )
@@ -329,6 +328,14 @@ def test_a_partial_view_sensed_in_one_scan_is_warned_of(tmp_path):
     )
     log = ["sensor.fov_deg=180", "sensor.n_beams=181", "run.mode='log'", "log.path='x.clf'"]
     assert sensor_warnings(load_config(None, log)) == []
+
+
+def test_the_loop_route_explored_instead_warns_that_its_waypoints_are_not_driven():
+    """configs/fig18_loop.toml says to explore its world with --set run.mode=explore: that runs, with a
+    warning that the [route] waypoints are not driven (an error refused it for a while)."""
+    config = Path(__file__).resolve().parents[1] / "configs" / "fig18_loop.toml"
+    (warning,) = sensor_warnings(load_config(config, ["run.mode=explore"]))
+    assert warning == "--set run.mode=explore: [run] mode: 'explore': the [route] waypoints are not driven"
 
 
 def test_the_bundled_sensors_meet_section_3_2_s_assumption(tmp_path, capsys):

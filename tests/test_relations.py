@@ -249,7 +249,7 @@ RELS = ["10.000000 11.000000 0.1 0 0 0 0 0", "11.000000 12.000000 0.1 0 0 0 0 0"
             [_tum_line("10.000000", 1e308), *TRAJ[1:]],
             RELS,
             "t.tum:1",
-            "position (1e+308, 0) is beyond 1e+06 m",
+            "position (1e+308, 0) is beyond 1e+07 m",
         ),
         (TRAJ, ["10.000000 10.000000 0.1 0 0 0 0 0"], "r.relations:1", "timestamp1 equals timestamp2"),
         (TRAJ, ["10.000000 11.000000 1e308 0 0 0 0 0"], "r.relations:1", "translation (1e+308, 0) is beyond"),

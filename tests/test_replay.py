@@ -40,6 +40,13 @@ def test_log_replay_writes_the_contract_with_every_scan(tmp_path, matcher):
         < 0.5
     )
     assert 2 <= report["keyframes"] < len(records)
+    # no tracking between the keyframes of a replay: the path drawn is the keyframes' (the odometry's
+    # prediction of each next keyframe had stayed in it, a spike of up to 2 cm at every keyframe)
+    gj = json.loads((out / "map.geojson").read_text())
+    (path,) = [f["geometry"]["coordinates"] for f in gj["features"] if f["properties"]["role"] == "path"]
+    views = [f["geometry"]["coordinates"] for f in gj["features"] if f["properties"]["role"] == "view"]
+    assert len(path) == len(views) == report["keyframes"]
+    assert np.allclose(path, views, atol=1e-4)
 
 
 def test_eval_relations_on_a_perturbed_trajectory(tmp_path, capsys):

@@ -569,7 +569,7 @@ def _run_bag(tmp_path: Path, capsys, bag: Path) -> tuple[int, list[str]]:
         (  # OverflowError in the motion model (the 6th odometry message's x = 1e300)
             lambda k, p: np.array([1e300, p[1], p[2]]) if k == 5 else p,
             "message 5 on /odom (t=976052858.109126000): position (1e+300, 0) is beyond the "
-            "1e+06 m an odometry pose can reach",
+            "1e+07 m an odometry pose can reach",
         ),
         (
             lambda k, p: p + np.array([100.0, 0.0, 0.0]) if k == 5 else p,

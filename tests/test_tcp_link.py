@@ -647,9 +647,9 @@ def test_scan_with_impossible_odometry_is_refused_and_ends_the_run(tmp_path, cap
     SCAN, and a run whose link then goes quiet ends with that error, not a map of SCAN 0 alone."""
     from hybridmap.cli import main
 
-    with pytest.raises(LinkError, match=r"SCAN 1: odometry x is 1e\+300, beyond the 1e\+06 m"):
+    with pytest.raises(LinkError, match=r"SCAN 1: odometry x is 1e\+300, beyond the 1e\+07 m"):
         decode_scan(_scan_with_pose(1, 1e300)[16:])
-    with pytest.raises(LinkError, match=r"SCAN 2: odometry theta is 1e\+300, beyond the 1e\+06 rad"):
+    with pytest.raises(LinkError, match=r"SCAN 2: odometry theta is 1e\+300, beyond the 1e\+07 rad"):
         decode_scan(_scan_with_pose(2, 0.0, 1e300)[16:])
     assert decode_scan(_scan_with_pose(3, 1e5)[16:])[1].odom_pose[0] == 1e5
     blob = hello_frame() + _scan_with_pose(0, 0.0) + _scan_with_pose(1, 1e300) + _scan_with_pose(2, 0.0)

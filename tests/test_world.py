@@ -587,7 +587,7 @@ HUGE_SQUARE = [[0, 0], [1e300, 0], [1e300, 1e300], [0, 1e300]]
                 ({}, _poly((0, 0), (5, 0), (5, 5), (0, 5), (0, 0))),
                 ({"role": "glass"}, {"type": "LineString", "coordinates": [[100, 100], [200, 200]]}),
             ),
-            "feature 1: glass line from [100, 100] to [200, 200] lies entirely outside the free space",
+            "feature 1: glass line from [100, 100] to [200, 200] lies entirely outside the world",
         ),
         (
             "g_nested.geojson",
@@ -669,3 +669,32 @@ def test_geojson_3d_positions_and_unclosed_rings_are_read(tmp_path, capsys) -> N
         np.testing.assert_array_equal(w.glass, [[[1, 2.5], [4, 2.5]]])
     code, err = _run_world(tmp_path, capsys, "z.geojson")
     assert code == 0, err
+
+
+def test_glass_drawn_inside_a_wall_is_accepted(tmp_path):
+    """A window drawn in a wall between two rooms lies outside the free space but inside the building:
+    harmless, and read (only glass off the building is refused)."""
+    import json
+
+    rooms = [  # two rooms and the door between them (the wall at x in [4, 4.2], y < 3)
+        [[0, 0], [4, 0], [4, 4], [0, 4], [0, 0]],
+        [[4.2, 0], [8, 0], [8, 4], [4.2, 4], [4.2, 0]],
+        [[3.9, 3.0], [4.3, 3.0], [4.3, 3.8], [3.9, 3.8], [3.9, 3.0]],
+    ]
+    feats = [
+        {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [r]}}
+        for r in rooms
+    ]
+    feats.append(
+        {
+            "type": "Feature",
+            "properties": {"role": "glass"},
+            "geometry": {"type": "LineString", "coordinates": [[4.1, 1.0], [4.1, 2.0]]},
+        }
+    )
+    p = tmp_path / "w.geojson"
+    p.write_text(json.dumps({"type": "FeatureCollection", "features": feats}))
+    from drivers.world_files import load_world
+
+    world = load_world(p)
+    assert world.free.area == pytest.approx(4 * 4 + 3.8 * 4 + 0.2 * 0.8) and len(world.glass) == 1

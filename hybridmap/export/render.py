@@ -165,11 +165,12 @@ def plot_layers(
                 size_vertical=0.004 * span,
             )
         )
-    if legend and handles:  # below the axes, off the map
+    if legend and handles:  # below the axes and their x label, off the map, at any aspect ratio
         ax.legend(
             handles=handles,
             loc="upper center",
-            bbox_to_anchor=(0.5, -0.12),
+            bbox_to_anchor=(0.5, 0.0),
+            borderaxespad=3.5,  # font sizes below the axes: clear of the tick labels and the x label
             ncol=min(3, len(handles)),
             fontsize=8,
             frameon=False,
