@@ -41,14 +41,17 @@ def _dp_chain(pts: np.ndarray, tol: float, tol_out: float, orient: float) -> np.
     return np.unique(keep)
 
 
-def _fuse_one(ring: np.ndarray, solid: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+def _fuse_one(
+    ring: np.ndarray, solid: np.ndarray, tol: float, hole: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     n = len(ring)
     if n <= 3:
         return ring, solid
     change = np.flatnonzero(solid != np.roll(solid, 1))
     if change.size == 0:
         change = np.array([0, n // 2])
-    orient = 1.0 if signed_area(ring) > 0 else -1.0
+    # the region is inside the ring, or outside it for a hole
+    orient = (1.0 if signed_area(ring) > 0 else -1.0) * (-1.0 if hole else 1.0)
     keep = np.zeros(n, dtype=bool)
     for s, e in zip(change, np.append(change[1:], change[0] + n), strict=True):
         idx = np.arange(s, e + 1) % n
@@ -91,25 +94,30 @@ def noisy_rings(draw, degenerate: bool = True):
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.lists(noisy_rings(), min_size=1, max_size=5), st.sampled_from([0.001, 0.01, 0.05]))
+@given(
+    st.lists(st.tuples(noisy_rings(), st.booleans()), min_size=1, max_size=5),
+    st.sampled_from([0.001, 0.01, 0.05]),
+)
 def test_all_rings_at_once_keep_what_the_chain_by_chain_recursion_keeps(rings, tol):
-    fused = fuse_collinear([r for r, _ in rings], [s for _, s in rings], tol)
-    for (ring, solid), (fr, fl) in zip(rings, fused, strict=True):
-        er, el = _fuse_one(ring, solid, tol)
+    """Rings and holes (the region outside) together, either orientation, against the recursion."""
+    holes = [h for _, h in rings]
+    fused = fuse_collinear([r for (r, _), _ in rings], [s for (_, s), _ in rings], tol, holes=holes)
+    for ((ring, solid), hole), (fr, fl) in zip(rings, fused, strict=True):
+        er, el = _fuse_one(ring, solid, tol, hole)
         np.testing.assert_array_equal(fr, er)
         np.testing.assert_array_equal(fl, el)
 
 
 @settings(max_examples=80, deadline=None)
-@given(noisy_rings(degenerate=False))  # distinct vertices: each kept one is found in the ring
-def test_fusion_keeps_vertices_labels_and_run_ends_and_stays_inside(ring_solid):
+@given(noisy_rings(degenerate=False), st.booleans())  # distinct vertices: each kept one is in the ring
+def test_fusion_keeps_vertices_labels_and_run_ends_and_stays_inside(ring_solid, hole):
     """Fusion (Section 5.4) keeps a subsequence of the ring's vertices with their labels and every run
     end; each dropped vertex lies at most ``tol`` outside its chord (the boundary moves into the region)
     and at most the specified 1e-4 m inside it (the boundary moves out of the region), so the fused
     region gains at most 1e-4 m times the boundary length."""
     ring, solid = ring_solid
     tol = 0.01
-    ((fr, fl),) = fuse_collinear([ring], [solid], tol)
+    ((fr, fl),) = fuse_collinear([ring], [solid], tol, holes=[hole])
     # every kept vertex is one of the ring's, in order, with its own label: no vertex moves
     pos, j = [], 0
     for v in fr:
@@ -122,9 +130,10 @@ def test_fusion_keeps_vertices_labels_and_run_ends_and_stays_inside(ring_solid):
     change = np.flatnonzero(solid != np.roll(solid, 1))
     assert set(change) <= set(pos) or len(fr) == len(ring)
     # every dropped vertex against the chord that replaced it: the region is the ring's inside, on the
-    # left of a counter-clockwise ring (positive shoelace area)
+    # left of a counter-clockwise ring (positive shoelace area), or its outside for a hole
     x, y = ring.T
     orient = 1.0 if (x * np.roll(y, -1) - np.roll(x, -1) * y).sum() > 0 else -1.0
+    orient *= -1.0 if hole else 1.0
     n = len(ring)
     for i0, i1 in zip(pos, [*pos[1:], pos[0] + n], strict=True):
         a, ab = ring[i0], ring[i1 % n] - ring[i0]
@@ -133,8 +142,9 @@ def test_fusion_keeps_vertices_labels_and_run_ends_and_stays_inside(ring_solid):
         assert (into_region <= SPEC_OUTWARD_TOL + 1e-12).all(), into_region.max()
         assert (into_region >= -tol - 1e-12).all(), into_region.min()
     exact, simple = shapely.Polygon(ring), shapely.Polygon(fr)
-    if exact.is_valid and simple.is_valid:
-        assert simple.difference(exact).area <= SPEC_OUTWARD_TOL * exact.length + 1e-9
+    if exact.is_valid and simple.is_valid:  # the region gains: inside the fused ring, or outside a hole's
+        gained = exact.difference(simple) if hole else simple.difference(exact)
+        assert gained.area <= SPEC_OUTWARD_TOL * exact.length + 1e-9
 
 
 def test_a_notch_is_kept_from_a_tenth_of_a_millimetre_and_a_bump_cut_up_to_tol():
