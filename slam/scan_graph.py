@@ -155,13 +155,17 @@ class ScanGraph:
         delta = between(self._odom, odom_pose)
         delta_cov = p.odometry.covariance(delta)
         prior = compose(self._track, delta)
-        res = match_scan(points, self._submap, prior, delta_cov, p.match)
+        # the match's prior is the odometry since the last keyframe, not this step's: where the walls
+        # leave a direction open (a corridor), the match keeps the prior's variance there, and the factor
+        # to the keyframe (below) spans every step since (it claimed half the along-wall spread)
+        since_kf = compose_covariance(self._odom_cov, delta, delta_cov)
+        res = match_scan(points, self._submap, prior, since_kf, p.match)
         self.searched += bool(res.searched)
         pose = res.pose if res.ok else prior
         if not res.ok:
             self.failed_matches += 1
             self._all_ok = False
-        self._odom_cov = compose_covariance(self._odom_cov, delta, delta_cov)
+        self._odom_cov = since_kf
         self._track, self._odom = pose, odom_pose
         d = between(self._kf_track, pose)
         if np.hypot(d[0], d[1]) >= p.keyframe_distance or abs(d[2]) >= p.keyframe_turn:

@@ -544,7 +544,9 @@ def best_transform(scan: Lines, mp: Lines, win: Window, p) -> SegmentAlignment |
     deg = np.zeros(poses.shape[0], dtype=bool)
     for _ in range(p.refit_rounds):
         new, deg = refit_poses(poses, scan, mp, p, win.prior[:2])
-        moved = np.abs(new - poses).max(initial=0.0)
+        step = new - poses
+        step[:, 2] = wrap_angle(step[:, 2])  # a heading across +-pi moved by 1e-4 rad, not 2 pi
+        moved = np.abs(step).max(initial=0.0)
         poses = new
         if moved < 1e-9:
             break

@@ -92,3 +92,51 @@ def test_empty_scans_fall_back_to_odometry(tour):
     est = sg.add_scan(np.zeros((0, 2)), odom[1])
     assert not est.ok and est.reason
     np.testing.assert_allclose(sg.tracked_pose, compose(truth[0], between(odom[0], odom[1])), atol=1e-9)
+
+
+def test_corridor_factors_claim_the_along_wall_spread_of_every_step_since_the_keyframe():
+    """A featureless corridor (81 x 2 m, its ends never in range), a slippery base (alpha3 0.2^2), ten
+    scans per keyframe: along the walls the scans fix nothing, and a keyframe factor's error there is the
+    odometry of every step since the last keyframe. The factors claimed only the last step's variance
+    (sd 6.5 mm against a true 13 mm; 22 % beyond the 1 % bound; found by a review). Now the claimed sd
+    is within 0.7-2x the true one and at most 5 % of the factors lie beyond the 1 % bound."""
+    import shapely
+
+    from drivers.laser import LaserModel
+    from drivers.odometry import OdometryModel
+    from drivers.se2 import compose
+    from drivers.world import World
+    from slam.factor_calibration import factor_errors
+    from slam.scan_graph import ScanGraph, ScanGraphParams
+    from slam.scan_matcher import scan_points
+
+    world = World.from_geometry("corridor", shapely.box(-1, -1, 80, 1))
+    laser = LaserModel(r_max=5.5, n_beams=360, range_sigma=0.01)
+    odo = OdometryModel(alpha1=0.05**2, alpha2=0.01**2, alpha3=0.2**2, alpha4=0.01**2)
+    params = ScanGraphParams(odometry=odo, loop_closures=False)
+    along, claimed = [], []
+    for run in range(4):
+        rng = np.random.default_rng(run)
+        graph = ScanGraph(params, first_pose=np.array([6.0, 0.0, 0.0]))
+        truth, odom, kf_truth = np.array([6.0, 0.0, 0.0]), np.array([6.0, 0.0, 0.0]), []
+        for k in range(600):  # 2 cm a scan, 12 m
+            if k:
+                u = np.array([0.02, 0.0, 0.0])
+                truth = compose(truth, odo.sample(u, rng))
+                truth[1] = np.clip(truth[1], -0.5, 0.5)
+                odom = compose(odom, u)
+            if graph.add_scan(scan_points(laser.scan(world, truth, rng)), odom).is_keyframe:
+                kf_truth.append(truth.copy())
+        factors = [f for f in graph.graph.factors if f.j is not None]
+        for e, f in zip(factor_errors(factors, np.array(kf_truth)), factors, strict=True):
+            if f.kind.value != "align":
+                continue
+            c, s = np.cos(f.measurement[2]), np.sin(f.measurement[2])
+            axis = np.array([c, -s, 0.0])  # the corridor's axis (map x) in the factor's frame
+            along.append(axis @ e.error)
+            claimed.append(axis @ f.covariance @ axis)
+    along, claimed = np.array(along), np.array(claimed)
+    assert len(along) > 100
+    ratio = np.sqrt(claimed.mean()) / along.std()
+    assert 0.7 < ratio < 2.0, ratio
+    assert np.mean(along**2 / claimed > 6.63) < 0.05
