@@ -22,10 +22,12 @@ import time
 from collections import defaultdict
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 import shapely
 
+from drivers.laser import first_crossings
 from drivers.odometry import OdometryModel
 from drivers.scan import Scan
 from drivers.se2 import between, compose, transform_points, wrap_angle
@@ -197,24 +199,15 @@ def safe_beam_lengths(local: LocalModel) -> np.ndarray:
     """(n_beams,) how far each beam of the scan runs inside its local safe region (Theorem 3.1: the
     space the scan proves free) before it first meets the region's boundary; 0 where the region is
     empty. The occupancy layer traces a no-return beam free no farther (a beam grazing a wall stub
-    returns nothing). Every beam against every boundary edge at once (numpy, no loop over beams)."""
+    returns nothing). Every beam against every boundary edge at once (the simulated laser's
+    ``first_crossings``)."""
     scan = local.scan
     ring = local.region.ring
     if local.region.is_empty or len(scan.ranges) == 0:
         return np.zeros(len(scan.ranges))
-    d = np.column_stack((np.cos(scan.angles), np.sin(scan.angles)))[:, None, :]  # (n, 1, 2)
-    a = ring[None, :, :]  # (1, k, 2)
-    e = (np.roll(ring, -1, axis=0) - ring)[None, :, :]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        denom = d[..., 0] * e[..., 1] - d[..., 1] * e[..., 0]
-        t = (a[..., 0] * e[..., 1] - a[..., 1] * e[..., 0]) / denom  # along the beam
-        u = (a[..., 0] * d[..., 1] - a[..., 1] * d[..., 0]) / denom  # along the edge
-        # an edge along the beam (|denom| at rounding level) crosses it at its end vertices, which the
-        # neighbouring edges give; u is widened by a hair so a beam through a vertex meets one of them
-        across = np.abs(denom) > 1e-12 * np.hypot(e[..., 0], e[..., 1])
-        t = np.where(across & (u >= -1e-9) & (u <= 1.0 + 1e-9) & (t > 0.0), t, np.inf)
-    first = t.min(axis=1)
-    return np.where(np.isfinite(first), first, 0.0)
+    beams = np.column_stack((np.cos(scan.angles), np.sin(scan.angles)))
+    t, _, _ = first_crossings(np.zeros(2), beams, ring, np.roll(ring, -1, axis=0) - ring, ring)
+    return np.where(np.isfinite(t), t, 0.0)
 
 
 @dataclass
@@ -228,6 +221,11 @@ class Keyframe:
     true_pose: np.ndarray | None = None
     align_ok: bool = False
     align_reason: str = ""
+
+    @cached_property
+    def safe_beam_lengths(self) -> np.ndarray:
+        """:func:`safe_beam_lengths` of its local model (sensor frame: the graph does not change it)."""
+        return safe_beam_lengths(self.local)
 
 
 @dataclass
@@ -335,7 +333,6 @@ class Mapper:
         # taken (so the driven path follows k when the graph moves it): :meth:`driven_path`
         self._tracked: dict[int, list[np.ndarray]] = {}
         self._occ: OccupancyGrid | None = None
-        self._beam_lengths: dict[int, np.ndarray] = {}  # keyframe -> safe_beam_lengths
         self.timings = _Timings()
         self.loop_closures: list[tuple[int, int]] = []
         self.turns_measured = 0  # keyframes whose turn on the spot was measured (slam.turn_match)
@@ -398,12 +395,6 @@ class Mapper:
             occupancy=self.occupancy() if with_occupancy else None,
         )
 
-    def _safe_beam_lengths(self, kf: Keyframe) -> np.ndarray:
-        """:func:`safe_beam_lengths` of a keyframe, kept (sensor frame: the graph does not change it)."""
-        if kf.index not in self._beam_lengths:
-            self._beam_lengths[kf.index] = safe_beam_lengths(kf.local)
-        return self._beam_lengths[kf.index]
-
     def occupancy(self) -> OccupancyGrid:
         if self._occ is None:
             with self.timings.stage("occupancy"):
@@ -411,7 +402,7 @@ class Mapper:
                     [k.scan for k in self.keyframes],
                     self._poses,
                     self.occupancy_params,
-                    free_limits=[self._safe_beam_lengths(k) for k in self.keyframes],
+                    free_limits=[k.safe_beam_lengths for k in self.keyframes],
                 )
         return self._occ
 
