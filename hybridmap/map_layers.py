@@ -149,3 +149,17 @@ def chain_edges(edges: np.ndarray, tol: float = 1e-9) -> list[np.ndarray]:
         chains[0] = np.vstack((chains[-1][:-1], chains[0]))
         chains.pop()
     return chains
+
+
+def views_by_spot(xy: np.ndarray, tol: float) -> list[list[int]]:
+    """The views' indices grouped by spot, in order: a view within ``tol`` of an earlier group's first
+    view joins that group (sensing operations at one place, turning between them): the exports label
+    each spot once ("3,4")."""
+    groups: list[list[int]] = []
+    for i, p in enumerate(np.asarray(xy, dtype=float).reshape(-1, 2)):
+        near = next((g for g in groups if np.hypot(*(p - xy[g[0]])) < tol), None)
+        if near is None:
+            groups.append([i])
+        else:
+            near.append(i)
+    return groups

@@ -21,7 +21,7 @@ from matplotlib.path import Path as MplPath
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 from shapely.geometry import Polygon
 
-from hybridmap.map_layers import MapLayers
+from hybridmap.map_layers import MapLayers, views_by_spot
 
 COLOURS = {
     "safe_region": "#9ecae1",
@@ -141,8 +141,11 @@ def plot_layers(
             width=0.004,
         )
         if view_labels:  # one label per spot: "3,4" for the views taken there
-            for (x, y), text in _spot_labels(v[:, :2], 0.01 * span):
-                ax.annotate(text, (x, y), xytext=(4, 4), textcoords="offset points", fontsize=8, zorder=7)
+            for group in views_by_spot(v[:, :2], 0.01 * span):
+                text = ",".join(map(str, group))
+                ax.annotate(
+                    text, v[group[0], :2], xytext=(4, 4), textcoords="offset points", fontsize=8, zorder=7
+                )
         handles.append(
             Line2D([], [], color=COLOURS["views"], marker="o", ls="", mec="k", label="sensing positions")
         )
@@ -176,19 +179,6 @@ def plot_layers(
             frameon=False,
         )
     return handles
-
-
-def _spot_labels(xy: np.ndarray, tol: float) -> list[tuple[np.ndarray, str]]:
-    """The views' indices grouped by spot: views within ``tol`` of an earlier labelled one join its
-    label ("0,1"), in order."""
-    spots: list[tuple[np.ndarray, list[str]]] = []
-    for i, p in enumerate(xy):
-        near = next((names for q, names in spots if np.hypot(*(p - q)) < tol), None)
-        if near is None:
-            spots.append((p, [str(i)]))
-        else:
-            near.append(str(i))
-    return [(p, ",".join(names)) for p, names in spots]
 
 
 def render_png(

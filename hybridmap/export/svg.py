@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from hybridmap.map_layers import MapLayers, chain_edges
+from hybridmap.map_layers import MapLayers, chain_edges, views_by_spot
 from hybridmap.occupancy import OccupancyGrid
 
 SVG_NS = "http://www.w3.org/2000/svg"
@@ -221,7 +221,8 @@ def _draw_path(root: ET.Element, cv: _Canvas, layers: MapLayers) -> None:
 def _draw_views(root: ET.Element, cv: _Canvas, layers: MapLayers) -> None:
     g = _layer(root, "views")
     r, colour = cv.size(1.2), STYLE["views"]["stroke"]
-    labels: list[tuple[np.ndarray, ET.Element]] = []  # one label per spot: "3,4" for views taken there
+    # one label per spot, on its first view: "3,4" for the views taken there
+    labels = {g[0]: ",".join(map(str, g)) for g in views_by_spot(layers.views[:, :2], r)}
     for i, (x, y, th) in enumerate(layers.views):
         (sx, sy), (hx, hy) = cv.xy([[x, y], [x + 2.2 * r * np.cos(th), y + 2.2 * r * np.sin(th)]])
         v = _el(g, "g", id=f"view_{i}")
@@ -245,9 +246,7 @@ def _draw_views(root: ET.Element, cv: _Canvas, layers: MapLayers) -> None:
             stroke=colour,
             stroke_width=_num(cv.size(0.3)),
         )
-        near = next((t for p, t in labels if np.hypot(p[0] - x, p[1] - y) < r), None)
-        if near is not None:
-            near.text += f",{i}"
+        if i not in labels:
             continue
         t = _el(
             v,
@@ -258,8 +257,7 @@ def _draw_views(root: ET.Element, cv: _Canvas, layers: MapLayers) -> None:
             font_family="sans-serif",
             fill=colour,
         )
-        t.text = str(i)
-        labels.append((np.array([x, y]), t))
+        t.text = labels[i]
 
 
 def _nice_length(span: float) -> float:
