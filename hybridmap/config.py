@@ -15,6 +15,9 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from drivers.laser import TRUNCATION
+from drivers.world import MAX_COORD  # 1e6 m, as the messages below say
+
 __all__ = ["Config", "ConfigError", "load_config", "parse_override"]
 
 
@@ -316,9 +319,13 @@ class Config:
 
     def as_dict(self) -> dict:
         d = dataclasses.asdict(self)
-        for name in ("base_dir", "source", "origins"):
+        for name in _INTERNAL:
             d.pop(name)
         return d
+
+
+#: the Config fields that are no [section] of a config file
+_INTERNAL = ("base_dir", "source", "origins")
 
 
 _CHOICES = {
@@ -460,9 +467,7 @@ def _check_value(where: str, value, annotation, allow_inf: bool = False):
 
 
 def _apply(cfg: Config, section: str, key: str, value, source: str) -> None:
-    sections = {
-        f.name: f for f in dataclasses.fields(Config) if f.name not in ("base_dir", "source", "origins")
-    }
+    sections = {f.name: f for f in dataclasses.fields(Config) if f.name not in _INTERNAL}
     if section not in sections:
         raise ConfigError(f"{source}: unknown section [{section}] (known: {', '.join(sections)})")
     obj = getattr(cfg, section)
@@ -543,7 +548,7 @@ def _validate(cfg: Config) -> None:
         raise ConfigError(f"{w('sensor', 'fov_deg')}: must be in (0, 360], got {cfg.sensor.fov_deg}")
     if cfg.sensor.range_sigma < 0:
         raise ConfigError(f"{w('sensor', 'range_sigma')}: must be >= 0")
-    noise = 3.0 * cfg.sensor.range_sigma  # the simulated noise is truncated at 3 sigma
+    noise = TRUNCATION * cfg.sensor.range_sigma  # where the simulated noise is truncated
     if noise >= 0.5 * cfg.sensor.r_max:
         raise ConfigError(
             f"{w('sensor', 'range_sigma')}: {cfg.sensor.range_sigma:g} m: its noise bound (3 sigma) must be "
@@ -568,7 +573,7 @@ def _validate(cfg: Config) -> None:
         raise ConfigError(f"{w('world', 'start')}: 'auto' or [x, y, heading_deg], got {s!r}")
     if isinstance(s, list) and len(s) != 3:
         raise ConfigError(f"{w('world', 'start')}: expected [x, y, heading_deg], got {len(s)} numbers")
-    if isinstance(s, list) and (max(abs(s[0]), abs(s[1])) > 1e6 or abs(s[2]) > 360):
+    if isinstance(s, list) and (max(abs(s[0]), abs(s[1])) > MAX_COORD or abs(s[2]) > 360):
         raise ConfigError(f"{w('world', 'start')}: |x|, |y| <= 1e6 m and |heading_deg| <= 360, got {s}")
     d = cfg.output.datum
     if d is not None and (
@@ -582,7 +587,7 @@ def _validate(cfg: Config) -> None:
         raise ConfigError(f"{w('route', 'waypoints')}: at least two [x, y] points needed for mode 'route'")
     if any(len(p) != 2 for p in cfg.route.waypoints):
         raise ConfigError(f"{w('route', 'waypoints')}: every waypoint is [x, y]")
-    if any(abs(c) > 1e6 for p in cfg.route.waypoints for c in p):
+    if any(abs(c) > MAX_COORD for p in cfg.route.waypoints for c in p):
         raise ConfigError(f"{w('route', 'waypoints')}: coordinates beyond 1e6 m")
     if cfg.run.mode in ("explore", "route") and cfg.log.path:
         raise ConfigError(f"{w('log', 'path')}: given, but [run] mode = '{cfg.run.mode}' (use mode = 'log')")
