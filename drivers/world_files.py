@@ -28,6 +28,7 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from drivers.occupancy_polygons import occupancy_to_free_space
+from drivers.scan import MAX_ANGLE
 from drivers.world import MAX_COORD, Geometry, World, WorldError, polygonal_part
 
 WORLDS_DIR = Path(__file__).resolve().parent / "worlds"
@@ -54,6 +55,12 @@ def _repair_ring_polygon(poly: Polygon, where: str, what: str) -> Geometry:
     if abs(repaired.area - signed) > 1e-6 * max(signed, 1.0):
         raise WorldError(where, f"{what} is self-intersecting beyond repair ({reason})")
     return repaired
+
+
+def _resolution_problem(res: float) -> str | None:
+    """What is wrong with a map image's resolution (m/pixel) outside :data:`RESOLUTION_RANGE`, or None."""
+    lo, hi = RESOLUTION_RANGE
+    return None if lo <= res <= hi else f"{res:g} m/pixel is outside [{lo:g}, {hi:g}]"
 
 
 def _beyond() -> str:
@@ -371,9 +378,8 @@ def _load_image_world(
         )
     if not (isinstance(resolution, int | float) and math.isfinite(resolution) and resolution > 0):
         raise WorldError(p, f"resolution must be a positive number of metres per pixel, got {resolution!r}")
-    lo, hi = RESOLUTION_RANGE
-    if not lo <= resolution <= hi:
-        raise WorldError(p, f"resolution {resolution:g} m/pixel is outside [{lo:g}, {hi:g}]")
+    if (problem := _resolution_problem(resolution)) is not None:
+        raise WorldError(p, f"resolution {problem}")
     grey = _read_image(p, grey=True)
     mask = grey >= 250  # the ipa rule (ipa_room_segmentation client): grey >= 250 free, else occupied
     free = occupancy_to_free_space(mask, float(resolution), (0.0, 0.0, 0.0), str(p), min_area, simplify)
@@ -415,9 +421,8 @@ def _load_map_yaml(y: Path, name: str, min_area: float | None, simplify: bool) -
     res = meta["resolution"]
     if not (isinstance(res, int | float) and not isinstance(res, bool) and math.isfinite(res) and res > 0):
         raise WorldError(y, f"{_at(meta, 'resolution')} must be a positive number (m/pixel), got {res!r}")
-    lo, hi = RESOLUTION_RANGE
-    if not lo <= res <= hi:
-        raise WorldError(y, f"{_at(meta, 'resolution')} {res:g} m/pixel is outside [{lo:g}, {hi:g}]")
+    if (problem := _resolution_problem(res)) is not None:
+        raise WorldError(y, f"{_at(meta, 'resolution')} {problem}")
     origin = meta["origin"]
     if not (
         isinstance(origin, list)
@@ -428,7 +433,7 @@ def _load_map_yaml(y: Path, name: str, min_area: float | None, simplify: bool) -
     ox, oy, yaw = (float(v) for v in (*origin, 0.0)[:3])
     if not max(abs(ox), abs(oy)) <= MAX_COORD:
         raise WorldError(y, f"{_at(meta, 'origin')} {_xy((ox, oy))} is {_beyond()}")
-    if not abs(yaw) <= 2 * math.pi + 0.01:
+    if not abs(yaw) <= MAX_ANGLE:
         raise WorldError(y, f"{_at(meta, 'origin')} yaw {yaw:g} is not an angle within a turn (rad)")
     negate = meta.get("negate", 0)
     occ_th = meta.get("occupied_thresh", 0.65)

@@ -24,6 +24,8 @@ from typing import Any, Literal
 
 import numpy as np
 
+from drivers.scan import MAX_ANGLE
+
 from .tum import MAX_POSITION, planar_pose, refuse_repeated_stamps
 
 __all__ = ["RelationsResult", "evaluate_relations", "read_relations", "read_trajectory"]
@@ -62,7 +64,7 @@ def read_relations(path: str | Path, planar_tol: float = 1e-6) -> np.ndarray:
     """``(n, 5)`` array of ``(t1, t2, x, y, yaw)`` from a ``t1 t2 x y z roll pitch yaw`` relations file.
 
     A relation with ``|z|``, ``|roll|`` or ``|pitch|`` above ``planar_tol`` is refused (the metric is
-    planar), and so is one with ``t1 == t2`` (no motion to score), a translation beyond 1e6 m or a yaw
+    planar), and so is one with ``t1 == t2`` (no motion to score), a translation beyond 1e7 m or a yaw
     beyond a turn; errors name the file and line."""
     path = Path(path)
     rows = []
@@ -80,7 +82,7 @@ def read_relations(path: str | Path, planar_tol: float = 1e-6) -> np.ndarray:
             )
         if max(abs(x), abs(y)) > MAX_POSITION:
             raise ValueError(f"{path}:{lineno}: translation ({x:g}, {y:g}) is beyond {MAX_POSITION:g} m")
-        if abs(yaw) > 2 * math.pi + 0.01:
+        if abs(yaw) > MAX_ANGLE:
             raise ValueError(f"{path}:{lineno}: yaw {yaw:g} is not an angle within a turn (rad)")
         rows.append((t1, t2, x, y, yaw))
     return np.array(rows, dtype=float).reshape(-1, 5)
@@ -88,7 +90,7 @@ def read_relations(path: str | Path, planar_tol: float = 1e-6) -> np.ndarray:
 
 def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """``(timestamps, (n, 3) poses)`` from a TUM file (``timestamp x y z qx qy qz qw``; yaw of the
-    normalised quaternion). Errors name the file and line: a position beyond 1e6 m, a quaternion tilted
+    normalised quaternion). Errors name the file and line: a position beyond 1e7 m, a quaternion tilted
     out of the plane (:func:`hybridmap.tum.planar_pose`), a timestamp given two different poses."""
     path = Path(path)
     ts, poses, lines = [], [], []

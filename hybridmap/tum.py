@@ -1,6 +1,6 @@
 """TUM RGB-D trajectory files: one line ``timestamp x y z qx qy qz qw`` per pose (z = 0, yaw in q).
 
-The readers are planar and strict: a position beyond :data:`MAX_POSITION` (1e6 m), a quaternion that is
+The readers are planar and strict: a position beyond :data:`MAX_POSITION` (1e7 m), a quaternion that is
 not a rotation about z (tilted by more than :data:`MAX_TILT`), or one timestamp with two different poses
 is an error naming the file and line (the metric would otherwise score a projection, or whichever pose
 a sort kept).
