@@ -656,8 +656,9 @@ class ScanClient:
                 log.info("%s; giving up", self.fatal)
                 break
             except LinkError as err:  # a corrupted frame: reconnect
-                again = self.broken is not None and str(self.broken) == str(self._located(err))
-                self.error = self.broken = self._located(err)
+                located = self._located(err)
+                again = self.broken is not None and str(self.broken) == str(located)
+                self.error = self.broken = located
                 # the same bad frame again after a reconnection (a server replaying it): said once
                 log.log(logging.DEBUG if again else logging.WARNING, "%s; reconnecting", self.error)
             except OSError as err:
