@@ -108,7 +108,14 @@ class OdometryModel:
         frame at the END of the increment: the convention of a GTSAM ``BetweenFactorPose2`` noise model
         (``measured = delta``, the odometry; the truth is ``measured * Exp(xi)``).
         ``frame="start"``: of ``(dx, dy, dtheta)`` themselves, in the robot frame at the start."""
-        rot1, trans, rot2 = self.decompose(delta)
+        return self.decomposed_covariance(*self.decompose(delta), frame=frame, floor=floor)
+
+    def decomposed_covariance(
+        self, rot1: float, trans: float, rot2: float, frame: str = "end", floor: bool = True
+    ) -> np.ndarray:
+        """:meth:`covariance` of the motion ``(rot1, trans, rot2)`` as made (Table 5.6's variances of the
+        turns as commanded: a turn by more than pi is not the wrapped increment's, whose variance it
+        would understate; a full turn's is not zero)."""
         J = np.array(
             [
                 [-trans * np.sin(rot1), np.cos(rot1), 0.0],

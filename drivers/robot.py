@@ -213,7 +213,10 @@ class SimulatedRobot:
         odo_frac = frac if trans > 0 else 1.0
         step = OdometryModel.compose_motion(rot1, odo_frac * trans, 0.0)
         self._odom = compose(self._odom, step)
-        self._cov = compose_covariance(self._cov, step, self.odometry_model.covariance(step, floor=False))
+        # the covariance of the motion made (a turn by more than pi is not its wrapped increment's)
+        made = (rot1, odo_frac * trans, 0.0) if trans > 0 else cmd
+        cov = self.odometry_model.decomposed_covariance(*made, floor=False)
+        self._cov = compose_covariance(self._cov, step, cov)
         moved = frac * abs(n_trans)
         self.time += float(abs(rot1) / self.angular_speed + odo_frac * trans / self.linear_speed)
         return moved, collided

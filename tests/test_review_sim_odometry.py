@@ -1,0 +1,44 @@
+"""Review of the odometry model (Thrun et al., Table 5.6) and of the simulated robot's motion
+covariance and collision checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from shapely.geometry import box
+
+from drivers.odometry import OdometryModel
+from drivers.robot import SimulatedRobot
+from drivers.se2 import between
+from drivers.world import World
+
+OPEN = World.from_geometry("open", box(0, 0, 40, 40))
+
+
+@pytest.mark.parametrize("angle", [0.5 * np.pi, 1.5 * np.pi, 2.0 * np.pi, -3.0 * np.pi])
+def test_turn_covariance_matches_the_turn_made(angle: float) -> None:
+    """A turn in place by more than pi: the wheels turn by ``angle`` (alpha1 * angle^2 of heading
+    variance, alpha4 * angle^2 of translation), which MotionResult.odom_covariance must say, not the
+    covariance of the wrapped increment (zero for a full turn)."""
+    m = OdometryModel(min_std=(0.0, 0.0, 0.0))
+    xis, cov = [], None
+    for seed in range(1500):
+        res = SimulatedRobot(OPEN, (20.0, 20.0, 0.0), odometry_model=m, seed=seed).turn(angle)
+        xis.append(between(res.odom_delta, between(res.true_start, res.true_end)))
+        cov = res.odom_covariance
+    emp = np.cov(np.array(xis).T)
+    assert cov[2, 2] == pytest.approx(m.alpha1 * angle**2)
+    assert np.trace(cov[:2, :2]) == pytest.approx(m.alpha4 * angle**2)
+    scale = np.sqrt(np.outer(np.diag(cov), np.diag(cov))) + 1e-9 * np.diag(cov).max()
+    assert np.abs((emp - cov) / scale).max() < 0.12, (emp, cov)
+
+
+def test_table_5_6_variances_in_closed_form() -> None:
+    """Straight 2 m: heading variance 2 alpha2 trans^2 (rot1 and rot2 each alpha2 trans^2), along-track
+    alpha3 trans^2, cross-track alpha2 trans^2 * trans^2 (rot1's heading error times the distance)."""
+    m = OdometryModel(alpha1=0.0, alpha2=0.02**2, alpha3=0.03**2, alpha4=0.0, min_std=(0.0, 0.0, 0.0))
+    c = m.covariance(np.array([2.0, 0.0, 0.0]), frame="start")
+    np.testing.assert_allclose(np.diag(c), [0.03**2 * 4, 0.02**2 * 4 * 4, 2 * 0.02**2 * 4], rtol=1e-12)
+    t = OdometryModel(alpha1=0.05**2, alpha2=0.0, alpha3=0.0, alpha4=0.01**2, min_std=(0.0, 0.0, 0.0))
+    c = t.covariance(np.array([0.0, 0.0, 1.0]), frame="start")
+    np.testing.assert_allclose(np.diag(c), [0.01**2, 0.0, 0.05**2], rtol=1e-12, atol=1e-18)
