@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from shapely.geometry import box
 
 from drivers.odometry import OdometryModel
@@ -42,3 +44,33 @@ def test_table_5_6_variances_in_closed_form() -> None:
     t = OdometryModel(alpha1=0.05**2, alpha2=0.0, alpha3=0.0, alpha4=0.01**2, min_std=(0.0, 0.0, 0.0))
     c = t.covariance(np.array([0.0, 0.0, 1.0]), frame="start")
     np.testing.assert_allclose(np.diag(c), [0.01**2, 0.0, 0.05**2], rtol=1e-12, atol=1e-18)
+
+
+def _world_with_obstacles_and_glass(rng: np.random.Generator) -> World:
+    free = box(0, 0, 10, 8)
+    for _ in range(int(rng.integers(0, 5))):
+        c = rng.uniform(1, 9, 2)
+        free = free.difference(box(*(c - rng.uniform(0.03, 0.8, 2)), *(c + rng.uniform(0.03, 0.8, 2))))
+    x = rng.uniform(2, 8)
+    return World.from_geometry("obstacles", free, glass=[[[x, 0.0], [x, 8.0]]])
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), radius=st.floats(0.02, 0.4))
+def test_straight_leg_never_touches_a_barrier_and_stops_at_contact(seed: int, radius: float) -> None:
+    """One waypoint = one turn on the spot then one straight true leg (Table 5.6's rot1, trans): the disc
+    swept along it touches no wall, obstacle or glass; on a collision it stopped contact_margin before
+    the contact (a little further along the leg it touches)."""
+    rng = np.random.default_rng(seed)
+    world = _world_with_obstacles_and_glass(rng)
+    start = world.sample_free_points(rng, 1, min_clearance=radius + 1e-3, largest_only=False)[0]
+    robot = SimulatedRobot(world, (*start, rng.uniform(-np.pi, np.pi)), radius=radius, seed=seed)
+    for _ in range(3):
+        res = robot.move_along([robot.odom_pose[:2] + rng.uniform(-4, 4, 2)])
+        a, b = res.true_start[:2], res.true_end[:2]
+        assert world.segment_is_free(a, b, radius)
+        assert res.distance == pytest.approx(np.hypot(*(b - a)), abs=1e-12)
+        if res.collided:
+            d = (b - a) / max(np.hypot(*(b - a)), 1e-300)
+            beyond = b + (robot.contact_margin + 1e-6) * d
+            assert res.distance < 1e-9 or not world.segment_is_free(a, beyond, radius)
