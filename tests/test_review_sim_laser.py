@@ -171,3 +171,20 @@ def test_noise_bound_holds_for_every_sample(seed: int, sigma: float) -> None:
         assert (np.abs(r[ok] - true[ok]) <= laser.noise_bound() * (1 + 1e-12) + 1e-15).all()
     z = truncated_normal(rng, 200_000)
     assert np.abs(z).max() <= 3.0 * (1 + 1e-15)
+
+
+def test_rep103_beam_order_and_fov_centring() -> None:
+    """REP 103: x forward, counter-clockwise positive, beams in increasing angle. A post on the robot's
+    LEFT (+y when heading 0; -x when heading +90 deg) is seen by the beams at +90 deg, and a 90-deg fov is
+    centred on the heading."""
+    world = World.from_geometry("post", box(-5, -5, 5, 5).difference(box(-0.1, 1.9, 0.1, 2.1)))
+    laser = LaserModel(r_max=10.0, range_sigma=0.0, n_beams=4)  # beams at -180, -90, 0, 90 deg
+    np.testing.assert_allclose(laser.beam_angles(), np.deg2rad([-180.0, -90.0, 0.0, 90.0]))
+    np.testing.assert_allclose(laser.true_ranges(world, (0.0, 0.0, 0.0)), [5.0, 5.0, 5.0, 1.9], atol=1e-12)
+    turned = World.from_geometry("post", box(-5, -5, 5, 5).difference(box(-2.1, -0.1, -1.9, 0.1)))
+    np.testing.assert_allclose(
+        laser.true_ranges(turned, (0.0, 0.0, np.pi / 2)), [5.0, 5.0, 5.0, 1.9], atol=1e-12
+    )
+    narrow = LaserModel(r_max=10.0, range_sigma=0.0, fov=np.pi / 2, n_beams=3)  # -45, 0, 45 deg
+    r = narrow.true_ranges(world, (0.0, 0.0, np.pi / 4))  # heading 45 deg: beams at 0, 45, 90 deg
+    np.testing.assert_allclose(r, [5.0, 5.0 * np.sqrt(2.0), 1.9], atol=1e-12)
