@@ -64,17 +64,24 @@ class OdometryModel:
 
     @staticmethod
     def decompose(delta: Any) -> tuple[float, float, float]:
-        """``(rot1, trans, rot2)`` of an increment ``(dx, dy, dtheta)`` given in the start frame."""
+        """``(rot1, trans, rot2)`` of an increment ``(dx, dy, dtheta)`` given in the start frame.
+
+        A motion backwards (its direction more than pi/2 off the heading) is a negative ``trans`` with
+        ``rot1`` within +-pi/2, as ROS amcl's odometry model and ``slam.pose_tracker`` take it: a robot
+        that reverses 2 mm has not turned by pi and back, whose variance (alpha1 pi^2, twice) would be a
+        heading spread of 0.22 rad."""
         dx, dy, dth = (float(v) for v in delta)
         trans = float(np.hypot(dx, dy))
         rot1 = float(np.arctan2(dy, dx)) if trans > _TINY_TRANS else 0.0
+        if abs(rot1) > np.pi / 2:
+            rot1, trans = float(wrap_angle(rot1 - np.pi)), -trans
         rot2 = float(wrap_angle(dth - rot1))
         return rot1, trans, rot2
 
     @staticmethod
     def compose_motion(rot1: float, trans: float, rot2: float) -> np.ndarray:
-        """The increment ``(dx, dy, dtheta)`` (start frame) of turning ``rot1``, driving ``trans``, turning
-        ``rot2``."""
+        """The increment ``(dx, dy, dtheta)`` (start frame) of turning ``rot1``, driving ``trans`` (negative:
+        backwards), turning ``rot2``."""
         return np.array([trans * np.cos(rot1), trans * np.sin(rot1), float(wrap_angle(rot1 + rot2))])
 
     def variances(self, rot1: float, trans: float, rot2: float) -> np.ndarray:

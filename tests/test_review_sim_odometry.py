@@ -74,3 +74,24 @@ def test_straight_leg_never_touches_a_barrier_and_stops_at_contact(seed: int, ra
             d = (b - a) / max(np.hypot(*(b - a)), 1e-300)
             beyond = b + (robot.contact_margin + 1e-6) * d
             assert res.distance < 1e-9 or not world.segment_is_free(a, beyond, radius)
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.3, -0.4])
+def test_a_reversing_robot_has_not_turned_round(heading: float) -> None:
+    """A 2 mm move backwards (the Intel log has 8 in 168 increments): its covariance is a forward move's
+    of the same length, not that of two turns by about pi (alpha1 pi^2 each, a heading sd of 0.22 rad);
+    and sampling it reverses the robot with a spread that covariance describes (Monte-Carlo)."""
+    m = OdometryModel(min_std=(0.0, 0.0, 0.0))
+    back = np.array([-0.002 * np.cos(heading), -0.002 * np.sin(heading), 0.01])
+    fwd = back * np.array([-1.0, -1.0, 1.0])
+    rot1, trans, _ = m.decompose(back)
+    assert trans < 0 and abs(rot1) <= np.pi / 2
+    np.testing.assert_allclose(m.compose_motion(*m.decompose(back)), back, atol=1e-15)
+    sd_back = np.sqrt(np.diag(m.covariance(back)))
+    sd_fwd = np.sqrt(np.diag(m.covariance(fwd)))
+    np.testing.assert_allclose(sd_back, sd_fwd, rtol=1e-9)
+    assert sd_back[2] < 0.05
+    rng = np.random.default_rng(3)
+    xi = np.array([between(back, m.sample(back, rng)) for _ in range(4000)])
+    sd_mc = xi.std(axis=0)
+    np.testing.assert_allclose(sd_mc[[0, 2]], sd_back[[0, 2]], rtol=0.1)
