@@ -145,19 +145,24 @@ def run_config(world: str, strategy: str, seed: int, max_views: int, extra=(), t
 
 
 def coverage_recorder(world, planning_radius: float):
-    """``(curve, on_step)``: an ``explore`` callback appending ``(path driven, coverage)`` to ``curve`` at
-    every sensing operation (true path in m to 3 decimals; the share of the reachable free space, as
-    ``report.json``'s ``coverage``, to 4)."""
+    """``(curve, on_step)``: an ``explore`` callback appending ``(path driven, coverage)`` to ``curve`` once
+    per sensing operation (true path in m to 3 decimals; the share of the reachable free space, as
+    ``report.json``'s ``coverage``, to 4). A sensing operation notified again (the plan after a leg the
+    guard refused, the stop) adds no point: the curve's i-th point is the (i+1)-th sensing operation, as
+    ``views_to_*`` say."""
     import shapely
 
     from hybridmap.run_report import reachable_free_space
 
     curve: list[tuple[float, float]] = []
-    state = {"reach": None, "path": 0.0, "last": None}
+    state = {"reach": None, "path": 0.0, "last": None, "views": 0}
 
     def on_step(step, mapper):
         if state["reach"] is None:
             state["reach"] = reachable_free_space(world, step.true_pose[:2], planning_radius)
+        if mapper.n <= state["views"]:  # no sensing operation since the last point
+            return
+        state["views"] = mapper.n
         p = step.true_pose[:2]
         if state["last"] is not None:
             state["path"] += float(np.hypot(*(p - state["last"])))
