@@ -18,6 +18,7 @@ from exploration_tables import (
     _machines,
     _missing_buildings,
     _missing_strategies,
+    _path_measure,
     _per_plan,
     _per_plan_variants,
     _ratio_table,
@@ -77,7 +78,9 @@ def report(
         "## How the runs are made",
         "",
         "Medians over the runs of each strategy; path and views to 95 % are medians over the runs that "
-        "reached 95 % (their number is given). Coverage: share of the reachable true free space covered by "
+        "reached 95 % (their number is given). "
+        + _path_measure(rows, issue)
+        + " Coverage: share of the reachable true free space covered by "
         "the safe region, reachable meaning what the planner's disc (robot radius plus safety margin, "
         "0.25 m) sweeps from the start: a gap narrower than 0.5 m cuts off what lies behind it for every "
         "strategy alike. *Component*: the final coverage of the whole connected free space holding the "

@@ -146,16 +146,17 @@ def run_config(world: str, strategy: str, seed: int, max_views: int, extra=(), t
 
 def coverage_recorder(world, planning_radius: float):
     """``(curve, on_step)``: an ``explore`` callback appending ``(path driven, coverage)`` to ``curve`` once
-    per sensing operation (true path in m to 3 decimals; the share of the reachable free space, as
-    ``report.json``'s ``coverage``, to 4). A sensing operation notified again (the plan after a leg the
-    guard refused, the stop) adds no point: the curve's i-th point is the (i+1)-th sensing operation, as
-    ``views_to_*`` say."""
+    per sensing operation (the true path driven before it, ``ExplorationStep.travelled``, as the report's
+    ``path_length_m``, in m to 3 decimals: not the straight lines between sensing positions, which cut the
+    bends of the legs; the share of the reachable free space, as ``report.json``'s ``coverage``, to 4). A
+    sensing operation notified again (the plan after a leg the guard refused, the stop) adds no point:
+    the curve's i-th point is the (i+1)-th sensing operation, as ``views_to_*`` say."""
     import shapely
 
     from hybridmap.run_report import reachable_free_space
 
     curve: list[tuple[float, float]] = []
-    state = {"reach": None, "path": 0.0, "last": None, "views": 0}
+    state = {"reach": None, "views": 0}
 
     def on_step(step, mapper):
         if state["reach"] is None:
@@ -163,13 +164,9 @@ def coverage_recorder(world, planning_radius: float):
         if mapper.n <= state["views"]:  # no sensing operation since the last point
             return
         state["views"] = mapper.n
-        p = step.true_pose[:2]
-        if state["last"] is not None:
-            state["path"] += float(np.hypot(*(p - state["last"])))
-        state["last"] = p
         region = mapper.global_map().region
         cov = shapely.intersection(region, state["reach"], grid_size=1e-6).area / state["reach"].area
-        curve.append((round(state["path"], 3), round(cov, 4)))
+        curve.append((round(step.travelled, 3), round(cov, 4)))
 
     return curve, on_step
 

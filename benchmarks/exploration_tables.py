@@ -4,6 +4,7 @@ page's opening sentences (machines, code versions, what was not run)."""
 
 from __future__ import annotations
 
+import json
 from collections import Counter
 
 import numpy as np
@@ -12,6 +13,7 @@ from exploration_stats import (
     _median_of,
     _plan_median,
     _plans_by_area,
+    completed,
     over,
     over_aligned,
     path_ratios,
@@ -209,6 +211,30 @@ def _sweep_text(rows: list[dict]) -> str:
     return (
         f"{first} The sweep on the code before the guard's tolerance (session 24), over the HouseExpo "
         f"plans: {', '.join(cells)}{again}."
+    )
+
+
+def _path_measure(rows: list[dict], strategies: list[str]) -> str:
+    """How the path to 90 % and 95 % is read, and how far the curves of ``strategies`` fall short of the
+    path driven: rows recorded before the curve took the true path driven (``ExplorationStep.travelled``)
+    summed the straight lines between sensing positions, which cut the bends of the legs."""
+    cells = []
+    for s in strategies:
+        done = [r for r in rows if r["strategy"] == s and completed(r) and float(r["path_m"]) > 0]
+        short = [1.0 - json.loads(r["curve"])[-1][0] / float(r["path_m"]) for r in done if r.get("curve")]
+        if short:
+            cells.append(f"{100 * np.median(short):.1f} % ({s})")
+    text = (
+        "Path to 90 % and 95 %: the path at the first sensing operation whose coverage is at or over it "
+        "(no interpolation), read off the run's coverage curve, whose path is the true path driven "
+        "(`ExplorationStep.travelled`); rows recorded before it was summed the straight lines between "
+        "sensing positions, short of the path driven where a leg bends round a corner"
+    )
+    if not cells:
+        return text + "."
+    return (
+        f"{text}: over the runs that ended complete (sensed after their last leg), the last point of the "
+        f"curve lies short of the path driven by a median {', '.join(cells)} (0 for a row recorded since)."
     )
 
 

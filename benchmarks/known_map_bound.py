@@ -12,8 +12,8 @@ says what share of that 25 % any planner could reach at all:
   ``hybridmap.run_report.reachable_free_space``);
 - motion: shortest paths of the disc in the true free space (``nbv.paths``: the planner's visibility
   graph), driven in legs of ``[run] max_leg_m`` (2 m, the last 0.25 m not split off) with a sensing
-  operation after each, as in every benchmark run; the path is summed between sensing positions, as the
-  benchmark's ``path_to_95`` is;
+  operation after each, as in every benchmark run; the path is the length of the legs driven, as the
+  benchmark's ``path_to_95`` is the true path driven;
 - two planners that know the map, the shorter path kept for each start:
   ``greedy``: eq. 1 with the true gain (cells a view would newly cover) and the true path length,
   decided anew after every leg, lambda in ``LAMBDAS``; ``tour``: a greedy set cover of 95 % of the cells,
@@ -224,11 +224,11 @@ class Drive:
 
     def leg(self, path: Array) -> None:
         """Drive the first leg of ``path`` and sense at its end."""
-        from hybridmap.legs import truncate_path
+        from hybridmap.legs import path_length, truncate_path
 
-        end = truncate_path(path, self.plan.max_leg, LEG_SLACK_M)[-1]
-        self.path += float(np.hypot(*(end - self.at)))
-        self.at = np.asarray(end, dtype=float)
+        leg = truncate_path(path, self.plan.max_leg, LEG_SLACK_M)
+        self.path += path_length(np.vstack((self.at, leg)))  # along its bends, not the chord
+        self.at = np.asarray(leg[-1], dtype=float)
         self._sense()
 
 

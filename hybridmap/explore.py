@@ -108,6 +108,7 @@ class ExplorationStep:
     goal: np.ndarray | None = None
     path: np.ndarray | None = None
     stop_reason: str | None = None
+    travelled: float = 0.0  # true path driven (m) before this sensing operation (the report's path_length_m)
 
 
 @dataclass
@@ -182,7 +183,8 @@ class _Session:
             self.stamps.append(reading.scan.timestamp)
             self.truth.append(reading.true_pose)
         self.last_views = range(n0, self.mapper.n)
-        step = ExplorationStep(self.mapper.n - 1, self.mapper.poses[-1], self.truth[-1])
+        n, pose, truth = self.mapper.n - 1, self.mapper.poses[-1], self.truth[-1]
+        step = ExplorationStep(n, pose, truth, travelled=self.travelled)
         self.steps.append(step)
         return step
 
