@@ -100,6 +100,8 @@ def ratio_interval(
         warnings.simplefilter("ignore", RuntimeWarning)  # a draw where no plan has a finite ratio: NaN
         ratio = np.nanmedian(np.array(per_plan), axis=0)
     ratio = ratio[~np.isnan(ratio)]
+    if not ratio.size:  # no draw with a plan that counts (say, neither ever reached the goal)
+        return float("nan"), float("nan"), float("nan")
     lo, hi = np.percentile(ratio, [5, 95], method="inverted_cdf")  # no interpolation: ratios may be inf
     return float(lo), float(hi), float(np.mean(ratio <= 0.75))
 
