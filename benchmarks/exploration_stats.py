@@ -41,6 +41,24 @@ def seed_paths(rows: list[dict], plan: str, strategy: str, goal: int) -> np.ndar
     )
 
 
+def shared_seed_paths(
+    rows: list[dict], plan: str, strategy: str, other: str, goal: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`seed_paths` of ``strategy`` and ``other`` on ``plan`` over the seeds both were run on, in
+    seed order: the same starts (a seed sets the start pose and the noise), so that a strategy run on
+    seeds 1-3 is not set against frontier's median over seeds 1-6."""
+    runs = [r for r in rows if r["world"] == plan]
+    mine = {r["seed"]: r for r in runs if r["strategy"] == strategy}
+    theirs = {r["seed"]: r for r in runs if r["strategy"] == other}
+    common = sorted(mine.keys() & theirs.keys(), key=str)
+    return tuple(
+        np.array(
+            [float(by[k][f"path_to_{goal}"]) if by[k][f"path_to_{goal}"] != "" else np.inf for k in common]
+        )
+        for by in (mine, theirs)
+    )
+
+
 def path_to(rows: list[dict], plan: str, strategy: str, goal: int) -> float:
     """Median over seeds of the path to ``goal`` % coverage, a seed that never reached it counting as
     infinite (NaN when the strategy has no run on the plan)."""
@@ -49,11 +67,15 @@ def path_to(rows: list[dict], plan: str, strategy: str, goal: int) -> float:
 
 
 def path_ratios(rows: list[dict], plans: list[str], strategy: str, goal: int, strict: bool) -> list[float]:
-    """Per plan, ``strategy``'s path to ``goal`` % over nearest frontier's (see :func:`path_to`)."""
+    """Per plan, ``strategy``'s path to ``goal`` % over nearest frontier's (see :func:`path_to`), each the
+    median over the seeds both were run on (:func:`shared_seed_paths`)."""
     out = []
     for w in plans:
-        a, b = path_to(rows, w, strategy, goal), path_to(rows, w, frontier_for(strategy), goal)
-        if np.isnan(a) or np.isnan(b) or (np.isinf(a) and np.isinf(b)):
+        v, u = shared_seed_paths(rows, w, strategy, frontier_for(strategy), goal)
+        if not len(v):
+            continue
+        a, b = float(np.median(v)), float(np.median(u))
+        if np.isinf(a) and np.isinf(b):
             continue
         if strict and not (np.isfinite(a) and np.isfinite(b)):
             continue
@@ -83,16 +105,15 @@ def ratio_interval(
     rows: list[dict], plans: list[str], strategy: str, goal: int, strict: bool, n: int = 2000, seed: int = 0
 ) -> tuple[float, float, float]:
     """How far the median-plan ratio of :func:`path_ratios` rests on the seeds drawn: the seeds of every
-    plan and strategy are resampled with replacement (bootstrap, ``n`` draws), the ratio recomputed.
-    Returns its 5th and 95th percentiles and the share of draws at or under 0.75 (the issue's goal)."""
+    plan and strategy (those both were run on, :func:`shared_seed_paths`) are resampled with replacement
+    (bootstrap, ``n`` draws), the ratio recomputed. Returns its 5th and 95th percentiles and the share of
+    draws at or under 0.75 (the issue's goal)."""
     rng = np.random.default_rng(seed)
     per_plan = []
     for w in plans:
-        meds = []
-        for s in (strategy, frontier_for(strategy)):
-            v = seed_paths(rows, w, s, goal)
-            meds.append(np.median(v[rng.integers(0, len(v), (n, len(v)))], axis=1) if len(v) else None)
-        if meds[0] is not None and meds[1] is not None:
+        both = shared_seed_paths(rows, w, strategy, frontier_for(strategy), goal)
+        if len(both[0]):
+            meds = [np.median(v[rng.integers(0, len(v), (n, len(v)))], axis=1) for v in both]
             per_plan.append(_plan_ratio(meds[0], meds[1], strict))
     if not per_plan:
         return float("nan"), float("nan"), float("nan")

@@ -88,7 +88,8 @@ def _ratio_table(rows: list[dict], strategies: list[str]) -> list[str]:
         "## Against nearest frontier, every strategy",
         "",
         "Path relative to nearest frontier on the median plan (the issue's goal for the paper's NBV: at "
-        "most 0.75x at 95 %). *All plans*: per plan the median over seeds, a seed that never reached the "
+        "most 0.75x at 95 %). *All plans*: per plan the median over the seeds both were run on (the same "
+        "starts: a variant run on seeds 1-3 against frontier's seeds 1-3), a seed that never reached the "
         "coverage counting as an infinitely long path, over the plans where either strategy reached it "
         "(a plan only the strategy reached counts 0x, one only frontier reached counts infinite). *Both "
         "reached*: only the plans where both medians are finite. A strategy measured with the leg "
