@@ -231,12 +231,23 @@ def _path_measure(rows: list[dict], strategies: list[str]) -> str:
         "(`ExplorationStep.travelled`); rows recorded before it was summed the straight lines between "
         "sensing positions, short of the path driven where a leg bends round a corner"
     )
-    if not cells:
-        return text + "."
-    return (
-        f"{text}: over the runs that ended complete (sensed after their last leg), the last point of the "
-        f"curve lies short of the path driven by a median {', '.join(cells)} (0 for a row recorded since)."
-    )
+    if cells:
+        text += (
+            ": over the runs that ended complete (sensed after their last leg), the last point of the curve "
+            f"lies short of the path driven by a median {', '.join(cells)} (0 for a row recorded since)"
+        )
+    # views to 90 % and 95 % count the curve's points: rows recorded before it had one per sensing
+    # operation also had one for every plan made again from the same view (a leg the guard refused)
+    runs = [r for r in rows if r["strategy"] in strategies and r.get("curve") and r.get("views")]
+    extra = sum(len(json.loads(r["curve"])) > int(r["views"]) for r in runs)
+    if extra:
+        text += (
+            f". Views to 90 % and 95 % count the curve's points, one per sensing operation; in {extra} of "
+            f"these {len(runs)} runs the curve holds more points than sensing operations (rows recorded "
+            "before: a point also for every plan made again from one view, after a leg the leg guard "
+            "refused), and their views to 90 % and 95 % may count more than were made"
+        )
+    return text + "."
 
 
 def _aligned_cells(runs: list[dict]) -> tuple[str, str]:

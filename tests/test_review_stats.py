@@ -99,3 +99,10 @@ def test_the_report_says_how_far_old_curves_fall_short_of_the_path_driven(runs):
     rows += [row("frontier", 10.0, 10.0)]
     text = exploration_tables._path_measure(rows, ["nbv", "frontier"])
     assert "by a median 7.5 % (nbv), 0.0 % (frontier)" in text
+    assert "Views to 90 %" not in text  # the rows carry no sensing operation count
+    for r, views in zip(rows, ("2", "1", "2", "2"), strict=True):
+        r["views"] = views  # the second has two points for one sensing operation
+    assert (
+        "in 1 of these 4 runs the curve holds more points than sensing operations"
+        in exploration_tables._path_measure(rows, ["nbv", "frontier"])
+    )
