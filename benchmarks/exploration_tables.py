@@ -4,6 +4,7 @@ page's opening sentences (machines, code versions, what was not run)."""
 
 from __future__ import annotations
 
+import json
 from collections import Counter
 
 import numpy as np
@@ -12,6 +13,7 @@ from exploration_stats import (
     _median_of,
     _plan_median,
     _plans_by_area,
+    completed,
     over,
     over_aligned,
     path_ratios,
@@ -86,7 +88,8 @@ def _ratio_table(rows: list[dict], strategies: list[str]) -> list[str]:
         "## Against nearest frontier, every strategy",
         "",
         "Path relative to nearest frontier on the median plan (the issue's goal for the paper's NBV: at "
-        "most 0.75x at 95 %). *All plans*: per plan the median over seeds, a seed that never reached the "
+        "most 0.75x at 95 %). *All plans*: per plan the median over the seeds both were run on (the same "
+        "starts: a variant run on seeds 1-3 against frontier's seeds 1-3), a seed that never reached the "
         "coverage counting as an infinitely long path, over the plans where either strategy reached it "
         "(a plan only the strategy reached counts 0x, one only frontier reached counts infinite). *Both "
         "reached*: only the plans where both medians are finite. A strategy measured with the leg "
@@ -210,6 +213,41 @@ def _sweep_text(rows: list[dict]) -> str:
         f"{first} The sweep on the code before the guard's tolerance (session 24), over the HouseExpo "
         f"plans: {', '.join(cells)}{again}."
     )
+
+
+def _path_measure(rows: list[dict], strategies: list[str]) -> str:
+    """How the path to 90 % and 95 % is read, and how far the curves of ``strategies`` fall short of the
+    path driven: rows recorded before the curve took the true path driven (``ExplorationStep.travelled``)
+    summed the straight lines between sensing positions, which cut the bends of the legs."""
+    cells = []
+    for s in strategies:
+        done = [r for r in rows if r["strategy"] == s and completed(r) and float(r["path_m"]) > 0]
+        short = [1.0 - json.loads(r["curve"])[-1][0] / float(r["path_m"]) for r in done if r.get("curve")]
+        if short:
+            cells.append(f"{100 * np.median(short):.1f} % ({s})")
+    text = (
+        "Path to 90 % and 95 %: the path at the first sensing operation whose coverage is at or over it "
+        "(no interpolation), read off the run's coverage curve, whose path is the true path driven "
+        "(`ExplorationStep.travelled`); rows recorded before it was summed the straight lines between "
+        "sensing positions, short of the path driven where a leg bends round a corner"
+    )
+    if cells:
+        text += (
+            ": over the runs that ended complete (sensed after their last leg), the last point of the curve "
+            f"lies short of the path driven by a median {', '.join(cells)} (0 for a row recorded since)"
+        )
+    # views to 90 % and 95 % count the curve's points: rows recorded before it had one per sensing
+    # operation also had one for every plan made again from the same view (a leg the guard refused)
+    runs = [r for r in rows if r["strategy"] in strategies and r.get("curve") and r.get("views")]
+    extra = sum(len(json.loads(r["curve"])) > int(r["views"]) for r in runs)
+    if extra:
+        text += (
+            f". Views to 90 % and 95 % count the curve's points, one per sensing operation; in {extra} of "
+            f"these {len(runs)} runs the curve holds more points than sensing operations (rows recorded "
+            "before: a point also for every plan made again from one view, after a leg the leg guard "
+            "refused), and their views to 90 % and 95 % may count more than were made"
+        )
+    return text + "."
 
 
 def _aligned_cells(runs: list[dict]) -> tuple[str, str]:
