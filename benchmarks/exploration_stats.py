@@ -105,15 +105,18 @@ def ratio_interval(
     rows: list[dict], plans: list[str], strategy: str, goal: int, strict: bool, n: int = 2000, seed: int = 0
 ) -> tuple[float, float, float]:
     """How far the median-plan ratio of :func:`path_ratios` rests on the seeds drawn: the seeds of every
-    plan and strategy (those both were run on, :func:`shared_seed_paths`) are resampled with replacement
-    (bootstrap, ``n`` draws), the ratio recomputed. Returns its 5th and 95th percentiles and the share of
-    draws at or under 0.75 (the issue's goal)."""
+    plan (those both were run on, :func:`shared_seed_paths`) are resampled with replacement (bootstrap,
+    ``n`` draws), the ratio recomputed. A seed is one start pose for both strategies, so a draw takes the
+    same seeds for both (a paired bootstrap: the spread of the starts is common to the two and not counted
+    twice). Returns the ratio's 5th and 95th percentiles and the share of draws at or under 0.75 (the
+    issue's goal)."""
     rng = np.random.default_rng(seed)
     per_plan = []
     for w in plans:
         both = shared_seed_paths(rows, w, strategy, frontier_for(strategy), goal)
         if len(both[0]):
-            meds = [np.median(v[rng.integers(0, len(v), (n, len(v)))], axis=1) for v in both]
+            pick = rng.integers(0, len(both[0]), (n, len(both[0])))
+            meds = [np.median(v[pick], axis=1) for v in both]
             per_plan.append(_plan_ratio(meds[0], meds[1], strict))
     if not per_plan:
         return float("nan"), float("nan"), float("nan")

@@ -141,7 +141,8 @@ def _verdict(rows: list[dict], strategies: list[str]) -> list[str]:
         out[-1] += _median_area_reading(rows, s)
         intervals = [ratio_interval(rows, plans, s, 95, strict) for strict in (False, True)]
         out.append(
-            "  Resampling the seeds of every plan (bootstrap, 2000 draws), the first figure lies between "
+            "  Resampling the seeds of every plan (bootstrap, 2000 draws, the same seeds for both "
+            "strategies: a seed is one start), the first figure lies between "
             f"{intervals[0][0]:.2f}x and {intervals[0][1]:.2f}x in 90 % of draws and is at or under 0.75x in "
             f"{100 * intervals[0][2]:.0f} %; the second between {intervals[1][0]:.2f}x and "
             f"{intervals[1][1]:.2f}x, at or under 0.75x in {100 * intervals[1][2]:.0f} %."

@@ -264,6 +264,16 @@ def test_the_goal_figure_gets_a_bootstrap_interval_over_seeds(bench):
     assert lo == hi == 0.5 and share == 1.0
 
 
+def test_the_bootstrap_draws_the_same_starts_for_both_strategies(bench):
+    """A seed is one start for both strategies: where NBV's path is 0.8x frontier's on every start, however
+    far the starts differ (10, 20, 40 m), every draw gives 0.8x (drawn apart, a draw set the lucky starts of
+    one against the long ones of the other: 0.2x to 3.2x)."""
+    rows = [_row("a", "frontier", k, p, "m") for k, p in ((1, 10.0), (2, 20.0), (3, 40.0))]
+    rows += [_row("a", "nbv_pg", k, 0.8 * p, "m") for k, p in ((1, 10.0), (2, 20.0), (3, 40.0))]
+    lo, hi, share = bench.ratio_interval(rows, ["a"], "nbv_pg", 95, strict=False, n=500)
+    assert lo == pytest.approx(0.8) and hi == pytest.approx(0.8) and share == 0.0
+
+
 def test_safety_after_the_rigid_fit_counts_only_rows_that_have_it(bench):
     """Rows written before the outside_aligned column existed are not counted as safe: the cells say how
     many rows carry the figure, and none at all gives '-'."""
