@@ -254,7 +254,8 @@ class _Session:
         """Follow a path given in the map frame: the robot steers by odometry, so the waypoints are carried
         into its odometry frame through the current pose estimate. With ``sense_after_turn`` (rad), a
         first turn larger than that is made on the spot and followed by a sensing operation, so that the
-        heading error of a large turn is aligned away before it is multiplied by the distance driven.
+        heading error of a large turn is aligned away before it is multiplied by the distance driven
+        (not where it would leave ``[run] max_views`` no sensing operation for the leg's end).
         With ``[run] track_every_m`` > 0 the path is driven in straight pieces of at most that length (cut
         at its vertices too); after each piece, and after every turn over ``TRACK_AFTER_TURN``, a scan
         updates the pose tracker (:meth:`Mapper.localise`), and the rest of the path is steered by the
@@ -262,7 +263,9 @@ class _Session:
         With ``guard``, the path is first cut where the robot's disc would touch a wall the last sensing
         operation sees (:func:`legs.confirmed_leg`), keeping ``clearance`` from them (default: the
         planner's radius); ``Moved.cut`` says it was."""
-        if sense_after_turn is not None and len(path_map):
+        # the turn's sensing operation only where the view limit leaves one for the leg's end
+        room = self.mapper.n + 1 < self.cfg.run.max_views
+        if sense_after_turn is not None and room and len(path_map):
             est = robot_pose_in_map(self.mapper, self.robot)
             turn = _turn_towards(est, path_map[0])
             if abs(turn) > sense_after_turn:
@@ -410,6 +413,9 @@ def explore(
             break
         if model.longest_free_curve() <= cfg.planner.free_edge_threshold:
             run.stop(step, COMPLETE)
+            break
+        if mapper.n >= cfg.run.max_views:  # no path is driven that no sensing operation would end
+            run.stop(step, "limit on sensing operations")
             break
         if run.over_budget():
             run.stop(step, "time budget")
