@@ -150,7 +150,6 @@ class _Session:
         self.stamps: list[float] = []
         self.truth: list[np.ndarray] = []
         self.travelled = 0.0
-        self.collisions = 0
         self.collisions_in_a_row = 0
         # contact points (map frame, by the pose estimate): the bumper's obstacle layer, as ROS
         # navigation's costmaps mark bumper hits, so that no later path is planned through them again
@@ -162,6 +161,13 @@ class _Session:
         self.frontier_views = 0  # nearest frontier: goals that view a frontier from afar (plan_view)
         self.last_views = range(0)  # keyframes of the last sensing operation
         self.exhausted = np.zeros((0, 2, 2))  # frontiers an unproductive view saw ([run] exhaust_frontiers)
+
+    @property
+    def collisions(self) -> int:
+        """Contacts with a wall or glass so far, every one the simulated robot made: on a leg, and on a
+        turn on the spot, whose shift (alpha4) touches a wall the robot stands near (the back-off's turn
+        after a contact, the turns of ``quarters``), which the legs' count alone left out."""
+        return self.robot.collisions
 
     def _track(self, motion) -> None:
         """Give the mapper's pose tracker the odometry of one motion command (a turn, a leg), carried
@@ -242,7 +248,6 @@ class _Session:
         motion = self.robot.move_along(np.array([[x + distance * np.cos(th), y + distance * np.sin(th)]]))
         self._track(motion)
         self.travelled += motion.distance
-        self.collisions += int(motion.collided)
 
     def move(
         self,
@@ -327,7 +332,6 @@ class _Session:
             reached_end = k == len(pieces) - 1 and motion.waypoints_reached == 1 and not cut
             k += 1
         self.travelled += distance
-        self.collisions += int(collided)
         self.collisions_in_a_row = self.collisions_in_a_row + 1 if collided else 0
         if collided:
             x, y, th = robot_pose_in_map(self.mapper, self.robot)

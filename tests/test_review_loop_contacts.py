@@ -1,0 +1,39 @@
+"""report.json's ``collisions``: every contact the simulated robot made, on a leg or on a turn on the spot."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from hybridmap.config import load_config
+from hybridmap.explore import _Session
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+
+
+def _room(tmp_path: Path) -> str:
+    ring = [[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [0.0, 0.0]]
+    feature = {
+        "type": "Feature",
+        "properties": {"role": "free"},
+        "geometry": {"type": "Polygon", "coordinates": [ring]},
+    }
+    path = tmp_path / "room.geojson"
+    path.write_text(json.dumps({"type": "FeatureCollection", "features": [feature]}))
+    return json.dumps(str(path))
+
+
+def test_a_turn_that_touches_a_wall_is_a_collision_of_the_run(tmp_path):
+    """The back-off after a contact turns round on the spot, 5 mm from the wall: the turn's shift
+    (alpha4, here 10 cm per rad) touches it about every other time. The run counted the contacts of its
+    legs only (measured: a run on a 0.55 m door reported 1 collision where the robot made 2, the second
+    the back-off's turn)."""
+    contacts = 0
+    for seed in range(6):
+        over = [f"world.path={_room(tmp_path)}", "world.start=[3.795, 2.0, 0.0]", f"run.seed={seed}"]
+        run = _Session(load_config(CONFIGS / "default.toml", [*over, "odometry.alpha4=0.01"]), None)
+        assert float(run.world.clearance(run.robot.true_pose[:2])) < 0.21  # facing the wall x = 4
+        run.back_off(0.0)  # the turn alone
+        assert run.collisions == run.robot.collisions
+        contacts += run.collisions
+    assert contacts >= 1
