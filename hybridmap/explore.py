@@ -496,6 +496,7 @@ def explore(
             blacklist.add(result.goal)
             blocked = True
             run.guard_blocks += 1
+            step = run.steps[-1]  # the turn's sensing operation, when the move made one before the guard
             continue
         if motion.collided or (whole and not motion.reached_end):
             blacklist.add(result.goal)  # a goal that proved unreachable is not tried again
