@@ -440,6 +440,7 @@ class Mapper:
         delta, delta_cov = self.tracker.mark_keyframe()
         pose, cov = prior, delta_cov
         on_anchored = False
+        held_cov = np.zeros((3, 3))  # the tracker's after an alignment that held: what it measured is certain
         if self.settings.align:
             with self.timings.stage("align"):
                 # ALIGN against the solid edges of the global model near the prediction (Section 5.3), or
@@ -465,8 +466,10 @@ class Mapper:
                 if reloc.ok and not self._relocalisation_agrees(reloc, prior, prior_cov):
                     self.relocalise_refused += 1
                 elif reloc.ok:
-                    pose_r, cov_r = self._relocalised(reloc, prior, prior_cov)
+                    pose_r, cov_r, heading_only = self._relocalised(reloc, prior, prior_cov)
                     res = replace(res, ok=True, pose=pose_r, covariance=cov_r, reason="")
+                    if heading_only:  # the prior's position, not measured: its uncertainty stays
+                        held_cov[:2, :2] = prior_cov[:2, :2]
             kf.align_ok, kf.align_reason = bool(res.ok), res.reason
             if res.ok:
                 # ALIGN's covariance models the range noise of hundreds of points; the polyline fit and
@@ -534,12 +537,13 @@ class Mapper:
             self._anchored.append(bool(anchored))
         self.odometry_only += int(not kf.align_ok and not links and turn is None)
         # the tracker restarts at the estimate: certain after an alignment that held (the map, not the
-        # odometry, now carries the error), with the prior's uncertainty after one that failed
+        # odometry, now carries the error), but for the position of a relocalisation that kept the
+        # prior's, with the prior's uncertainty after one that failed
         after_cov = prior_cov.copy()
         if turn is not None:  # the heading is measured, the position is the odometry's
             after_cov[2, :] = after_cov[:, 2] = 0.0
             after_cov[2, 2] = turn.sigma**2
-        self.tracker.reset(self._poses[-1], np.zeros((3, 3)) if kf.align_ok else after_cov)
+        self.tracker.reset(self._poses[-1], held_cov if kf.align_ok else after_cov)
         self._mark_tracked(scan)
         self._end_tracked_leg()
         self._settle()
@@ -559,18 +563,19 @@ class Mapper:
             between(prior, reloc.pose), prior_cov + reloc.covariance, self.settings.relocalise_gate_sigma
         )
 
-    def _relocalised(self, reloc, prior, prior_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _relocalised(self, reloc, prior, prior_cov: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
         """A relocalisation's pose and covariance, or, when its position correction lies beyond
-        ``relocalise_position_gate_sigma`` (x, y), its heading with the prior's position and variance."""
+        ``relocalise_position_gate_sigma`` (x, y), its heading with the prior's position and variance;
+        and whether it was the latter."""
         corr = between(prior, reloc.pose)[:2]
         both = (prior_cov + reloc.covariance)[:2, :2]
         if within_sigmas(corr, both, self.settings.relocalise_position_gate_sigma):
-            return reloc.pose, reloc.covariance
+            return reloc.pose, reloc.covariance, False
         self.relocalise_heading_only += 1
         cov = np.zeros((3, 3))
         cov[:2, :2] = prior_cov[:2, :2]
         cov[2, 2] = reloc.covariance[2, 2]
-        return np.array([prior[0], prior[1], reloc.pose[2]]), cov
+        return np.array([prior[0], prior[1], reloc.pose[2]]), cov, True
 
     def _measure_turn(self, a: Scan, scan: Scan, delta: np.ndarray, delta_cov: np.ndarray):
         """The heading change between scan ``a`` and ``scan`` (odometry ``delta``, ``delta_cov``)
