@@ -151,7 +151,6 @@ class _Session:
         self.stamps: list[float] = []
         self.truth: list[np.ndarray] = []
         self.travelled = 0.0
-        self.collisions = 0
         self.collisions_in_a_row = 0
         # contact points (map frame, by the pose estimate): the bumper's obstacle layer, as ROS
         # navigation's costmaps mark bumper hits, so that no later path is planned through them again
@@ -163,6 +162,13 @@ class _Session:
         self.frontier_views = 0  # nearest frontier: goals that view a frontier from afar (plan_view)
         self.last_views = range(0)  # keyframes of the last sensing operation
         self.exhausted = np.zeros((0, 2, 2))  # frontiers an unproductive view saw ([run] exhaust_frontiers)
+
+    @property
+    def collisions(self) -> int:
+        """Contacts with a wall or glass so far, every one the simulated robot made: on a leg, and on a
+        turn on the spot, whose shift (alpha4) touches a wall the robot stands near (the back-off's turn
+        after a contact, the turns of ``quarters``), which the legs' count alone left out."""
+        return self.robot.collisions
 
     def _track(self, motion) -> None:
         """Give the mapper's pose tracker the odometry of one motion command (a turn, a leg), carried
@@ -244,7 +250,6 @@ class _Session:
         motion = self.robot.move_along(np.array([[x + distance * np.cos(th), y + distance * np.sin(th)]]))
         self._track(motion)
         self.travelled += motion.distance
-        self.collisions += int(motion.collided)
 
     def move(
         self,
@@ -256,7 +261,8 @@ class _Session:
         """Follow a path given in the map frame: the robot steers by odometry, so the waypoints are carried
         into its odometry frame through the current pose estimate. With ``sense_after_turn`` (rad), a
         first turn larger than that is made on the spot and followed by a sensing operation, so that the
-        heading error of a large turn is aligned away before it is multiplied by the distance driven.
+        heading error of a large turn is aligned away before it is multiplied by the distance driven
+        (not where it would leave ``[run] max_views`` no sensing operation for the leg's end).
         With ``[run] track_every_m`` > 0 the path is driven in straight pieces of at most that length (cut
         at its vertices too); after each piece, and after every turn over ``TRACK_AFTER_TURN``, a scan
         updates the pose tracker (:meth:`Mapper.localise`), and the rest of the path is steered by the
@@ -264,7 +270,9 @@ class _Session:
         With ``guard``, the path is first cut where the robot's disc would touch a wall the last sensing
         operation sees (:func:`legs.confirmed_leg`), keeping ``clearance`` from them (default: the
         planner's radius); ``Moved.cut`` says it was."""
-        if sense_after_turn is not None and len(path_map):
+        # the turn's sensing operation only where the view limit leaves one for the leg's end
+        room = self.mapper.n + 1 < self.cfg.run.max_views
+        if sense_after_turn is not None and room and len(path_map):
             est = robot_pose_in_map(self.mapper, self.robot)
             turn = _turn_towards(est, path_map[0])
             if abs(turn) > sense_after_turn:
@@ -326,7 +334,6 @@ class _Session:
             reached_end = k == len(pieces) - 1 and motion.waypoints_reached == 1 and not cut
             k += 1
         self.travelled += distance
-        self.collisions += int(collided)
         self.collisions_in_a_row = self.collisions_in_a_row + 1 if collided else 0
         if collided:
             x, y, th = robot_pose_in_map(self.mapper, self.robot)
@@ -413,6 +420,9 @@ def explore(
         if model.longest_free_curve() <= cfg.planner.free_edge_threshold:
             run.stop(step, COMPLETE)
             break
+        if mapper.n >= cfg.run.max_views:  # no path is driven that no sensing operation would end
+            run.stop(step, "limit on sensing operations")
+            break
         if run.over_budget():
             run.stop(step, "time budget")
             break
@@ -488,6 +498,7 @@ def explore(
             blacklist.add(result.goal)
             blocked = True
             run.guard_blocks += 1
+            step = run.steps[-1]  # the turn's sensing operation, when the move made one before the guard
             continue
         if motion.collided or (whole and not motion.reached_end):
             blacklist.add(result.goal)  # a goal that proved unreachable is not tried again
