@@ -217,13 +217,15 @@ def shrink(region: BaseGeometry, radius: float) -> BaseGeometry:
     """``S_g`` shrunk by the robot radius (6.2 step 1): the points at least ``R`` from ``dS_g``.
 
     Round joins give the exact erosion by a disc (mitred ones cut up to ``mitre_limit * R`` deep behind
-    the narrow spikes that free curves and small obstacles make, which can wrongly disconnect the robot);
-    the arcs' chords would come up to ``R (1 - cos(pi / 4 quad_segs))`` closer, so the radius is padded by
-    that much."""
+    the narrow spikes that free curves and small obstacles make, which can wrongly disconnect the robot).
+    An arc is drawn with its number of chords rounded to the nearest multiple of ``pi / 2 quad_segs``
+    (GEOS ``addDirectedFillet``), so a chord spans up to 1.5 of them and its midpoint lies
+    ``r cos(3 pi / 8 quad_segs)`` from the corner: the radius is padded to ``R / cos(3 pi / 8 quad_segs)``,
+    which keeps every chord at least ``R`` off."""
     if radius == 0:
         return region
     quad_segs = 16
-    pad = radius * (1 - np.cos(np.pi / (4 * quad_segs)))
+    pad = radius * (1 / np.cos(3 * np.pi / (8 * quad_segs)) - 1)
     return region.buffer(-(radius + pad), quad_segs=quad_segs, join_style="round")
 
 
