@@ -1,4 +1,5 @@
-"""Review of the planner's geometry (Sections 4 and 6): invariants found broken, each pinned by a test."""
+"""Review of the planner's geometry (Sections 4 and 6): the invariants found broken, each pinned by a test,
+and those found right against references of their own, kept."""
 
 from __future__ import annotations
 
@@ -6,9 +7,11 @@ import numpy as np
 import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_nbv_properties import maps, naive_path_lengths, random_points
 
 import nbv
 from nbv.paths import shrink
+from nbv.raycast import cast_rays, ray_directions
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -45,3 +48,56 @@ def test_the_shrunk_region_keeps_the_robot_radius_at_the_worst_turn():
     ring = shapely.get_coordinates(region.exterior)[:-1]
     snap = nbv.MapSnapshot.from_labelled_rings([ring], [[True, True, False, True, True]])
     assert _clearance(region, nbv.free_space(snap, 0.3).shrunk) >= 0.3 * (1 - 1e-9)
+
+
+# -------------------------------------------------------------- checks found right, kept as invariants
+def _visible_outside_area(snap: nbv.MapSnapshot, q: np.ndarray, r_max: float, n: int = 40000) -> float:
+    """The area of Section 4.3 from its definition: the region visible from ``q`` within ``r_max`` with
+    only the solid curves opaque (a star of ``n`` rays, the cast checked against shapely elsewhere),
+    minus the safe region (shapely's polygon difference)."""
+    solid = snap.boundary.segments[snap.boundary.is_solid]
+    dist = cast_rays(q[None], solid, n, r_max).first()[0][0]
+    star = shapely.Polygon(q + ray_directions(n) * dist[:, None]).buffer(0)
+    return float(star.difference(snap.region).area)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(maps, st.floats(3.0, 9.0))
+def test_gain_is_the_unexplored_area_in_sight_without_bias(m, r_max):
+    """A(q) (``gain_form="area"``) converges on the area outside S_g in sight through the free curves:
+    cut at solid curves and at r_max, each piece once however many free curves the ray crosses; within
+    2 % + 0.05 r_max m^2 at 1440 rays (measured: a fifth of that over 480 candidates)."""
+    snap, seed = m
+    q = random_points(snap.region, 2, np.random.default_rng(seed))
+    A = nbv.visibility_gain(cast_rays(q, snap.boundary.segments, 1440, r_max), snap.boundary.is_solid)
+    for i in range(len(q)):
+        exact = _visible_outside_area(snap, q[i], r_max)
+        assert abs(A[i] - exact) <= 0.02 * exact + 0.05 * r_max, (q[i], A[i], exact)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(maps, st.floats(0.1, 0.5))
+def test_paths_from_a_start_on_the_shrunk_boundary_are_shortest_and_inside(m, radius):
+    """Section 6.2 from where nearest-frontier goals leave the robot: on the shrunk region's boundary (or
+    at one of its reflex vertices). The lengths are the complete visibility graph's and every path stays
+    in the shrunk region."""
+    snap, seed = m
+    rng = np.random.default_rng(seed)
+    space = nbv.free_space(snap, radius)
+    if not space.parts:
+        return
+    part = max(range(len(space.parts)), key=lambda i: space.parts[i].area)
+    ring = space.parts[part].exterior
+    starts = [shapely.get_coordinates(ring.interpolate(rng.uniform(0, ring.length)))[0]]
+    nodes = space.nodes[space.node_part == part]
+    if len(nodes):
+        starts.append(nodes[rng.integers(len(nodes))])
+    targets = random_points(space.parts[part], 4, rng)
+    for s in starts:
+        start = nbv.locate_start(space, s, 0.0)
+        assert start is not None and start.part == part and not start.snapped
+        tree = nbv.shortest_paths(space, start)
+        L, via = tree.connect(targets)
+        np.testing.assert_allclose(L, naive_path_lengths(space, s, targets), rtol=1e-9, atol=1e-9)
+        for i in np.flatnonzero(np.isfinite(L)):
+            assert space.path_inside(tree.path(targets[i], int(via[i])))
