@@ -21,7 +21,7 @@ import shapely
 
 from drivers.se2 import transform_points
 
-from .collinear_fusion import OUTWARD_TOL, fuse_collinear, signed_area
+from .collinear_fusion import OUTWARD_TOL, fuse_collinear
 from .safe_region import LocalSafeRegion, ring_edges
 
 GRID = 1e-6  # m: precision grid of the union (far below the sensor's resolution)
@@ -342,8 +342,10 @@ def merge_local_models(
         labels_f.extend(f[1] for f in fused)
     region_f = polys_f[0] if len(polys_f) == 1 else shapely.MultiPolygon(polys_f)
     if not region_f.is_valid:  # fused polygons overlapping one another: fall back to the exact union
+        # (the union itself: rebuilding it from its rings gave a hole to every exterior covering the
+        # hole's centroid, an island in a hole too)
         rings_f, labels_f = list(rings), list(labels)
-        region_f = _polygon_from_rings(rings_f)
+        region_f = region
     return GlobalMap(region_f, tuple(rings_f), tuple(labels_f), tuple(small_obstacles), solid_all, tree)
 
 
@@ -353,19 +355,3 @@ def _polygonal(geom):
         return geom
     parts = [g for g in getattr(geom, "geoms", []) if isinstance(g, shapely.Polygon | shapely.MultiPolygon)]
     return shapely.union_all(parts) if parts else shapely.Polygon()
-
-
-def _polygon_from_rings(rings: Sequence[np.ndarray]):
-    """Rebuild a (Multi)Polygon from ccw exteriors and cw holes."""
-    ext = [r for r in rings if signed_area(r) > 0]
-    holes = [r for r in rings if signed_area(r) <= 0]
-    polys = []
-    for e in ext:
-        pe = shapely.Polygon(e)
-        mine = [
-            h for h in holes if pe.contains(shapely.Point(h[0])) or pe.covers(shapely.Polygon(h).centroid)
-        ]
-        polys.append(shapely.Polygon(e, mine))
-    if len(polys) == 1:
-        return polys[0]
-    return shapely.MultiPolygon(polys)
