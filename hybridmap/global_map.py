@@ -49,6 +49,9 @@ class GlobalMap:
         small_obstacles: apex polylines of small obstacles (Section 5.5), map frame.
         sources: the solid edges of all the local models it was merged from (map frame), which decide the
             labels when the model is extended.
+        exact: the union before collinear fusion (None: ``region``). Extending the model unites this,
+            not ``region``: each fusion may move the boundary out of the union by ``OUTWARD_TOL``, and
+            fusing the fused region again, view after view, added those moves up.
     """
 
     region: shapely.Polygon | shapely.MultiPolygon
@@ -57,6 +60,7 @@ class GlobalMap:
     small_obstacles: tuple[np.ndarray, ...] = field(default=())
     sources: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)), repr=False)
     sources_tree: shapely.STRtree | None = field(default=None, repr=False, compare=False)  # of sources
+    exact: shapely.Polygon | shapely.MultiPolygon | None = field(default=None, repr=False, compare=False)
 
     @property
     def edges(self) -> np.ndarray:
@@ -287,7 +291,8 @@ def merge_local_models(
             a few millimetres apart, the sliver between them is wall, not a frontier.
         base: a model to extend (the paper's ``S_g(q_k) = s_l(q_k) U S_g(q_k-1)``): ``items`` are then only
             the new local models, which saves re-uniting the old ones when no pose has moved. Several
-            models (partial unions of blocks of keyframes) are united with one another and the items.
+            models (partial unions of blocks of keyframes) are united with one another and the items
+            (their unions before fusion, :attr:`GlobalMap.exact`).
     """
     polys = []
     solid_segs = []
@@ -301,7 +306,7 @@ def merge_local_models(
     bases = [] if base is None else [base] if isinstance(base, GlobalMap) else list(base)
     for b in bases:
         if not b.region.is_empty:
-            polys.append(b.region)
+            polys.append(b.region if b.exact is None else b.exact)
             solid_segs.append(b.sources)
     if not polys:
         return GlobalMap(shapely.Polygon(), (), (), tuple(small_obstacles))
@@ -346,7 +351,9 @@ def merge_local_models(
         # hole's centroid, an island in a hole too)
         rings_f, labels_f = list(rings), list(labels)
         region_f = region
-    return GlobalMap(region_f, tuple(rings_f), tuple(labels_f), tuple(small_obstacles), solid_all, tree)
+    return GlobalMap(
+        region_f, tuple(rings_f), tuple(labels_f), tuple(small_obstacles), solid_all, tree, region
+    )
 
 
 def _polygonal(geom):

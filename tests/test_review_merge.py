@@ -5,9 +5,16 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from sim_poses import random_walk
 
-from hybridmap.global_map import GlobalMap, merge_local_models, rings_of
-from hybridmap.safe_region import ring_edges
+from drivers.laser import LaserModel
+from drivers.world import World
+from drivers.world_files import bundled_world
+from hybridmap.global_map import OUTWARD_TOL, GlobalMap, merge_local_models, rings_of
+from hybridmap.local_model import LocalModelParams, build_local_model
+from hybridmap.safe_region import LocalSafeRegion, ring_edges
 
 
 def _is_edge(edges: np.ndarray, a, b) -> np.ndarray:
@@ -34,3 +41,77 @@ def test_fused_parts_overlapping_fall_back_to_the_exact_union_with_an_island_in_
     assert abs(g.region.area - region.area) < 1e-6
     assert len(rings_of(g.region)) == len(g.rings) == 3
     assert g.solid_edges().shape[0] + g.free_edges().shape[0] == len(g.edges)
+
+
+def _farthest_outside(region, union, step: float = 0.002) -> float:
+    """How far the boundary of ``region`` (sampled every ``step``) gets out of ``union``."""
+    pts = shapely.get_coordinates(shapely.segmentize(region.boundary, step))
+    return float(shapely.distance(shapely.points(pts), union).max())
+
+
+def test_extending_the_model_view_by_view_does_not_add_up_fusions_outward_moves():
+    """Section 5.4 as implemented: fusion moves the boundary out of the union by at most OUTWARD_TOL.
+    A wall bulging slightly into the free space (``y = -0.001 x^2``, a large round pillar) seen in 40
+    steps of 5 cm, the model extended view by view as the mapper does: each fusion dropped the last
+    step's end vertex, 0.001 * k * 0.05^2 <= OUTWARD_TOL behind the new chord, so the 2 m chord ended
+    1 mm (10 OUTWARD_TOL) out of the union, into the pillar. Uniting the base's exact union keeps it to
+    what one fusion does."""
+
+    def wall(x):
+        return -0.001 * x * x
+
+    items, model = [], None
+    for k in range(1, 41):
+        x0, x1 = 0.05 * (k - 1), 0.05 * k
+        ring = np.array([[x0, wall(x0)], [x1, wall(x1)], [x1, 1.0], [x0, 1.0]])
+        items.append((np.zeros(3), LocalSafeRegion(ring, np.array([True, True, False, True]))))
+        model = merge_local_models([items[-1]], 0.01, base=model)
+    union = shapely.union_all([r.polygon for _, r in items], grid_size=1e-6)
+    whole = merge_local_models(items, 0.01)
+    assert _farthest_outside(whole.region, union) <= OUTWARD_TOL
+    assert _farthest_outside(model.region, union) <= OUTWARD_TOL
+    assert shapely.difference(model.region, union).area <= OUTWARD_TOL * union.length
+    assert len(model.edges) < 0.8 * len(rings_of(union)[0])  # and it still fuses
+
+
+def _random_world(rng: np.random.Generator) -> World:
+    """A few overlapping rectangular rooms with small square pillars: the largest free component."""
+    free = shapely.union_all(
+        [shapely.box(0, 0, *rng.uniform(3, 6, 2))]
+        + [
+            shapely.box(x, y, x + rng.uniform(1, 4), y + rng.uniform(0.8, 3))
+            for x, y in rng.uniform(0, 5, (3, 2))
+        ]
+    )
+    for x, y in rng.uniform(0, 5, (int(rng.integers(0, 3)), 2)):
+        free = free.difference(shapely.box(x, y, x + rng.uniform(0.1, 0.6), y + rng.uniform(0.1, 0.6)))
+    return World.from_geometry("random", max(getattr(free, "geoms", [free]), key=lambda g: g.area))
+
+
+LASER = LaserModel(range_sigma=0.01, n_beams=180)
+PARAMS = LocalModelParams(eps=0.03, noise_bound=LASER.noise_bound())
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.booleans())
+def test_view_by_view_model_stays_within_outward_tol_of_the_union_and_valid(seed, apartment):
+    """Random walks in random worlds (or the apartment), noisy scans and registration, the model extended
+    view by view: after every merge the region is valid, its rings are its boundary, its boundary stays
+    within OUTWARD_TOL of the exact union of the local regions, and every solid edge lies on a wall."""
+    rng = np.random.default_rng(seed)
+    world = bundled_world("apartment") if apartment else _random_world(rng)
+    walls = shapely.MultiLineString(list(world.walls))
+    items, model = [], None
+    for p in random_walk(world, rng, 8, 0.6):
+        truth = np.asarray(p)
+        lm = build_local_model(LASER.scan(world, truth, rng), LASER.sensor_model(), PARAMS)
+        est = truth + np.r_[rng.normal(0, 0.01, 2), rng.normal(0, 0.005)]  # a registration error
+        items.append((est, lm.region))
+        model = merge_local_models([items[-1]], 0.01, label_tol=PARAMS.eps, base=model)
+        union = shapely.union_all([r.transformed(q).polygon for q, r in items], grid_size=1e-6)
+        assert model.region.is_valid
+        assert len(rings_of(model.region)) == len(model.rings)
+        assert _farthest_outside(model.region, union) <= OUTWARD_TOL + 1e-6
+    mids = shapely.points(0.5 * (model.solid_edges()[:, 0] + model.solid_edges()[:, 1]))
+    slack = PARAMS.eps + 0.01 + PARAMS.noise_bound + 0.05  # eps, fusion, range noise, registration
+    assert (shapely.distance(mids, walls) < slack).all()
