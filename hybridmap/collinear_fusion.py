@@ -42,7 +42,8 @@ def fuse_collinear(
     """Every ``(ring, solid)`` with consecutive same-label edges fused where collinear within ``tol``.
 
     ``solid[i]`` labels the edge from vertex ``i`` to ``i + 1``; a ring that would keep fewer than three
-    vertices, and one of three or fewer, comes back unchanged (the same arrays). The region lies inside
+    vertices or be turned over (a sliver thinner than ``tol``), and one of three or fewer, comes back
+    unchanged (the same arrays). The region lies inside
     a ring, or outside it where ``holes[k]`` (a hole of a polygon: the obstacle is inside), whichever way
     the ring runs."""
     rings = [np.asarray(r, dtype=float) for r in rings]
@@ -81,7 +82,10 @@ def fuse_collinear(
     out = []
     for k, (ring, solid) in enumerate(zip(rings, solids, strict=True)):
         mine = keep[offsets[k] : offsets[k] + sizes[k]]
-        out.append((ring, solid) if len(ring) <= 3 or mine.sum() < 3 else (ring[mine], solid[mine]))
+        # a chord may cut up to tol into the region: across a sliver thinner than that, the chords can
+        # turn the ring over, and the region left of them is then outside the old one
+        flips = len(ring) > 3 and mine.sum() >= 3 and signed_area(ring[mine]) * signed_area(ring) <= 0
+        out.append((ring, solid) if len(ring) <= 3 or mine.sum() < 3 or flips else (ring[mine], solid[mine]))
     return out
 
 

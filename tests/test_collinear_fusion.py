@@ -56,7 +56,9 @@ def _fuse_one(
     for s, e in zip(change, np.append(change[1:], change[0] + n), strict=True):
         idx = np.arange(s, e + 1) % n
         keep[idx[_dp_chain(ring[idx], tol, SPEC_OUTWARD_TOL, orient)]] = True
-    return (ring, solid) if keep.sum() < 3 else (ring[keep], solid[keep])
+    if keep.sum() < 3 or signed_area(ring[keep]) * signed_area(ring) <= 0:  # too few, or turned over
+        return ring, solid
+    return ring[keep], solid[keep]
 
 
 @st.composite

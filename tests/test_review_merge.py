@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from sim_poses import random_walk
 
 from drivers.laser import LaserModel
 from drivers.world import World
 from drivers.world_files import bundled_world
+from hybridmap.collinear_fusion import fuse_collinear, signed_area
 from hybridmap.global_map import OUTWARD_TOL, GlobalMap, merge_local_models, rings_of
 from hybridmap.local_model import LocalModelParams, build_local_model
 from hybridmap.safe_region import LocalSafeRegion, ring_edges
@@ -115,3 +116,41 @@ def test_view_by_view_model_stays_within_outward_tol_of_the_union_and_valid(seed
     mids = shapely.points(0.5 * (model.solid_edges()[:, 0] + model.solid_edges()[:, 1]))
     slack = PARAMS.eps + 0.01 + PARAMS.noise_bound + 0.05  # eps, fusion, range noise, registration
     assert (shapely.distance(mids, walls) < slack).all()
+
+
+def test_a_sliver_thinner_than_tol_is_not_turned_over_by_fusion():
+    """A 2 m sliver of safe region at most 6 mm thick, walled all round (the mapper's label tolerance,
+    3 cm). Fusion dropped its corner (2, 0): the triangle left over runs clockwise, and the region became
+    the triangle above the sliver's top, 2 mm (20 OUTWARD_TOL) out of it. Such a ring is kept as it was."""
+    ring = np.array([[2, 0.006], [1, 0.002], [0, 0.002], [2, 0]])
+    sliver = shapely.Polygon(ring)
+    g = merge_local_models([], 0.01, label_tol=0.03, base=GlobalMap(sliver, (), (), sources=ring_edges(ring)))
+    assert g.region.is_valid
+    assert _farthest_outside(g.region, sliver, 0.001) <= OUTWARD_TOL
+    assert all(signed_area(r) > 0 for r in g.rings)  # exteriors counter-clockwise
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(4, 12), st.booleans(), st.booleans())
+def test_fused_slivers_and_sliver_holes_gain_at_most_outward_tol(seed, n, on_grid, hole):
+    """Random rings 2 m long and at most 1.2 cm thick (the slivers a union leaves where two views of a
+    wall disagree), as regions or holes, random labels: the region fusion gains lies within OUTWARD_TOL
+    of the ring's region, and a fused ring keeps its orientation."""
+    rng = np.random.default_rng(seed)
+    if on_grid:
+        ring = np.c_[rng.integers(0, 5, n) * 0.5, rng.integers(0, 7, n) * 0.002]
+    else:
+        ring = np.c_[rng.uniform(0, 2, n), rng.uniform(0, 0.012, n)]
+    poly = shapely.Polygon(ring)
+    assume(poly.is_valid and poly.area > 1e-6 and len(np.unique(ring, axis=0)) == n)
+    ring = ring if (signed_area(ring) > 0) != hole else ring[::-1]  # holes run clockwise
+    ((fused, _),) = fuse_collinear([ring], [rng.random(n) < 0.5], 0.01, holes=[hole])
+    assert np.sign(signed_area(fused)) == np.sign(signed_area(ring))
+    if len(fused) == n or not shapely.LinearRing(fused).is_simple:
+        return  # unchanged, or left to the caller (merge_local_models keeps the ring as it was)
+    kept = shapely.Polygon(fused)
+    gained = poly.difference(kept) if hole else kept.difference(poly)
+    if gained.is_empty:
+        return
+    region = shapely.box(-1, -1, 3, 1).difference(poly) if hole else poly
+    assert _farthest_outside(gained, region, 0.001) <= OUTWARD_TOL + 1e-9
