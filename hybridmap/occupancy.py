@@ -347,13 +347,14 @@ def _grow(grid: OccupancyGrid, box: Bounds, pad: float) -> None:
     )
     if want == old:
         return
-    res = grid.resolution
-    new = _aligned_bounds(want, 0.0, res, grid.origin)
-    dc, dr = round((old[0] - new[0]) / res), round((old[1] - new[1]) / res)
-    cols, rows = round((new[2] - new[0]) / res), round((new[3] - new[1]) / res)
-    lo = np.zeros((rows, cols), np.float32)
+    # whole cells added on each side, counted from the old extent (snapping the new extent to the
+    # lattice anew rounded the old extent's own float error up: a side that did not grow got a cell)
+    grown = np.array([old[0] - want[0], old[1] - want[1], want[2] - old[2], want[3] - old[3]])
+    dc, dr, ec, er = np.maximum(np.ceil(grown / grid.resolution - 1e-9), 0).astype(int)
     r0, c0 = grid.shape
+    lo = np.zeros((dr + r0 + er, dc + c0 + ec), np.float32)
     lo[dr : dr + r0, dc : dc + c0] = grid.log_odds
+    res = grid.resolution
     grid.log_odds = lo
     grid.origin = (grid.origin[0] - dc * res, grid.origin[1] - dr * res)
 

@@ -277,3 +277,37 @@ def test_free_limits_are_checked():
         build_occupancy([scan], POSES[:1], OccupancyParams(), free_limits=[np.full(8, np.nan)])
     with pytest.raises(ValueError, match="free limits"):
         build_occupancy([scan], POSES[:1], OccupancyParams(), free_limits=[])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.floats(-50, 50),
+    st.floats(-50, 50),
+    st.sampled_from([0.025, 0.03, 0.05, 0.1]),
+    st.integers(1, 600),
+    st.integers(1, 600),
+    st.lists(st.floats(-3.0, 3.0), min_size=4, max_size=4),
+)
+def test_a_grid_grows_by_whole_cells_on_the_sides_the_scan_passes_only(ox, oy, res, rows, cols, push):
+    """``update``'s growth: by whole cells of the same lattice, on the sides the scan's box passes (by
+    at most one cell more than it needs, padding included), and on no other side (the new extent,
+    snapped to the lattice anew, rounded the old one's float error up: 40 % of growths added a row or a
+    column on a side that did not grow)."""
+    from hybridmap.occupancy import _grow
+
+    grid = OccupancyGrid(np.ones((rows, cols), np.float32), res, (ox, oy))
+    old = grid.extent
+    box = (old[0] - push[0], old[1] - push[1], old[2] + push[2], old[3] + push[3])
+    _grow(grid, box, 0.2)
+    new = grid.extent
+    for side, (o, n, b) in enumerate(zip(old, new, box, strict=True)):
+        out, p = ((o - n), (o - b)) if side < 2 else ((n - o), (b - o))  # how far it moved, was pushed
+        if p <= 0:
+            assert out == pytest.approx(0.0, abs=1e-9)
+        else:
+            assert p + 0.2 - 1e-9 <= out < p + 0.2 + res + 1e-9
+        assert out / res == pytest.approx(round(out / res), abs=1e-6)
+    r0 = round((old[1] - new[1]) / res)
+    c0 = round((old[0] - new[0]) / res)
+    assert (grid.log_odds[r0 : r0 + rows, c0 : c0 + cols] == 1).all()
+    assert grid.log_odds.sum() == rows * cols
