@@ -211,9 +211,11 @@ def test_uniting_partial_unions_of_blocks_gives_the_same_model():
     blocks = [merge_local_models(items[i : i + 4], 0.01, label_tol=0.02) for i in range(0, len(items), 4)]
     joined = merge_local_models([], 0.01, label_tol=0.02, base=blocks)
     assert shapely.symmetric_difference(whole.region, joined.region).area < 1e-3 * whole.region.area
-    # fusing inside a block moves its boundary out of the union by at most OUTWARD_TOL, and once more
-    # when the blocks are united
-    assert shapely.difference(joined.region, whole.region).area <= 2 * OUTWARD_TOL * whole.region.length
+    # the blocks' exact unions are united (GlobalMap.exact), so fusion moves the boundary out of the
+    # union once, by at most OUTWARD_TOL, not once in the blocks and once more when they are united
+    exact = shapely.union_all([r.transformed(p).polygon for p, r in items], grid_size=1e-6)
+    pts = shapely.get_coordinates(shapely.segmentize(joined.region.boundary, 0.002))
+    assert shapely.distance(shapely.points(pts), exact).max() <= OUTWARD_TOL
 
     def length(e):
         return np.hypot(*np.diff(e, axis=1)[:, 0].T).sum()
