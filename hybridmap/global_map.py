@@ -21,7 +21,7 @@ import shapely
 
 from drivers.se2 import transform_points
 
-from .collinear_fusion import OUTWARD_TOL, fuse_collinear, signed_area
+from .collinear_fusion import OUTWARD_TOL, fuse_collinear
 from .safe_region import LocalSafeRegion, ring_edges
 
 GRID = 1e-6  # m: precision grid of the union (far below the sensor's resolution)
@@ -49,6 +49,9 @@ class GlobalMap:
         small_obstacles: apex polylines of small obstacles (Section 5.5), map frame.
         sources: the solid edges of all the local models it was merged from (map frame), which decide the
             labels when the model is extended.
+        exact: the union before collinear fusion (None: ``region``). Extending the model unites this,
+            not ``region``: each fusion may move the boundary out of the union by ``OUTWARD_TOL``, and
+            fusing the fused region again, view after view, added those moves up.
     """
 
     region: shapely.Polygon | shapely.MultiPolygon
@@ -57,6 +60,7 @@ class GlobalMap:
     small_obstacles: tuple[np.ndarray, ...] = field(default=())
     sources: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 2)), repr=False)
     sources_tree: shapely.STRtree | None = field(default=None, repr=False, compare=False)  # of sources
+    exact: shapely.Polygon | shapely.MultiPolygon | None = field(default=None, repr=False, compare=False)
 
     @property
     def edges(self) -> np.ndarray:
@@ -287,7 +291,8 @@ def merge_local_models(
             a few millimetres apart, the sliver between them is wall, not a frontier.
         base: a model to extend (the paper's ``S_g(q_k) = s_l(q_k) U S_g(q_k-1)``): ``items`` are then only
             the new local models, which saves re-uniting the old ones when no pose has moved. Several
-            models (partial unions of blocks of keyframes) are united with one another and the items.
+            models (partial unions of blocks of keyframes) are united with one another and the items
+            (their unions before fusion, :attr:`GlobalMap.exact`).
     """
     polys = []
     solid_segs = []
@@ -301,7 +306,7 @@ def merge_local_models(
     bases = [] if base is None else [base] if isinstance(base, GlobalMap) else list(base)
     for b in bases:
         if not b.region.is_empty:
-            polys.append(b.region)
+            polys.append(b.region if b.exact is None else b.exact)
             solid_segs.append(b.sources)
     if not polys:
         return GlobalMap(shapely.Polygon(), (), (), tuple(small_obstacles))
@@ -342,9 +347,13 @@ def merge_local_models(
         labels_f.extend(f[1] for f in fused)
     region_f = polys_f[0] if len(polys_f) == 1 else shapely.MultiPolygon(polys_f)
     if not region_f.is_valid:  # fused polygons overlapping one another: fall back to the exact union
+        # (the union itself: rebuilding it from its rings gave a hole to every exterior covering the
+        # hole's centroid, an island in a hole too)
         rings_f, labels_f = list(rings), list(labels)
-        region_f = _polygon_from_rings(rings_f)
-    return GlobalMap(region_f, tuple(rings_f), tuple(labels_f), tuple(small_obstacles), solid_all, tree)
+        region_f = region
+    return GlobalMap(
+        region_f, tuple(rings_f), tuple(labels_f), tuple(small_obstacles), solid_all, tree, region
+    )
 
 
 def _polygonal(geom):
@@ -353,19 +362,3 @@ def _polygonal(geom):
         return geom
     parts = [g for g in getattr(geom, "geoms", []) if isinstance(g, shapely.Polygon | shapely.MultiPolygon)]
     return shapely.union_all(parts) if parts else shapely.Polygon()
-
-
-def _polygon_from_rings(rings: Sequence[np.ndarray]):
-    """Rebuild a (Multi)Polygon from ccw exteriors and cw holes."""
-    ext = [r for r in rings if signed_area(r) > 0]
-    holes = [r for r in rings if signed_area(r) <= 0]
-    polys = []
-    for e in ext:
-        pe = shapely.Polygon(e)
-        mine = [
-            h for h in holes if pe.contains(shapely.Point(h[0])) or pe.covers(shapely.Polygon(h).centroid)
-        ]
-        polys.append(shapely.Polygon(e, mine))
-    if len(polys) == 1:
-        return polys[0]
-    return shapely.MultiPolygon(polys)
