@@ -398,10 +398,9 @@ def local_safe_region(
         else:
             break
         b1 = p_angles[-1]
-        nv = nxt.vertices
         a2 = nxt_a0
         s = new_sector(b1, a2)
-        _free_curve(P, s, b1, a2, verts, nv, curve)
+        _free_curve(P, s, b1, a2, p, nxt, curve)
         layout.append(("sec", s, 0, 0))
 
     Pa = P.arrays()
@@ -507,12 +506,17 @@ class _CurveConstants:
     spiral_ext: bool = False  # local_safe_region's spiral_bounds_extension
 
 
-def _free_curve(P, s, b1, a2, verts, nv, k: _CurveConstants) -> None:
+def _free_curve(P, s, b1, a2, r1: Polyline, r2: Polyline, k: _CurveConstants) -> None:
     """Add the primitives of the free curve between two successive polylines (appendix, all cases):
     the continuation of ``r1`` counter-clockwise from ``b1``, that of ``r2`` clockwise from ``a2``, and the
-    range circle; their lower envelope is the free curve."""
-    q1 = verts[-2] if len(verts) >= 2 else None
-    q2 = nv[1] if len(nv) >= 2 else None
+    range circle; their lower envelope is the free curve.
+
+    Only a supported end segment (a wall seen, Section 5.1) gives ``_end_continuation`` a direction to
+    extend: an unsupported one is a chord to a lone return, and across a concave corner it points into the
+    wall that return lies on (extended, it put the region past a 0.2 m step seen near r_max)."""
+    verts, nv = r1.vertices, r2.vertices
+    q1 = verts[-2] if len(verts) >= 2 and r1.supported[-1] else None
+    q2 = nv[1] if len(nv) >= 2 and r2.supported[0] else None
     _end_continuation(P, s, verts[-1], q1, b1, +1, (b1, a2), k)
     _end_continuation(P, s, nv[0], q2, a2, -1, (b1, a2), k)
     P.add(np.log(k.r_cap), 0.0, 0.0, 0.0, b1, a2, s)
@@ -524,10 +528,11 @@ def _end_continuation(P, s, p, q, th_e, d, sector: tuple[float, float], k: _Curv
     ``sector`` [lo, hi].
 
     Across the first beam gap the surface may still continue unseen: along the extension of the end
-    segment ``q -> p`` when that segment is long enough to trust its direction (and only while its
-    incidence stays within tau), otherwise along the spiral that shrinks at the steepest rate a visible
-    surface allows. From the end of that gap on, the boundary grows along the spiral ``r0 exp(lambda
-    |theta - theta0|)`` (the {v} case of the appendix). Bases are pulled in by ``margin`` (eps + noise).
+    segment ``q -> p`` when that segment is supported (a wall seen, ``_free_curve``; None otherwise) and
+    long enough to trust its direction (and only while its incidence stays within tau), otherwise along
+    the spiral that shrinks at the steepest rate a visible surface allows. From the end of that gap on,
+    the boundary grows along the spiral ``r0 exp(lambda |theta - theta0|)`` (the {v} case of the
+    appendix). Bases are pulled in by ``margin`` (eps + noise).
     """
     lo, hi = sector
     lam, tau, margin = k.lam, k.tau, k.margin
