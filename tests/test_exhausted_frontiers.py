@@ -156,7 +156,7 @@ def test_exploration_marks_what_it_cannot_resolve_and_ends(tmp_path):
     ``walled_frontier_reach`` off, which leave fewer unproductive views to mark: with the defaults both
     runs end with no reachable candidate (24 sensing operations, 16.6 m, and 29, 19.5 m with the option),
     at the same coverage."""
-    import json
+    from free_space_world import free_space_world
 
     from hybridmap.config import load_config
     from hybridmap.explore import explore
@@ -164,16 +164,10 @@ def test_exploration_marks_what_it_cannot_resolve_and_ends(tmp_path):
     region = shapely.union_all(
         [shapely.box(0, 0, 6, 4), shapely.box(5.9, 1.85, 6.3, 2.15), shapely.box(6.2, 0.5, 9.2, 3.5)]
     )
-    world = tmp_path / "gap.geojson"
-    feature = {
-        "type": "Feature",
-        "properties": {"role": "free"},
-        "geometry": shapely.geometry.mapping(region),
-    }
-    world.write_text(json.dumps({"type": "FeatureCollection", "features": [feature]}))
+    world = free_space_world(tmp_path, "gap", region)
     reports = {}
     for on in (False, True):
-        over = [f"world.path={json.dumps(str(world))}", "world.start=[1.0, 2.0, 0.0]", "run.max_views=60"]
+        over = [f"world.path={world}", "world.start=[1.0, 2.0, 0.0]", "run.max_views=60"]
         over += ["planner.useful_gain=0", "planner.walled_frontier_reach=0"]
         cfg = load_config(None, [*over, "run.progress=false", f"run.exhaust_frontiers={str(on).lower()}"])
         reports[on] = explore(cfg).report

@@ -206,30 +206,17 @@ def test_the_guard_on_tracking_scans_stops_a_leg_at_a_wall_its_first_scan_did_no
     every 0.5 m on the way, the leg is cut once the end wall is in view and the robot stops the guard's
     disc short of it; without, it drives into the wall (as robots of the benchmark drove into walls their
     first scan saw at grazing incidence and the drifted map held a few cm off, session 27)."""
-    import json
+
+    from free_space_world import free_space_world
 
     from hybridmap.explore import _Session, guard_radius
 
-    world = tmp_path / "corridor.geojson"
     corridor = [[0.0, 0.0], [12.0, 0.0], [12.0, 2.0], [0.0, 2.0], [0.0, 0.0]]
-    world.write_text(
-        json.dumps(
-            {
-                "type": "FeatureCollection",
-                "features": [
-                    {
-                        "type": "Feature",
-                        "properties": {"role": "free"},
-                        "geometry": {"type": "Polygon", "coordinates": [corridor]},
-                    }
-                ],
-            }
-        )
-    )
+    world = free_space_world(tmp_path, "corridor", corridor)
     moved = {}
     for on in (False, True):
         cfg = _cfg(
-            f"world.path={json.dumps(str(world))}",
+            f"world.path={world}",
             "world.start=[0.5, 1.0, 0.0]",
             f"run.guard_on_track={str(on).lower()}",
         )

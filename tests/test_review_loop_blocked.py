@@ -4,10 +4,10 @@ operation, the last one, and the run's ending is recorded on it."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
+from free_space_world import free_space_world
 
 import nbv
 from hybridmap.config import load_config
@@ -20,14 +20,7 @@ def _two_rooms(tmp_path: Path) -> str:
     """Two 4 x 4 m rooms joined by a 0.6 m door in a 0.1 m wall at x = 4."""
     ring = [[0, 0], [4, 0], [4, 1.7], [4.1, 1.7], [4.1, 0], [8.1, 0], [8.1, 4], [4.1, 4], [4.1, 2.3]]
     ring += [[4, 2.3], [4, 4], [0, 4], [0, 0]]
-    feature = {
-        "type": "Feature",
-        "properties": {"role": "free"},
-        "geometry": {"type": "Polygon", "coordinates": [ring]},
-    }
-    path = tmp_path / "two_rooms.geojson"
-    path.write_text(json.dumps({"type": "FeatureCollection", "features": [feature]}))
-    return json.dumps(str(path))
+    return free_space_world(tmp_path, "two_rooms", ring)
 
 
 class _IntoTheWallBehind:

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
+
+from free_space_world import free_space_world
 
 from hybridmap.config import load_config
 from hybridmap.explore import _Session
@@ -12,15 +13,7 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 def _room(tmp_path: Path) -> str:
-    ring = [[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [0.0, 0.0]]
-    feature = {
-        "type": "Feature",
-        "properties": {"role": "free"},
-        "geometry": {"type": "Polygon", "coordinates": [ring]},
-    }
-    path = tmp_path / "room.geojson"
-    path.write_text(json.dumps({"type": "FeatureCollection", "features": [feature]}))
-    return json.dumps(str(path))
+    return free_space_world(tmp_path, "room", [[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0], [0.0, 0.0]])
 
 
 def test_a_turn_that_touches_a_wall_is_a_collision_of_the_run(tmp_path):
