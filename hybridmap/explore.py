@@ -151,6 +151,7 @@ class _Session:
         self.stamps: list[float] = []
         self.truth: list[np.ndarray] = []
         self.travelled = 0.0
+        self.operations = 0  # sensing operations: one scan each, or four with [sensor] quarters
         self.collisions_in_a_row = 0
         # contact points (map frame, by the pose estimate): the bumper's obstacle layer, as ROS
         # navigation's costmaps mark bumper hits, so that no later path is planned through them again
@@ -183,6 +184,7 @@ class _Session:
     def sense(self) -> ExplorationStep:
         """Sensing operation(s) at the current position, integrated into the map (4.5 steps 1-2)."""
         n0 = self.mapper.n
+        self.operations += 1
         for reading in self.robot.sense():
             first = self.start if self.mapper.n == 0 else None
             self.mapper.add(reading.scan, reading.odom_pose, reading.true_pose, first_pose=first)
@@ -271,7 +273,7 @@ class _Session:
         operation sees (:func:`legs.confirmed_leg`), keeping ``clearance`` from them (default: the
         planner's radius); ``Moved.cut`` says it was."""
         # the turn's sensing operation only where the view limit leaves one for the leg's end
-        room = self.mapper.n + 1 < self.cfg.run.max_views
+        room = self.operations + 1 < self.cfg.run.max_views
         if sense_after_turn is not None and room and len(path_map):
             est = robot_pose_in_map(self.mapper, self.robot)
             turn = _turn_towards(est, path_map[0])
@@ -358,6 +360,7 @@ class _Session:
             self.travelled,
             self.reason,
             self.collisions,
+            sensing_operations=self.operations,
         )
         report["timings_s"]["total"] = time.perf_counter() - self.t_start
         report["exhausted_frontier_m"] = _length(self.exhausted)
@@ -393,7 +396,7 @@ def explore(
     committed: Commitment | None = None  # the goal of a path driven in legs ([run] commit_to_goal)
     blocked = False  # the leg guard confirmed nothing of the last path: plan again without sensing
     last_clearance = None  # the last path's, when a retry without the full margin planned it
-    while mapper.n < cfg.run.max_views:
+    while run.operations < cfg.run.max_views:
         if not blocked:
             step = run.sense()
         blocked = False
@@ -420,7 +423,7 @@ def explore(
         if model.longest_free_curve() <= cfg.planner.free_edge_threshold:
             run.stop(step, COMPLETE)
             break
-        if mapper.n >= cfg.run.max_views:  # no path is driven that no sensing operation would end
+        if run.operations >= cfg.run.max_views:  # no path is driven that no sensing operation would end
             run.stop(step, "limit on sensing operations")
             break
         if run.over_budget():
@@ -538,7 +541,7 @@ def drive_route(
     run.reason = "route completed"
     for target in targets:
         step = run.sense()
-        if run.mapper.n >= cfg.run.max_views:
+        if run.operations >= cfg.run.max_views:
             run.stop(step, "limit on sensing operations")
             break
         if run.over_budget():

@@ -60,10 +60,13 @@ def run_report(
     travelled: float,
     reason: str,
     collisions: int,
+    sensing_operations: int | None = None,
 ) -> dict[str, Any]:
     """The figures of a finished simulated run (``report.json``): coverage of the true free space a disc
     of the planner's radius can sweep from the start, the safe area outside the true free space, the
-    trajectory error and loop mismatch (Figure 18), the termination and the per-stage times."""
+    trajectory error and loop mismatch (Figure 18), the termination and the per-stage times.
+    ``sensing_operations``: how many were made (default: one a scan; four scans each with ``[sensor]
+    quarters``, Figure 10); ``scans`` counts the scans."""
     reach = reachable_free_space(world, start[:2], cfg.robot.planning_radius)
     component = reachable_free_space(world, start[:2])
     region = model.region
@@ -83,7 +86,8 @@ def run_report(
         "pose_graph": cfg.slam.pose_graph,
         # where the sensor breaks Section 3.2's assumption, so the safe region is not guaranteed
         "sensor_warnings": sensor_warnings(cfg),
-        "sensing_operations": mapper.n,
+        "sensing_operations": mapper.n if sensing_operations is None else int(sensing_operations),
+        "scans": mapper.n,
         "path_length_m": float(travelled),
         "termination": reason,
         "collisions": int(collisions),
