@@ -69,6 +69,7 @@ from exploration_runs import (
 )
 from exploration_stats import over_aligned, path_ratios, path_to, ratio_interval
 from exploration_strategies import (
+    BEFORE_S31,
     ISSUE_STRATEGIES,
     NOTRACK,
     PAIRED,
@@ -96,6 +97,7 @@ from exploration_tables import (
 
 #: what other scripts (known_map_bound.py, bench_factor_calibration.py) and the tests use from here
 __all__ = [
+    "BEFORE_S31",
     "BOUND_LAMBDAS",
     "FIELDS",
     "ISSUE_STRATEGIES",

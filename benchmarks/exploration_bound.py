@@ -55,9 +55,14 @@ def _bound_summary(rows: list[dict], bound: list[dict]) -> str:
     )
     if any(r["strategy"] == "known_eq1_lam0.5" for r in both):
         eq1, _, lo, hi, _ = _median_plan_figure(both, plans, "known_eq1_lam0.5")
+        verdict = (
+            "the goal's 0.75x is what eq. 1 does with nothing left to estimate"
+            if eq1 <= 0.75
+            else "even eq. 1 with nothing left to estimate falls short of the goal's 0.75x"
+        )
         text += (
             f", and the paper's own rule, eq. 1 at lambda 0.5 /m, in {eq1:.2f}x (bootstrap {lo:.2f}x-"
-            f"{hi:.2f}x): the goal's 0.75x is what eq. 1 does with nothing left to estimate"
+            f"{hi:.2f}x): {verdict}"
         )
     return text + "."
 
@@ -122,6 +127,6 @@ def _bound(rows: list[dict], bound: list[dict], name: str) -> list[str]:
             "`greedy_paths`), frontier's path to 95 % on the median plan by the goal's rule: "
             + "; ".join(cells)
             + ". At the runs' lambda (0.5 /m) this is the paper's decision rule with nothing left to "
-            "estimate: the goal asks the exploring robot to match it.",
+            "estimate: the goal asks the exploring robot to match it, or to beat it where it is over 0.75x.",
         ]
     return out

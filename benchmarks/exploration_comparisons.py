@@ -172,6 +172,8 @@ def _previous(rows: list[dict], current: list[dict], name: str) -> list[str]:
         ratio, _ = _pair_path_ratio(ps)
         counts = " | ".join(_pair_counts(f, ps) for f in (reached, over, touched, contacts))
         out.append(f"| {s} | {len(ps)} | {same} | {ratio} | {counts} |")
+    if out[-1].startswith("|---"):  # every strategy left out: no table
+        del out[-3:]
     if unchanged:
         out += ["", f"Left out, every run the same in both files (not made again): {', '.join(unchanged)}."]
     return out

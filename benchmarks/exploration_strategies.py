@@ -190,6 +190,13 @@ SPIRAL_GAIN = {s: f"{s}_spiralgain" for s in ("nbv", "nbv_pg")}
 SPIRAL_GAIN_OPTION = "planner.spiral_gain=true"
 for _base, _name in SPIRAL_GAIN.items():
     SWEEP[_name] = [*STRATEGIES[_base], SPIRAL_GAIN_OPTION]
+#: the four bases as session 27's code made them (the CSV's code column), before session 31's review fixes
+#: (the path to 95 % read off the path driven, contacts on turns counted, max_views a limit, the shrunk
+#: region's padding, lone-return chords, fusion not compounded): the same config, other code. Every
+#: variant above was measured before and is paired with these; they are paired with today's bases
+BEFORE_S31 = {s: f"{s}_s27" for s in ("nbv", "nbv_pg", "frontier", "nbv_no_overlap")}
+for _base, _name in BEFORE_S31.items():
+    SWEEP[_name] = list(STRATEGIES[_base])
 STRATEGIES_ALL = {**STRATEGIES, **SWEEP}
 #: the issue's four strategies, (a)-(d): the report's first table, per-plan table and figure
 ISSUE_STRATEGIES = {
@@ -204,8 +211,8 @@ def frontier_for(strategy: str) -> str:
     """The nearest-frontier runs ``strategy`` is compared with: ``frontier_gtol0`` for a strategy measured
     with the leg guard's tolerance 0 (every variant measured before session 24), ``frontier_spiral`` for
     one with the spiral bound on extensions (:data:`SPIRAL`: the same safe region), ``frontier_notrack``
-    for any other measured without the guard on the tracking scans (before session 27), else
-    ``frontier``."""
+    for any other measured without the guard on the tracking scans (before session 27), ``frontier_s27``
+    for any other measured before session 31's fixes (:data:`BEFORE_S31`), else ``frontier``."""
     options = STRATEGIES_ALL.get(strategy, ())
     if "run.guard_tolerance=0" in options:
         return BEFORE_GUARD_TOLERANCE["frontier"]
@@ -214,7 +221,13 @@ def frontier_for(strategy: str) -> str:
     for family in TODAY_FAMILIES:
         if strategy in family.values():
             return family["frontier"]
-    return NOTRACK["frontier"] if "run.guard_on_track=false" in options else "frontier"
+    if "run.guard_on_track=false" in options:
+        return NOTRACK["frontier"]
+    # every strategy but today's bases was measured before session 31's fixes; the known-map bound's rows
+    # (not a strategy: benchmarks/known_map_bound.py, made anew with today's measure) against today's
+    if strategy in BEFORE_S31 or strategy not in STRATEGIES_ALL:
+        return "frontier"
+    return BEFORE_S31["frontier"]
 
 
 #: opt-in variants and the strategy each differs from by one option (paired by plan and seed)
@@ -270,6 +283,9 @@ PAIRED_SINCE_S27.update({LINK_COV1[base]: LINK_COV4[base] for base in LINK_COV1}
 PAIRED.update(PAIRED_SINCE_S27)
 #: and the guard on the tracking scans itself: the bases without it against the bases
 PAIRED.update({old: base for base, old in NOTRACK.items()})
+#: all of them measured before session 31's fixes: against the bases as they were; those against today's
+PAIRED = {variant: BEFORE_S31.get(base, base) for variant, base in PAIRED.items()}
+PAIRED.update({old: base for base, old in BEFORE_S31.items()})
 
 
 #: what each variant's suffix changes, for the run-by-run section (only those with rows are listed)

@@ -220,12 +220,17 @@ def _path_measure(rows: list[dict], strategies: list[str]) -> str:
     """How the path to 90 % and 95 % is read, and how far the curves of ``strategies`` fall short of the
     path driven: rows recorded before the curve took the true path driven (``ExplorationStep.travelled``)
     summed the straight lines between sensing positions, which cut the bends of the legs."""
+    groups = [(s, {s}) for s in strategies]
+    # the variants, paired against these bases, by the base they differ from
+    others = {r["strategy"] for r in rows} - set(strategies)
+    for base, label in (("nbv", "the NBV variants"), ("frontier", "the frontier variants")):
+        groups.append((label, {s for s in others if s.startswith(base)}))
     cells = []
-    for s in strategies:
-        done = [r for r in rows if r["strategy"] == s and completed(r) and float(r["path_m"]) > 0]
+    for label, names in groups:
+        done = [r for r in rows if r["strategy"] in names and completed(r) and float(r["path_m"]) > 0]
         short = [1.0 - json.loads(r["curve"])[-1][0] / float(r["path_m"]) for r in done if r.get("curve")]
         if short:
-            cells.append(f"{100 * np.median(short):.1f} % ({s})")
+            cells.append(f"{round(100 * np.median(short), 1) + 0.0:.1f} % ({label})")  # no -0.0
     text = (
         "Path to 90 % and 95 %: the path at the first sensing operation whose coverage is at or over it "
         "(no interpolation), read off the run's coverage curve, whose path is the true path driven "

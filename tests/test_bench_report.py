@@ -163,9 +163,16 @@ def test_strategies_whose_runs_were_not_made_again_are_left_out_of_the_compariso
 
 def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_was(bench):
     """Every variant was measured with [run] guard_tolerance 0: it is defined with it and paired with
-    the base strategy with it; the bases without it are paired with the bases."""
+    the base strategy with it; the bases without it are paired with the bases. Every one of them was
+    measured before session 31's fixes: the bases they are paired with are the bases as session 27 made
+    them (``*_s27``, the same options), which are paired with today's."""
     assert bench.PAIRED["nbv_pg_tour"] == "nbv_pg_gtol0" and bench.PAIRED["frontier_gate"] == "frontier_gtol0"
-    assert bench.PAIRED["nbv_pg_gtol0"] == "nbv_pg" and bench.PAIRED["frontier_gtol0"] == "frontier"
+    assert bench.PAIRED["nbv_pg_gtol0"] == "nbv_pg_s27" and bench.PAIRED["frontier_gtol0"] == "frontier_s27"
+    then = {old: base for base, old in bench.BEFORE_S31.items()}
+    for old, base in then.items():
+        assert bench.PAIRED[old] == base and bench.STRATEGIES_ALL[old] == bench.STRATEGIES[base]
+        assert bench.frontier_for(old) == "frontier_s27" and bench.frontier_for(base) == "frontier"
+    assert bench.frontier_for("nbv_pg_spiralgain") == "frontier_s27"
     today = {v: "mapping.spiral_bounds_extension=true" for v in bench.SPIRAL_GUARD.values()}
     today.update({v: "slam.relocalise_gate_sigma=4" for v in bench.RELOC_GATE.values()})
     today.update({v: "slam.relocalise_position_gate_sigma=3" for v in bench.RELOC_XY.values()})
@@ -174,10 +181,14 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
         today.update({v: f"slam.scan_link_covariance_scale={scale}" for v in names})
     assert today == bench.TODAY_OPTION
     today.update({v: bench.SPIRAL_GAIN_OPTION for v in bench.SPIRAL_GAIN.values()})
-    for variant, base in bench.PAIRED.items():
+    for variant, paired in bench.PAIRED.items():
+        if variant in then:
+            continue
         options = bench.STRATEGIES_ALL[variant]
+        assert paired not in bench.STRATEGIES, variant  # nothing measured before is set against today's
+        base = then.get(paired, paired)  # the options of the runs it is set against
         if variant in ("nbv_pg_linkcov1", "frontier_linkcov1"):  # against the default made beside it
-            assert base == variant.replace("linkcov1", "linkcov4")
+            assert paired == variant.replace("linkcov1", "linkcov4")
             base_options = bench.STRATEGIES_ALL[base]
             assert options[:-1] == base_options[:-1] and options[-1] != base_options[-1]
             continue
@@ -394,6 +405,7 @@ def test_variants_are_set_against_the_frontier_runs_made_with_the_same_rules(ben
         _row("a", "nbv_pg_notrack", 1, 12.0, "m"),
         _row("a", "nbv_pg_spiral", 1, 24.0, "m"),
         _row("a", "nbv_pg_oracle2", 1, 6.0, "m"),
+        _row("a", "nbv_pg_s27", 1, 16.0, "m"),
     ]
     assert bench.frontier_for("nbv_pg_spiral") == "frontier_spiral"
     assert bench.frontier_for("frontier_spiral") == "frontier_spiral"
@@ -406,7 +418,8 @@ def test_variants_are_set_against_the_frontier_runs_made_with_the_same_rules(ben
     lines = bench._paired(rows)
     assert any(x.startswith("| nbv_pg_spiral | nbv_pg_notrack | 1 | 2.00x") for x in lines), lines
     assert any(x.startswith("| nbv_pg_oracle2 | nbv_pg_notrack | 1 | 0.50x") for x in lines), lines
-    assert any(x.startswith("| nbv_pg_notrack | nbv_pg | 1 | 1.50x") for x in lines), lines
+    assert any(x.startswith("| nbv_pg_notrack | nbv_pg_s27 | 1 | 0.75x") for x in lines), lines
+    assert any(x.startswith("| nbv_pg_s27 | nbv_pg | 1 | 2.00x") for x in lines), lines
 
 
 def test_unknown_strategies_are_refused_before_any_run(bench, tmp_path, monkeypatch, capsys):
@@ -486,8 +499,12 @@ def test_the_summary_gives_the_known_map_figures(bench):
     ]
     text = bench._bound_summary(rows, bound)
     assert "the best plan found reaches 95 % in 0.50x frontier's path" in text
-    assert "eq. 1 at lambda 0.5 /m, in 0.50x" in text
+    assert "eq. 1 at lambda 0.5 /m, in 0.50x" in text and "the goal's 0.75x is what eq. 1 does" in text
     assert bench._bound_summary(rows, [{**b, "world": "z"} for b in bound]) == ""
+    # eq. 1 with the map known at 0.8x of frontier's path: the summary does not say it meets the goal
+    slow = [{**b, "greedy_paths": "9 8.0 inf inf"} for b in bound]
+    text = bench._bound_summary(rows, slow)
+    assert "in 0.80x" in text and "even eq. 1 with nothing left to estimate falls short" in text
 
 
 def test_the_goal_is_also_read_on_the_plan_of_median_area(bench):
