@@ -1,4 +1,4 @@
-"""Review of the exploration benchmark's measures (benchmarks/exploration_runs.py, known_map_bound.py): the
+"""The exploration benchmark's measures (benchmarks/exploration_runs.py, known_map_bound.py): the
 coverage curve holds one point per sensing operation, at the true path driven before it (the report's
 ``path_length_m``), not at the sum of straight lines between sensing positions; the bound with the map
 known measures its legs the same way."""

@@ -1,4 +1,4 @@
-"""Review of the planner's geometry (Sections 4 and 6): the invariants found broken, each pinned by a test,
+"""The planner's geometry (Sections 4 and 6): the invariants found broken, each pinned by a test,
 and those found right against references of their own, kept."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Review of the odometry model (Thrun et al., Table 5.6) and of the simulated robot's motion
+"""The odometry model (Thrun et al., Table 5.6) and of the simulated robot's motion
 covariance and collision checks."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Review of the exploration benchmark's goal figure (benchmarks/exploration_stats.py): a strategy is set
+"""The exploration benchmark's goal figure (benchmarks/exploration_stats.py): a strategy is set
 against nearest frontier on the same starts (plan and seed), also where frontier was run on more seeds."""
 
 from __future__ import annotations

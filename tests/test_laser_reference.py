@@ -1,4 +1,4 @@
-"""Review of the simulated laser against Definition 2.1 and the corner rule of Section 3.2: an
+"""The simulated laser against Definition 2.1 and the corner rule of Section 3.2: an
 independent, per-ray reference on random worlds with obstacles, and the exact boundaries (incidence and
 range just under and over their limits, beams through vertices and along walls, glass, noise bound)."""
 

@@ -1,4 +1,4 @@
-"""Review of the merge (Section 5.4): the fall-back to the exact union, and the outward tolerance of
+"""The merge (Section 5.4): the fall-back to the exact union, and the outward tolerance of
 collinear fusion when the model is extended view by view."""
 
 from __future__ import annotations

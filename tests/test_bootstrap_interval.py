@@ -1,4 +1,4 @@
-"""Review of the exploration benchmark's bootstrap (benchmarks/exploration_stats.ratio_interval): where no
+"""The exploration benchmark's bootstrap (benchmarks/exploration_stats.ratio_interval): where no
 draw has a plan that counts, there is no interval, and no crash."""
 
 from __future__ import annotations
