@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import shapely
-from hypothesis import assume, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from sim_poses import random_walk
 
@@ -130,7 +130,8 @@ def test_a_sliver_thinner_than_tol_is_not_turned_over_by_fusion():
     assert all(signed_area(r) > 0 for r in g.rings)  # exteriors counter-clockwise
 
 
-@settings(max_examples=200, deadline=None)
+# most random rings of 4-12 points cross themselves and are filtered out (about 6 in 7): on purpose
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(st.integers(0, 2**32 - 1), st.integers(4, 12), st.booleans(), st.booleans())
 def test_fused_slivers_and_sliver_holes_gain_at_most_outward_tol(seed, n, on_grid, hole):
     """Random rings 2 m long and at most 1.2 cm thick (the slivers a union leaves where two views of a
