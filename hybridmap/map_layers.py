@@ -124,8 +124,9 @@ def chain_edges(edges: np.ndarray, tol: float = 1e-9) -> list[np.ndarray]:
     """Fuse consecutive edges into polylines.
 
     Edge ``i + 1`` continues the chain of edge ``i`` when its start equals the end of edge ``i`` (within
-    ``tol``); the last chain is joined to the first when the last edge ends where the first begins. A
-    closed chain repeats its first vertex at the end.
+    ``tol``); a chain that ends where an earlier chain begins is joined in front of it (a ring's last
+    run of walls going on past the ring's first vertex into its first run: the edges of several rings
+    come one ring after another). A closed chain repeats its first vertex at the end.
 
     Example: ``chain_edges([[[0,0],[1,0]], [[1,0],[1,1]], [[5,5],[6,5]]])`` gives
     ``[[[0,0],[1,0],[1,1]], [[5,5],[6,5]]]``.
@@ -145,10 +146,17 @@ def chain_edges(edges: np.ndarray, tol: float = 1e-9) -> list[np.ndarray]:
     starts = np.concatenate(([0], np.flatnonzero(gap > tol) + 1))
     stops = np.concatenate((starts[1:], [n]))
     chains = [np.vstack((edges[a:b, 0], edges[b - 1, 1][None])) for a, b in zip(starts, stops, strict=True)]
-    if len(chains) > 1 and np.linalg.norm(edges[-1, 1] - edges[0, 0]) <= tol:
-        chains[0] = np.vstack((chains[-1][:-1], chains[0]))
-        chains.pop()
-    return chains
+    heads = edges[starts, 0]
+    joined = np.zeros(len(chains), bool)  # a chain another was joined in front of
+    for k in range(len(chains) - 1, 0, -1):
+        near = np.flatnonzero(np.linalg.norm(heads[:k] - chains[k][-1], axis=1) <= tol)
+        near = near[~joined[near]]
+        if len(near):
+            j = int(near[-1])  # the nearest earlier head: the first run of this chain's ring
+            chains[j] = np.vstack((chains[k][:-1], chains[j]))
+            joined[j] = True
+            chains[k] = None
+    return [c for c in chains if c is not None]
 
 
 def views_by_spot(xy: np.ndarray, tol: float) -> list[list[int]]:

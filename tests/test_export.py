@@ -110,6 +110,15 @@ def test_chain_edges_fuses_consecutive_edges_and_wraps_around():
     ring = chain_edges(np.array(PILLAR_WALLS, float))
     assert len(ring) == 1 and ring[0][0].tolist() == ring[0][-1].tolist() and len(ring[0]) == 5
     assert chain_edges(np.zeros((0, 2, 2))) == []
+    # the walls of two rings, one after the other: each ring's last run goes on into its first
+    square = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    rings = [square, square + 5.0]
+    walls = [r[[i, (i + 1) % 4]] for r in rings for i in (0, 2, 3)]  # edge 1 a frontier
+    chains = chain_edges(np.array(walls))
+    assert [c.tolist() for c in chains] == [
+        [[1, 1], [0, 1], [0, 0], [1, 0]],
+        [[6, 6], [5, 6], [5, 5], [6, 5]],
+    ]
 
 
 def test_bounds_cover_all_layers(layers):
