@@ -270,13 +270,12 @@ def _integrate(grid: OccupancyGrid, beams: _Beams, params: OccupancyParams) -> N
     flat[occ] = np.clip(before + params.l_occ, params.l_min, params.l_max)
 
 
-def _aligned_bounds(box: Bounds, pad: float, res: float, anchor: tuple[float, float] = (0.0, 0.0)) -> Bounds:
-    """``box`` grown by ``pad`` and snapped outwards to the lattice ``anchor + k * res``."""
-    ax, ay = anchor
-    x0 = ax + np.floor((box[0] - pad - ax) / res) * res
-    y0 = ay + np.floor((box[1] - pad - ay) / res) * res
-    x1 = ax + np.ceil((box[2] + pad - ax) / res) * res
-    y1 = ay + np.ceil((box[3] + pad - ay) / res) * res
+def _aligned_bounds(box: Bounds, pad: float, res: float) -> Bounds:
+    """``box`` grown by ``pad`` and snapped outwards to the lattice ``k * res``."""
+    x0 = np.floor((box[0] - pad) / res) * res
+    y0 = np.floor((box[1] - pad) / res) * res
+    x1 = np.ceil((box[2] + pad) / res) * res
+    y1 = np.ceil((box[3] + pad) / res) * res
     return float(x0), float(y0), float(max(x1, x0 + res)), float(max(y1, y0 + res))
 
 
