@@ -42,10 +42,10 @@ exploration-benchmark: $(STAMP)  ## docs/benchmarks.md: NBV vs frontier over ../
 	nbv_pg_legview,frontier_legview,nbv_pg_clear,frontier_clear,nbv_pg_gate,frontier_gate,\
 	nbv_pg_spiral,frontier_spiral,nbv_spiral,nbv_no_overlap_spiral,nbv_notrack,nbv_pg_notrack,frontier_notrack,nbv_no_overlap_notrack,\
 	nbv_pg_spiralguard,frontier_spiralguard,nbv_pg_relocgate,frontier_relocgate,nbv_pg_relocxy,frontier_relocxy,nbv_pg_spiralgain,nbv_spiralgain,\
-	nbv_pg_linkcov1,frontier_linkcov1,nbv_pg_linkcov4,frontier_linkcov4 \
+	nbv_pg_linkcov1,frontier_linkcov1,nbv_pg_linkcov4,frontier_linkcov4,nbv_pg_reverse,frontier_reverse \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --buildings --seeds 3 --max-views 300 \
-		--strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_gtol0,frontier_gtol0,nbv_notrack,nbv_pg_notrack,frontier_notrack,nbv_no_overlap_notrack,nbv_pg_relocgate,frontier_relocgate,nbv_pg_relocxy,frontier_relocxy,nbv_pg_spiralgain,nbv_spiralgain,nbv_pg_linkcov1,frontier_linkcov1,nbv_pg_linkcov4,frontier_linkcov4 \
+		--strategies nbv,nbv_pg,frontier,nbv_no_overlap,nbv_pg_gtol0,frontier_gtol0,nbv_notrack,nbv_pg_notrack,frontier_notrack,nbv_no_overlap_notrack,nbv_pg_relocgate,frontier_relocgate,nbv_pg_relocxy,frontier_relocxy,nbv_pg_spiralgain,nbv_spiralgain,nbv_pg_linkcov1,frontier_linkcov1,nbv_pg_linkcov4,frontier_linkcov4,nbv_pg_reverse,frontier_reverse \
 		--csv $(EXPLORATION_CSV)
 	$(PY) benchmarks/bench_exploration.py --plans 12 --seeds 3 --max-views 300 \
 		--strategies $(VARIANTS) --csv $(EXPLORATION_CSV)

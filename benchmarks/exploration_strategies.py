@@ -286,6 +286,11 @@ PAIRED.update({old: base for base, old in NOTRACK.items()})
 #: all of them measured before session 31's fixes: against the bases as they were; those against today's
 PAIRED = {variant: BEFORE_S31.get(base, base) for variant, base in PAIRED.items()}
 PAIRED.update({old: base for base, old in BEFORE_S31.items()})
+#: run only when asked for (session 31): after a contact the robot drives straight back without turning
+#: round (run.back_off = "reverse", ROS nav2's back-up); measured against today's bases
+BACK_OFF_REVERSE = _today_family("reverse", "run.back_off=reverse")
+STRATEGIES_ALL.update({name: SWEEP[name] for name in BACK_OFF_REVERSE.values()})
+PAIRED.update({name: base for base, name in BACK_OFF_REVERSE.items()})
 
 
 #: what each variant's suffix changes, for the run-by-run section (only those with rows are listed)
@@ -408,6 +413,11 @@ VARIANT_NOTES = {
         "Gauss-Newton one, plus the floor: at 4 their bulk was over-conservative, median d2 0.45 against "
         "the chi-square 2.37; session 30, against `_linkcov4`, the default made on the same machine and "
         "code, and `frontier_linkcov1`)"
+    ),
+    "_reverse": (
+        '`run.back_off` "reverse": after a contact the robot drives 0.15 m straight back instead of '
+        "turning round on the spot next to the wall (whose alpha4 shift touched it again: 5 of the 6 "
+        "contacts traced in session 31 were turns on the spot); session 31, against today's bases"
     ),
     "_linkcov4": (
         "`slam.scan_link_covariance_scale` 4, the default, set explicitly: today's bases made again on "

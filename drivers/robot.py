@@ -153,6 +153,13 @@ class SimulatedRobot:
         moved, collided = self._step(float(angle), 0.0)
         return self._result(o0, t0, time0, moved, abs(float(angle)), collided, 0)
 
+    def reverse(self, distance: float) -> MotionResult:
+        """Drive ``distance`` (m) straight backwards, without turning: ROS nav2's back-up behaviour. Its
+        noise is a drive's (a negative translation, Table 5.6), collision-checked like any motion."""
+        o0, t0, time0 = self._begin()
+        moved, collided = self._step(0.0, -abs(float(distance)))
+        return self._result(o0, t0, time0, moved, 0.0, collided, int(not collided))
+
     def move_along(self, path_xy: Any, final_heading: float | None = None) -> MotionResult:
         """Follow waypoints ``(k, 2)`` given in the ODOMETRY frame: for each, turn toward it and drive
         straight. Stops at the first contact (``collided``); optionally turns to ``final_heading``
@@ -191,8 +198,9 @@ class SimulatedRobot:
 
         Returns the true distance driven and whether the robot stopped on contact."""
         # Thrun's decomposition of the commanded step, as OdometryModel.decompose does it: a pure turn is
-        # (0, 0, rot2), so its translation noise (alpha4) is applied before the turn, as in covariance()
-        cmd = (rot1, trans, 0.0) if trans > 0 else (0.0, 0.0, rot1)
+        # (0, 0, rot2), so its translation noise (alpha4) is applied before the turn, as in covariance();
+        # a negative trans drives backwards (reverse)
+        cmd = (rot1, trans, 0.0) if trans != 0 else (0.0, 0.0, rot1)
         n_rot1, n_trans, n_rot2 = self.odometry_model.sample_decomposed(*cmd, self.rng)
         x, y, th = self._true
         th1 = th + n_rot1
@@ -210,15 +218,15 @@ class SimulatedRobot:
         heading = th1 + n_rot2
         self._true = np.array([pos[0], pos[1], float(wrap_angle(heading))])
         # the encoders count what the wheels did, without the noise: commanded rotation, executed fraction
-        odo_frac = frac if trans > 0 else 1.0
+        odo_frac = frac if trans != 0 else 1.0
         step = OdometryModel.compose_motion(rot1, odo_frac * trans, 0.0)
         self._odom = compose(self._odom, step)
         # the covariance of the motion made (a turn by more than pi is not its wrapped increment's)
-        made = (rot1, odo_frac * trans, 0.0) if trans > 0 else cmd
+        made = (rot1, odo_frac * trans, 0.0) if trans != 0 else cmd
         cov = self.odometry_model.decomposed_covariance(*made, floor=False)
         self._cov = compose_covariance(self._cov, step, cov)
         moved = frac * abs(n_trans)
-        self.time += float(abs(rot1) / self.angular_speed + odo_frac * trans / self.linear_speed)
+        self.time += float(abs(rot1) / self.angular_speed + odo_frac * abs(trans) / self.linear_speed)
         return moved, collided
 
     def _result(

@@ -80,6 +80,10 @@ class RunConfig:
     # once more with a smaller one before the run ends (hybridmap.replanning.retry_radius: the bare radius
     # for a robot standing in a door the margin closes, half the margin otherwise); false: stop there
     retry_without_margin: bool = True
+    # the recovery after a contact: "turn" round on the spot and drive back the way the robot came; or
+    # "reverse", drive straight back without turning (ROS nav2's back-up): the turn next to the wall it
+    # touched shifts the robot (alpha4) into it again (session 31: 5 of 6 contacts traced were such turns)
+    back_off: str = "turn"
     time_budget_s: float = 900.0
     snapshots: bool = False  # snapshots/NNN.png after every sensing operation, and an animated GIF
     progress: bool = True  # progress bar on a terminal
@@ -330,6 +334,7 @@ _INTERNAL = ("base_dir", "source", "origins")
 
 _CHOICES = {
     ("run", "mode"): ("explore", "route", "log", "tcp"),
+    ("run", "back_off"): ("turn", "reverse"),
     ("planner", "strategy"): ("nbv", "nbv_no_overlap", "nearest_frontier"),
     ("planner", "score_form"): ("exp", "rate"),
     ("slam", "matcher"): ("segments", "points"),

@@ -245,8 +245,14 @@ class _Session:
         return time.perf_counter() - self.t_start > self.cfg.run.time_budget_s
 
     def back_off(self, distance: float) -> None:
-        """The bumper's recovery (as ROS navigation's back-up behaviour): turn round and drive
-        ``distance`` straight back the way the robot came, by odometry."""
+        """The bumper's recovery: turn round and drive ``distance`` straight back the way the robot came,
+        by odometry; with ``[run] back_off = "reverse"``, drive it backwards without turning (ROS nav2's
+        back-up behaviour), so that no turn next to the wall shifts the robot into it again."""
+        if self.cfg.run.back_off == "reverse":
+            motion = self.robot.reverse(distance)
+            self._track(motion)
+            self.travelled += motion.distance
+            return
         self._track(self.robot.turn(np.pi))
         x, y, th = self.robot.odom_pose
         motion = self.robot.move_along(np.array([[x + distance * np.cos(th), y + distance * np.sin(th)]]))

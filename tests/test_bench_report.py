@@ -179,10 +179,14 @@ def test_variants_measured_before_the_guard_tolerance_pair_with_the_base_as_it_w
     for scale in (1, 4):
         names = (f"nbv_pg_linkcov{scale}", f"frontier_linkcov{scale}")
         today.update({v: f"slam.scan_link_covariance_scale={scale}" for v in names})
-    assert today == bench.TODAY_OPTION
+    since_s31 = {"nbv_pg_reverse": "run.back_off=reverse", "frontier_reverse": "run.back_off=reverse"}
+    assert {**today, **since_s31} == bench.TODAY_OPTION
+    for variant, option in since_s31.items():  # measured since session 31: against today's bases
+        base = bench.PAIRED[variant]
+        assert base in bench.STRATEGIES and bench.STRATEGIES_ALL[variant] == [*bench.STRATEGIES[base], option]
     today.update({v: bench.SPIRAL_GAIN_OPTION for v in bench.SPIRAL_GAIN.values()})
     for variant, paired in bench.PAIRED.items():
-        if variant in then:
+        if variant in then or variant in since_s31:
             continue
         options = bench.STRATEGIES_ALL[variant]
         assert paired not in bench.STRATEGIES, variant  # nothing measured before is set against today's

@@ -95,3 +95,21 @@ def test_a_reversing_robot_has_not_turned_round(heading: float) -> None:
     xi = np.array([between(back, m.sample(back, rng)) for _ in range(4000)])
     sd_mc = xi.std(axis=0)
     np.testing.assert_allclose(sd_mc[[0, 2]], sd_back[[0, 2]], rtol=0.1)
+
+
+def test_reversing_drives_backwards_with_a_drives_noise() -> None:
+    """SimulatedRobot.reverse: the robot ends about the distance behind where it stood, facing the same
+    way; its odometry says so; and the spread of where it ends is what the covariance it reports says
+    (Monte-Carlo), a drive's, not a turn's."""
+    m = OdometryModel(min_std=(0.0, 0.0, 0.0))
+    xis, cov = [], None
+    for seed in range(1500):
+        res = SimulatedRobot(OPEN, (20.0, 20.0, 0.5), odometry_model=m, seed=seed).reverse(1.0)
+        assert not res.collided
+        np.testing.assert_allclose(res.odom_delta, [-1.0, 0.0, 0.0], atol=1e-12)
+        xis.append(between(res.odom_delta, between(res.true_start, res.true_end)))
+        cov = res.odom_covariance
+    xis = np.array(xis)
+    np.testing.assert_allclose(xis.mean(axis=0), 0.0, atol=4e-3)
+    np.testing.assert_allclose(xis.std(axis=0), np.sqrt(np.diag(cov)), rtol=0.1, atol=1e-4)
+    assert np.sqrt(cov[2, 2]) < 0.02  # a drive's heading spread (alpha2), not a turn round's
