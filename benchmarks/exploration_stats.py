@@ -29,16 +29,15 @@ def _median_of(runs: list[dict], key: str) -> tuple[float, int]:
     return (float(np.median(v)), len(v)) if v else (float("nan"), 0)
 
 
+def _path_of(r: dict, goal: int) -> float:
+    """A run's path to ``goal`` % coverage, infinite where it never reached it."""
+    return float(r[f"path_to_{goal}"]) if r[f"path_to_{goal}"] != "" else np.inf
+
+
 def seed_paths(rows: list[dict], plan: str, strategy: str, goal: int) -> np.ndarray:
     """The path to ``goal`` % coverage of every seed of ``strategy`` on ``plan``, infinite for a seed
     that never reached it."""
-    return np.array(
-        [
-            float(r[f"path_to_{goal}"]) if r[f"path_to_{goal}"] != "" else np.inf
-            for r in rows
-            if r["world"] == plan and r["strategy"] == strategy
-        ]
-    )
+    return np.array([_path_of(r, goal) for r in rows if r["world"] == plan and r["strategy"] == strategy])
 
 
 def shared_seed_paths(
@@ -51,12 +50,7 @@ def shared_seed_paths(
     mine = {r["seed"]: r for r in runs if r["strategy"] == strategy}
     theirs = {r["seed"]: r for r in runs if r["strategy"] == other}
     common = sorted(mine.keys() & theirs.keys(), key=str)
-    return tuple(
-        np.array(
-            [float(by[k][f"path_to_{goal}"]) if by[k][f"path_to_{goal}"] != "" else np.inf for k in common]
-        )
-        for by in (mine, theirs)
-    )
+    return tuple(np.array([_path_of(by[k], goal) for k in common]) for by in (mine, theirs))
 
 
 def path_to(rows: list[dict], plan: str, strategy: str, goal: int) -> float:
