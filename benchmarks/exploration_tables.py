@@ -243,8 +243,9 @@ def _path_measure(rows: list[dict], strategies: list[str]) -> str:
             f"lies short of the path driven by a median {', '.join(cells)} (0 for a row recorded since)"
         )
     # views to 90 % and 95 % count the curve's points: rows recorded before it had one per sensing
-    # operation also had one for every plan made again from the same view (a leg the guard refused)
-    runs = [r for r in rows if r["strategy"] in strategies and r.get("curve") and r.get("views")]
+    # operation also had one for every plan made again from the same view (a leg the guard refused); over
+    # every row, as the shortfall above: the variants' were all recorded before
+    runs = [r for r in rows if r.get("curve") and r.get("views")]
     extra = sum(len(json.loads(r["curve"])) > int(r["views"]) for r in runs)
     if extra:
         text += (
