@@ -250,12 +250,10 @@ class _Session:
         back-up behaviour), so that no turn next to the wall shifts the robot into it again."""
         if self.cfg.run.back_off == "reverse":
             motion = self.robot.reverse(distance)
-            self._track(motion)
-            self.travelled += motion.distance
-            return
-        self._track(self.robot.turn(np.pi))
-        x, y, th = self.robot.odom_pose
-        motion = self.robot.move_along(np.array([[x + distance * np.cos(th), y + distance * np.sin(th)]]))
+        else:
+            self._track(self.robot.turn(np.pi))
+            x, y, th = self.robot.odom_pose
+            motion = self.robot.move_along(np.array([[x + distance * np.cos(th), y + distance * np.sin(th)]]))
         self._track(motion)
         self.travelled += motion.distance
 
