@@ -151,7 +151,6 @@ class _Session:
         self.stamps: list[float] = []
         self.truth: list[np.ndarray] = []
         self.travelled = 0.0
-        self.operations = 0  # sensing operations: one scan each, or four with [sensor] quarters
         self.collisions_in_a_row = 0
         # contact points (map frame, by the pose estimate): the bumper's obstacle layer, as ROS
         # navigation's costmaps mark bumper hits, so that no later path is planned through them again
@@ -163,6 +162,11 @@ class _Session:
         self.frontier_views = 0  # nearest frontier: goals that view a frontier from afar (plan_view)
         self.last_views = range(0)  # keyframes of the last sensing operation
         self.exhausted = np.zeros((0, 2, 2))  # frontiers an unproductive view saw ([run] exhaust_frontiers)
+
+    @property
+    def operations(self) -> int:
+        """Sensing operations made: one step each (one scan, or the four of ``[sensor] quarters``)."""
+        return len(self.steps)
 
     @property
     def collisions(self) -> int:
@@ -184,7 +188,6 @@ class _Session:
     def sense(self) -> ExplorationStep:
         """Sensing operation(s) at the current position, integrated into the map (4.5 steps 1-2)."""
         n0 = self.mapper.n
-        self.operations += 1
         for reading in self.robot.sense():
             first = self.start if self.mapper.n == 0 else None
             self.mapper.add(reading.scan, reading.odom_pose, reading.true_pose, first_pose=first)
